@@ -1,0 +1,99 @@
+"""auv_symbolic: symbolic 6-DOF AUV models with state delay, exact
+linearisation, optimal disturbance suppression and collocation simulation.
+
+The public names are imported lazily (PEP 562), so ``import auv_symbolic`` is
+cheap and a command that needs only the law does not build CasADi models.
+
+Examples
+--------
+>>> import auv_symbolic as auv
+>>> vehicle = auv.load_vehicle("nps_auv2")                        # doctest: +SKIP
+>>> model = auv.build_model(vehicle, delay=auv.StateDelay(0.1, ("restoring",)))  # doctest: +SKIP
+"""
+
+from __future__ import annotations
+
+import importlib
+
+from .errors import (
+    AuvSymbolicError,
+    DelaySpecError,
+    DesignError,
+    LinearisationError,
+    ModelFileError,
+    NameSelectionError,
+    OutputError,
+    ShapeError,
+    SimulationError,
+    TrimError,
+    UnknownVehicleError,
+)
+
+__version__ = "0.1.0"
+
+# public name -> module that defines it (one entry per line keeps merges trivial)
+_LAZY = {
+    "Vehicle": ".vehicle",
+    "load_vehicle": ".vehicle",
+    "available_vehicles": ".vehicle",
+    "VehicleModel": ".dynamics.model",
+    "StateDelay": ".dynamics.model",
+    "DELAY_TERMS": ".dynamics.model",
+    "build_model": ".dynamics.model",
+    "OperatingPoint": ".operating_point",
+    "StraightLevel": ".trim",
+    "SteadyTurn": ".trim",
+    "Dive": ".trim",
+    "trim": ".trim",
+    "linearise": ".linearise",
+    "linearise_many": ".linearise",
+    "LinearDelayModel": ".delay",
+    "DelayFreeModel": ".delay",
+    "CharacteristicRoots": ".delay",
+    "delay_free": ".delay",
+    "characteristic_roots": ".delay",
+    "SuppressionLaw": ".gains",
+    "design_law": ".gains",
+    "Exosystem": ".disturbance",
+    "Jonswap": ".disturbance",
+    "PiersonMoskowitz": ".disturbance",
+    "wave_exosystem": ".disturbance",
+    "LinearPlant": ".simulate",
+    "NonlinearPlant": ".simulate",
+    "Trajectory": ".simulate",
+    "simulate": ".simulate",
+    "compare": ".compare",
+    "Comparison": ".compare",
+    "plot_trajectory": ".plotting.trajectory",
+}
+
+__all__ = sorted(
+    [
+        *_LAZY,
+        "AuvSymbolicError",
+        "DelaySpecError",
+        "DesignError",
+        "LinearisationError",
+        "ModelFileError",
+        "NameSelectionError",
+        "OutputError",
+        "ShapeError",
+        "SimulationError",
+        "TrimError",
+        "UnknownVehicleError",
+    ]
+)
+
+
+def __getattr__(name: str):
+    try:
+        module_name = _LAZY[name]
+    except KeyError:
+        raise AttributeError(f"module 'auv_symbolic' has no attribute {name!r}") from None
+    value = getattr(importlib.import_module(module_name, __name__), name)
+    globals()[name] = value  # cache: later lookups skip __getattr__
+    return value
+
+
+def __dir__():
+    return __all__

@@ -1,0 +1,73 @@
+"""One exception family for every user-facing failure.
+
+Every message says what was wrong, where, and what to do about it.  The CLI
+turns any :class:`AuvSymbolicError` into a one-line message and exit code 2.
+"""
+
+from __future__ import annotations
+
+
+class AuvSymbolicError(Exception):
+    """Base class of every error this package raises on purpose."""
+
+
+class ModelFileError(AuvSymbolicError, ValueError):
+    """A vehicle file is missing, unreadable, or holds a bad parameter.
+
+    The message names the file, the key and the fix.
+    """
+
+
+class UnknownVehicleError(ModelFileError, LookupError):
+    """A vehicle name that is neither a file under ``models/`` nor a path."""
+
+
+class DelaySpecError(AuvSymbolicError, ValueError):
+    """A bad :class:`StateDelay`: unknown term name, or tau not positive and finite."""
+
+
+class TrimError(AuvSymbolicError):
+    """A trim condition that cannot be met (or a solver that did not converge)."""
+
+
+class LinearisationError(AuvSymbolicError, ValueError):
+    """An operating point that does not belong to the model, or holds NaN."""
+
+
+class NameSelectionError(AuvSymbolicError, KeyError):
+    """An unknown state, input, disturbance or output name."""
+
+    def __str__(self) -> str:  # KeyError would repr() the message
+        return str(self.args[0]) if self.args else ""
+
+
+class ShapeError(AuvSymbolicError, ValueError):
+    """An array of the wrong shape, or with non-finite entries."""
+
+
+class DesignError(AuvSymbolicError):
+    """The law cannot be designed: a singular equation, an unstabilisable pair, ..."""
+
+
+class SimulationError(AuvSymbolicError):
+    """A simulation that diverged or was set up wrongly.
+
+    Attributes
+    ----------
+    t : float or None
+        Time (s) at which the run failed, when it failed while running.
+    x : ndarray or None
+        State at that time.
+    trajectory : Trajectory or None
+        The trajectory computed up to the failure.
+    """
+
+    def __init__(self, message: str, *, t=None, x=None, trajectory=None):
+        super().__init__(message)
+        self.t = t
+        self.x = x
+        self.trajectory = trajectory
+
+
+class OutputError(AuvSymbolicError, OSError):
+    """An output directory or file that cannot be written."""
