@@ -1,0 +1,241 @@
+"""Linear against nonlinear responses: how far the linearisation can be trusted.
+
+``compare`` puts two trajectories of the same closed loop side by side (one on
+the linearised plant, one on the nonlinear delayed plant) and reports, per
+named signal, the largest and the RMS difference relative to the response
+amplitude. ``amplitude_sweep`` repeats that over disturbance amplitudes and
+fits the log-log slope: for a smooth plant the difference is second order in
+the amplitude (slope 2) until saturation or strongly nonlinear terms
+(cross-flow drag, ``|v| v``) take over.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Callable, Iterable, Sequence
+
+import numpy as np
+from scipy.integrate import trapezoid
+
+from ._names import indices_of
+from .errors import ShapeError
+
+
+@dataclass(frozen=True)
+class SignalDifference:
+    """Difference of one named signal between two responses.
+
+    Attributes
+    ----------
+    name : str
+        Signal name (a state or input name).
+    kind : str
+        ``"state"`` or ``"input"``.
+    amplitude : float
+        ``max |reference|`` over time, in the signal's unit.
+    max_abs, rms_abs : float
+        Largest and root-mean-square absolute difference (signal's unit).
+    max_rel, rms_rel : float
+        The same divided by ``amplitude`` (NaN when the amplitude is 0).
+    """
+
+    name: str
+    kind: str
+    amplitude: float
+    max_abs: float
+    rms_abs: float
+    max_rel: float
+    rms_rel: float
+
+    def to_dict(self) -> dict[str, Any]:
+        return dict(self.__dict__)
+
+
+@dataclass(frozen=True)
+class Comparison:
+    """Per-signal differences between a reference (linear) and a test (nonlinear) response."""
+
+    signals: tuple[SignalDifference, ...]
+    t: np.ndarray = field(repr=False)
+
+    def __getitem__(self, name: str) -> SignalDifference:
+        for s in self.signals:
+            if s.name == name:
+                return s
+        raise KeyError(name)
+
+    @property
+    def worst(self) -> SignalDifference:
+        """The signal with the largest relative maximum difference."""
+        finite = [s for s in self.signals if np.isfinite(s.max_rel)]
+        return max(finite, key=lambda s: s.max_rel) if finite else self.signals[0]
+
+    @property
+    def max_rel(self) -> float:
+        """Largest relative difference over all signals."""
+        return float(self.worst.max_rel)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"signals": [s.to_dict() for s in self.signals], "max_rel": self.max_rel,
+                "worst_signal": self.worst.name}
+
+    def table(self) -> str:
+        """Markdown table of the differences."""
+        lines = ["| signal | amplitude | max diff | RMS diff | max rel | RMS rel |",
+                 "| --- | ---: | ---: | ---: | ---: | ---: |"]
+        for s in self.signals:
+            lines.append(f"| {s.name} | {s.amplitude:.4g} | {s.max_abs:.3g} | {s.rms_abs:.3g} | "
+                         f"{s.max_rel:.3g} | {s.rms_rel:.3g} |")
+        return "\n".join(lines)
+
+
+def _deviation(traj, kind: str) -> tuple[np.ndarray, tuple[str, ...]]:
+    if kind == "state":
+        values = getattr(traj, "x_dev", None)
+        values = traj.x if values is None else values
+        return np.asarray(values, dtype=float), tuple(traj.state_names)
+    values = getattr(traj, "u_dev", None)
+    values = traj.u if values is None else values
+    return np.asarray(values, dtype=float), tuple(traj.input_names)
+
+
+def _difference(name, kind, ref, test, t) -> SignalDifference:
+    diff = test - ref
+    amplitude = float(np.max(np.abs(ref))) if ref.size else 0.0
+    max_abs = float(np.max(np.abs(diff))) if diff.size else 0.0
+    # RMS over time, with the trapezoidal rule so an uneven grid is weighted right
+    span = float(t[-1] - t[0]) if t.size > 1 else 1.0
+    rms_abs = float(np.sqrt(trapezoid(diff ** 2, t) / span)) if t.size > 1 else max_abs
+    scale = amplitude if amplitude > 0.0 else float("nan")
+    return SignalDifference(name, kind, amplitude, max_abs, rms_abs, max_abs / scale, rms_abs / scale)
+
+
+def compare(linear_traj, nonlinear_traj, states: Sequence[str] | None = None,
+            inputs: Sequence[str] | None = None) -> Comparison:
+    """Differences between the linear and the nonlinear response, per signal.
+
+    Both trajectories are compared in deviation coordinates (``x_dev``,
+    ``u_dev``) on the time grid of ``linear_traj``; the nonlinear one is
+    interpolated there when the grids differ.
+
+    Parameters
+    ----------
+    linear_traj, nonlinear_traj : Trajectory
+        Responses of the same closed loop on the linearised and on the
+        nonlinear plant.
+    states, inputs : sequence of str, optional
+        Signals to compare; by default every state and input of
+        ``linear_traj`` (the nonlinear trajectory must have them all).
+
+    Returns
+    -------
+    Comparison
+
+    Raises
+    ------
+    NameSelectionError
+        When a signal is missing from one of the trajectories.
+
+    Examples
+    --------
+    >>> cmp = auv.compare(lin_traj, nl_traj)          # doctest: +SKIP
+    >>> print(cmp.table())                            # doctest: +SKIP
+    """
+    t = np.asarray(linear_traj.t, dtype=float)
+    t_nl = np.asarray(nonlinear_traj.t, dtype=float)
+    if t.size == 0 or t_nl.size == 0:
+        raise ShapeError("compare() needs two non-empty trajectories")
+    same_grid = t.shape == t_nl.shape and np.allclose(t, t_nl, rtol=0.0, atol=1e-12)
+    signals = []
+    for kind, chosen in (("state", states), ("input", inputs)):
+        ref_values, ref_names = _deviation(linear_traj, kind)
+        test_values, test_names = _deviation(nonlinear_traj, kind)
+        names = ref_names if chosen is None else tuple(chosen)
+        ref_idx = indices_of(names, ref_names, kind)
+        test_idx = indices_of(names, test_names, f"{kind} (of the nonlinear trajectory)")
+        for name, i, j in zip(names, ref_idx, test_idx):
+            test_row = test_values[j] if same_grid else np.interp(t, t_nl, test_values[j])
+            signals.append(_difference(name, kind, ref_values[i], test_row, t))
+    return Comparison(tuple(signals), t)
+
+
+@dataclass(frozen=True)
+class AmplitudeSweep:
+    """Linear-against-nonlinear difference as a function of disturbance amplitude.
+
+    Attributes
+    ----------
+    amplitudes : (k,) ndarray
+        Scale factors of the disturbance's initial state.
+    comparisons : tuple of Comparison
+    max_abs : (k,) ndarray
+        Largest absolute difference over the chosen signals, per amplitude,
+        each signal normalised by its amplitude at the *smallest* scale (so the
+        ratio across scales is meaningful).
+    slope : float
+        Least-squares slope of ``log(max_abs)`` against ``log(amplitude)`` over
+        the amplitudes in ``fit_range`` (2 for a smooth plant).
+    fit_range : (float, float)
+    """
+
+    amplitudes: np.ndarray
+    comparisons: tuple[Comparison, ...]
+    max_abs: np.ndarray
+    slope: float
+    fit_range: tuple[float, float]
+    extra: dict = field(default_factory=dict)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"amplitudes": self.amplitudes.tolist(), "max_abs": self.max_abs.tolist(),
+                "slope": self.slope, "fit_range": list(self.fit_range),
+                "max_rel": [c.max_rel for c in self.comparisons],
+                "worst_signal": [c.worst.name for c in self.comparisons], **self.extra}
+
+
+def loglog_slope(x: Iterable[float], y: Iterable[float]) -> float:
+    """Least-squares slope of ``log y`` against ``log x``."""
+    x = np.log(np.asarray(list(x), dtype=float))
+    y = np.log(np.asarray(list(y), dtype=float))
+    return float(np.polyfit(x, y, 1)[0])
+
+
+def amplitude_sweep(run: Callable[[float], tuple[Any, Any]], amplitudes: Sequence[float],
+                    states: Sequence[str] | None = None, fit_range: tuple[float, float] | None = None,
+                    progress: bool = False) -> AmplitudeSweep:
+    """Compare linear and nonlinear responses over disturbance amplitudes.
+
+    Parameters
+    ----------
+    run : callable
+        ``run(amplitude) -> (linear_traj, nonlinear_traj)``.
+    amplitudes : sequence of float
+        Increasing positive scale factors.
+    states : sequence of str, optional
+        States to measure (default: all of the linear trajectory's).
+    fit_range : (float, float), optional
+        Amplitudes between which the slope is fitted (default: all).
+    progress : bool
+        Show a tqdm bar.
+    """
+    amplitudes = np.asarray(amplitudes, dtype=float)
+    if amplitudes.ndim != 1 or amplitudes.size < 2 or np.any(amplitudes <= 0):
+        raise ShapeError("amplitude_sweep needs at least two positive amplitudes")
+    iterator = amplitudes
+    if progress:
+        from tqdm.auto import tqdm
+        iterator = tqdm(amplitudes, desc="amplitude sweep", unit="run")
+    comparisons, raw = [], []
+    for a in iterator:
+        lin, nl = run(float(a))
+        cmp = compare(lin, nl, states=states, inputs=[])
+        comparisons.append(cmp)
+        raw.append([s.max_abs for s in cmp.signals])
+    raw = np.asarray(raw)
+    # normalise each signal by its linear amplitude at the smallest scale, scaled linearly
+    base = np.array([s.amplitude for s in comparisons[0].signals]) / amplitudes[0]
+    base[base == 0.0] = np.inf
+    max_abs = np.max(raw / base[None, :], axis=1)
+    lo, hi = fit_range if fit_range is not None else (amplitudes[0], amplitudes[-1])
+    mask = (amplitudes >= lo * (1 - 1e-12)) & (amplitudes <= hi * (1 + 1e-12))
+    slope = loglog_slope(amplitudes[mask], max_abs[mask]) if mask.sum() >= 2 else float("nan")
+    return AmplitudeSweep(amplitudes, tuple(comparisons), max_abs, slope, (float(lo), float(hi)))

@@ -1,0 +1,91 @@
+"""Figures for the linear-against-nonlinear comparison."""
+
+from __future__ import annotations
+
+from typing import Sequence
+
+import numpy as np
+
+from ._figure import new_figure
+
+
+def plot_responses(trajectories: dict, states: Sequence[str] | None = None, inputs: Sequence[str] | None = None,
+                   title: str | None = None, fig=None):
+    """Overlay several responses (deviation coordinates), one panel per signal.
+
+    Parameters
+    ----------
+    trajectories : dict
+        ``label -> Trajectory``; the first one fixes the default signals.
+    states, inputs : sequence of str, optional
+        Signals to draw (defaults: every state and input of the first trajectory).
+    title : str, optional
+    fig : matplotlib.figure.Figure, optional
+        Figure to draw into (its axes are cleared); a new one otherwise.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    first = next(iter(trajectories.values()))
+    states = list(first.state_names) if states is None else list(states)
+    inputs = list(first.input_names) if inputs is None else list(inputs)
+    panels = [("state", s) for s in states] + [("input", u) for u in inputs]
+    ncols = 2 if len(panels) > 3 else 1
+    nrows = int(np.ceil(len(panels) / ncols))
+    if fig is None:
+        fig, axes = new_figure(nrows, ncols, figsize=(5.5 * ncols, 2.0 * nrows + 0.6), sharex=True,
+                               squeeze=False)
+    else:
+        fig.clf()
+        axes = fig.subplots(nrows, ncols, sharex=True, squeeze=False)
+    styles = ["-", "--", ":", "-."]
+    for k, (kind, name) in enumerate(panels):
+        ax = axes.flat[k]
+        for j, (label, traj) in enumerate(trajectories.items()):
+            names = traj.state_names if kind == "state" else traj.input_names
+            if name not in names:
+                continue
+            values = getattr(traj, "x_dev" if kind == "state" else "u_dev", None)
+            if values is None:
+                values = traj.x if kind == "state" else traj.u
+            ax.plot(traj.t, np.asarray(values)[list(names).index(name)], styles[j % 4], label=label, lw=1.4)
+        ax.set_ylabel(f"Δ{name}" if kind == "state" else f"Δ{name} (input)")
+        ax.grid(True, alpha=0.3)
+    for ax in axes.flat[len(panels):]:
+        ax.set_visible(False)
+    for ax in axes[-1]:
+        ax.set_xlabel("t (s)")
+    axes.flat[0].legend(loc="best", fontsize="small")
+    if title:
+        fig.suptitle(title)
+    return fig
+
+
+def plot_amplitude_sweep(sweep, ax=None, reference_slope: float = 2.0):
+    """Linear-nonlinear difference against amplitude, log-log, with a slope-2 guide.
+
+    Parameters
+    ----------
+    sweep : AmplitudeSweep
+    ax : matplotlib.axes.Axes, optional
+    reference_slope : float
+        Slope of the guide line drawn through the first point.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    if ax is None:
+        fig, ax = new_figure(figsize=(5.5, 4.0))
+    else:
+        fig = ax.figure
+    a, e = sweep.amplitudes, sweep.max_abs
+    ax.loglog(a, e, "o-", label=f"measured (slope {sweep.slope:.2f} over "
+                                  f"{sweep.fit_range[0]:.3g}–{sweep.fit_range[1]:.3g})")
+    ax.loglog(a, e[0] * (a / a[0]) ** reference_slope, "k--", lw=0.8, label=f"slope {reference_slope:g}")
+    ax.set_xlabel("disturbance amplitude (scale of w0)")
+    ax.set_ylabel("max |nonlinear − linear| (normalised)")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize="small")
+    return fig
