@@ -1,0 +1,11 @@
+"""Symbolic 6-DOF dynamics: one set of physics functions for every vehicle.
+
+Modules: :mod:`kinematics` (J(eta), S, body current), :mod:`rigid_body`
+(M_RB, rigid-body Coriolis), :mod:`hydrodynamics` (added mass, the
+Healey-Lienard and Fossen M-C-D strategies, cross-flow drag), :mod:`restoring`
+(g(eta)), :mod:`actuators` (fins, propellers), :mod:`model` (assembly, delay).
+"""
+
+from .model import DELAY_TERMS, StateDelay, VehicleModel, build_model
+
+__all__ = ["DELAY_TERMS", "StateDelay", "VehicleModel", "build_model"]
