@@ -124,8 +124,9 @@ class HealeyLienard:
         a_prime = np.zeros((6, 6))
         for key, value in table.items():
             a_prime[_EQ.index(key[0]), _ACC.index(key[1])] = value
-        t = np.diag([1.0, 1.0, 1.0, self.length, self.length, self.length])
-        return -self.r[3] * t @ a_prime @ t
+        t = np.array([1.0, 1.0, 1.0, self.length, self.length, self.length])
+        # elementwise (T_i T_j) A'_ij keeps M_A exactly symmetric when A' is (Yrdot = Nvdot, ...)
+        return -self.r[3] * (np.outer(t, t) * a_prime)
 
     def added_mass(self) -> np.ndarray:
         return self._added_mass.copy()
