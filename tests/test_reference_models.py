@@ -469,3 +469,62 @@ def test_remus_restoring_is_stabilising():
         x[k] = 0.2
         assert rm.remus_xdot(x, np.zeros(3), None, REMUS)[i] < 0
         assert rm.nps_xdot(x, np.zeros(5), None, PAPER)[i] < 0
+
+
+# ---------------------------------------------------------------------------
+# mirror symmetry about the x-z plane (a check on the reference's signs)
+# ---------------------------------------------------------------------------
+
+_MIRROR_X = np.array([1, -1, 1, -1, 1, -1, 1, -1, 1, -1, 1, -1], dtype=float)
+_MIRROR_W = np.array([1, -1, 1, -1, 1, -1, 1, -1, 1], dtype=float)
+
+
+def _mirror_defect(fun, inp_mirror, seed):
+    rng = np.random.default_rng(seed)
+    worst = 0.0
+    for _ in range(20):
+        x = rng.uniform(-0.3, 0.3, 12)
+        x[6] = rng.uniform(0.5, 2.0)
+        inp = np.array(rng.uniform(-0.3, 0.3, inp_mirror(None)))
+        inp[-1] = rng.uniform(300.0, 1500.0)
+        w = rng.uniform(-0.3, 0.3, 9) * np.r_[100 * np.ones(6), np.ones(3)]
+        a = fun(x, inp, w)
+        b = _MIRROR_X * fun(_MIRROR_X * x, inp_mirror(inp), _MIRROR_W * w)
+        worst = max(worst, np.abs(a - b).max() / np.abs(a).max())
+    return worst
+
+
+def _nps_inp_mirror(inp):
+    if inp is None:
+        return 5
+    # rudder changes sign; port and starboard bow planes swap
+    return np.array([-inp[0], inp[1], inp[3], inp[2], inp[4]])
+
+
+def _remus_inp_mirror(inp):
+    if inp is None:
+        return 3
+    return np.array([-inp[0], inp[1], inp[2]])
+
+
+def test_remus_reference_is_mirror_symmetric_except_propeller_torque():
+    """The propeller roll torque K_prop/10 does not change sign under the
+    mirror; removing its acceleration M^-1 [0, 0, 0, K_prop/10, 0, 0] leaves an
+    exactly mirror-symmetric model."""
+
+    def without_torque(x, u, w):
+        K = rm.remus_forces(x, u, w, REMUS)["K_prop"] / 10.0
+        acc = np.linalg.solve(REMUS["M"], np.array([0, 0, 0, K, 0, 0]))
+        return rm.remus_xdot(x, u, w, REMUS) - np.r_[np.zeros(6), acc]
+
+    assert _mirror_defect(without_torque, _remus_inp_mirror, 8) < 1e-14
+    assert _mirror_defect(lambda x, u, w: rm.remus_xdot(x, u, w, REMUS), _remus_inp_mirror, 8) > 1e-3
+
+
+def test_nps_reference_mirror_symmetry_broken_only_by_products_of_inertia():
+    """NPS AUV II is mirror symmetric except for I_xy and I_yz (-13.58 each,
+    §1.2), which couple the lateral and longitudinal planes."""
+    sym = rm.nps_parameters("paper", I_xy=0.0, I_yz=0.0)
+    assert _mirror_defect(lambda x, u, w: rm.nps_xdot(x, u, w, sym), _nps_inp_mirror, 9) < 1e-13
+    tabulated = _mirror_defect(lambda x, u, w: rm.nps_xdot(x, u, w, PAPER), _nps_inp_mirror, 9)
+    assert 1e-6 < tabulated < 1e-2
