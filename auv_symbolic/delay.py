@@ -258,3 +258,776 @@ class LinearDelayModel:
     def __repr__(self) -> str:
         return (f"LinearDelayModel(n={self.n_states}, p={self.n_inputs}, m={self.n_disturbances}, "
                 f"q={self.n_outputs}, tau={self.tau:g} s, states={list(self.state_names)})")
+
+
+# ===========================================================================
+# The delay-free transformation (paper eqs 19-20) and characteristic roots.
+# ===========================================================================
+
+import warnings  # noqa: E402  (kept below LinearDelayModel, which this part extends)
+
+import scipy.linalg as _sla  # noqa: E402
+from scipy.special import lambertw as _lambertw  # noqa: E402
+
+from .errors import DelaySpecError, DesignError  # noqa: E402
+
+
+def _resolve_tau(lin: LinearDelayModel, tau: float | None) -> float:
+    if tau is None:
+        return float(lin.tau)
+    try:
+        value = float(tau)
+    except (TypeError, ValueError):
+        raise DelaySpecError(f"tau must be a number of seconds, got {tau!r}") from None
+    if not math.isfinite(value) or value <= 0.0:
+        raise DelaySpecError(f"tau must be finite and > 0 s where a delay is required, got {tau!r}; "
+                             "use the model's own tau (tau=None) for a delay-free model")
+    return value
+
+
+def _check_model(lin: Any) -> LinearDelayModel:
+    if not isinstance(lin, LinearDelayModel):
+        raise ShapeError(f"expected a LinearDelayModel, got {type(lin).__name__}")
+    return lin
+
+
+def delay_free_residual(A, A0, A1, tau: float) -> tuple[float, float]:
+    """Residual of the delay-free matrix equation ``A = A0 + expm(-tau A) A1``.
+
+    Parameters
+    ----------
+    A, A0, A1 : (n, n) array_like
+        Candidate solution and the model's matrices (1/s).
+    tau : float
+        Delay (s).
+
+    Returns
+    -------
+    absolute, relative : float
+        ``||A - A0 - expm(-tau A) A1||_F`` and that norm divided by
+        ``||A0||_F + ||expm(-tau A) A1||_F`` (a scale that is never zero for
+        a non-trivial model).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> delay_free_residual(np.eye(1) * 3.0, [[1.0]], [[2.0]], 0.0)
+    (0.0, 0.0)
+    """
+    A = np.asarray(A, dtype=float)
+    A0 = np.asarray(A0, dtype=float)
+    A1 = np.asarray(A1, dtype=float)
+    EA1 = _sla.expm(-tau * A) @ A1
+    absolute = float(np.linalg.norm(A - A0 - EA1))
+    scale = float(np.linalg.norm(A0) + np.linalg.norm(EA1))
+    return absolute, (absolute / scale if scale > 0.0 else absolute)
+
+
+def fixed_point_contraction(A0, A1, tau: float, ord: Any = 2) -> dict[str, float | bool]:
+    """Sufficient condition for the fixed point ``A <- A0 + expm(-tau A) A1`` to contract.
+
+    Derivation. Write ``a0 = ||A0||``, ``a1 = ||A1||`` (any submultiplicative
+    norm; the spectral norm by default) and ``Phi(X) = A0 + expm(-tau X) A1``.
+    From ``e^M - e^N = int_0^1 e^{sM} (M - N) e^{(1-s)N} ds`` follows
+    ``||e^M - e^N|| <= ||M - N|| exp(max(||M||, ||N||))``, hence on the ball
+    ``||X|| <= rho``::
+
+        ||Phi(X) - Phi(Y)|| <= tau a1 exp(tau rho) ||X - Y||,
+        ||Phi(X)||          <= a0 + a1 exp(tau rho).
+
+    ``Phi`` maps the ball into itself when ``rho >= a0 + a1 exp(tau rho)``;
+    the smallest such radius is ``rho* = a0 - W0(-tau a1 exp(tau a0)) / tau``
+    (principal Lambert-W branch), which exists iff
+    ``tau a1 exp(tau a0) <= 1/e``. There the Lipschitz constant is
+    ``q = tau a1 exp(tau rho*) = tau (rho* - a0) = -W0(-tau a1 exp(tau a0))``,
+    and ``q < 1`` exactly when ``tau a1 exp(tau a0 + 1) < 1``. Under that
+    condition the equation has exactly one solution with ``||A|| <= rho*``,
+    the iteration from any start in the ball converges to it linearly with
+    factor ``q``, and ``||A_k - A|| <= q^k / (1 - q) ||A_1 - A_0||``. Other
+    solutions (other choices of n characteristic roots) may lie outside it.
+
+    Parameters
+    ----------
+    A0, A1 : (n, n) array_like
+        Current-state and delayed-state matrices (1/s).
+    tau : float
+        Delay (s).
+    ord : optional
+        Matrix norm passed to ``numpy.linalg.norm`` (default 2).
+
+    Returns
+    -------
+    dict
+        ``contracts`` (bool), ``q`` (contraction factor, ``nan`` if no ball
+        exists), ``rho`` (radius of the invariant ball, 1/s), ``x`` (the
+        quantity ``tau a1 exp(tau a0)``, which must be < 1/e).
+
+    Examples
+    --------
+    >>> c = fixed_point_contraction([[-0.594, 1.0597], [-3.9403, -0.396]], [[0, 2], [2, 0]], 0.1)
+    >>> bool(c["contracts"]), round(c["q"], 3)
+    (True, 0.511)
+    """
+    a0 = float(np.linalg.norm(np.asarray(A0, dtype=float), ord))
+    a1 = float(np.linalg.norm(np.asarray(A1, dtype=float), ord))
+    x = tau * a1 * math.exp(tau * a0)
+    if tau == 0.0 or a1 == 0.0:
+        return {"contracts": True, "q": 0.0, "rho": a0 + a1, "x": x}
+    if x > 1.0 / math.e:
+        return {"contracts": False, "q": float("nan"), "rho": float("nan"), "x": x}
+    w = float(np.real(_lambertw(-x, 0)))
+    q = -w
+    return {"contracts": q < 1.0, "q": q, "rho": a0 + q / tau, "x": x}
+
+
+def _expm_frechet_kron(Y: np.ndarray) -> tuple[np.ndarray, str]:
+    """Kronecker matrix K with ``vec(L(Y, E)) = K vec(E)`` (column-major vec).
+
+    Uses the eigendecomposition ``Y = V diag(l) V^-1`` and the divided
+    differences ``(e^li - e^lj) / (li - lj)`` when ``V`` is well conditioned
+    (cost O(n^4) flops, a fraction of a millisecond for n = 12); otherwise
+    builds K column by column from ``scipy.linalg.expm_frechet``.
+    """
+    n = Y.shape[0]
+    lam, V = np.linalg.eig(Y)
+    condV = np.linalg.cond(V)
+    if np.isfinite(condV) and condV < 1e6:
+        Vi = np.linalg.inv(V)
+        d = lam[:, None] - lam[None, :]
+        e = np.exp(lam)
+        near = np.abs(d) < 1e-8 * np.maximum(1.0, np.abs(lam)[:, None])
+        safe = np.where(near, 1.0, d)
+        phi = np.where(near, np.exp(0.5 * (lam[:, None] + lam[None, :])),
+                       np.exp(lam[None, :]) * np.expm1(safe) / safe)
+        del e
+        # vec(V M V^-1) = (V^-T kron V) vec(M); vec(V^-1 E V) = (V^T kron V^-1) vec(E)
+        left = np.kron(Vi.T, V)
+        right = np.kron(V.T, Vi)
+        K = (left * phi.reshape(-1, order="F")[None, :]) @ right
+        return K.real, "eig"
+    K = np.empty((n * n, n * n))
+    E = np.zeros((n, n))
+    for k in range(n * n):
+        i, j = k % n, k // n
+        E[i, j] = 1.0
+        K[:, k] = _sla.expm_frechet(Y, E, compute_expm=False).reshape(-1, order="F")
+        E[i, j] = 0.0
+    return K, "frechet-columns"
+
+
+@dataclass(frozen=True, eq=False)
+class DelayFreeModel:
+    """The delay-free form of a :class:`LinearDelayModel` (paper eq. 20).
+
+    ``x~' = A x~ + B u + D w`` with ``A = A0 + expm(-tau A) A1`` and
+    ``x~(t) = x(t) + int_{t-tau}^t expm(A (t - tau - h)) A1 x(h) dh``.
+
+    Attributes
+    ----------
+    A : (n, n) ndarray
+        Solution of the matrix equation (1/s).
+    model : LinearDelayModel
+        The delay model it was built from.
+    residual : float
+        Relative residual ``||A - A0 - e^{-tau A} A1||_F / (||A0||_F + ||e^{-tau A} A1||_F)``.
+    residual_abs : float
+        The absolute residual (1/s).
+    iterations : int
+        Newton iterations (not counting the fixed-point start-up iterations).
+    method : str
+        How ``A`` was found, e.g. ``"newton(eig-kron) from fixed-point(3)"``.
+    residual_history : tuple of float
+        Relative residual after every iterate, start-up included.
+    start : str
+        Which start converged: ``"fixed-point"``, ``"A0+A1"``, ``"given"`` or ``"no-delay"``.
+    eigenvalue_check : (n,) ndarray
+        For each eigenvalue ``l`` of ``A`` (order of :attr:`eigenvalues`),
+        ``sigma_min(Delta(l)) / ||Delta(l)||_2`` with
+        ``Delta(s) = s I - A0 - A1 e^{-s tau}``: about 1e-16 when ``l`` is a
+        characteristic root, as it must be for any solution ``A``.
+    contraction : dict
+        :func:`fixed_point_contraction` of the model.
+
+    Examples
+    --------
+    >>> import auv_symbolic as auv
+    >>> paper = auv.LinearDelayModel(A0=[[-0.594, 1.0597], [-3.9403, -0.396]],
+    ...                              A1=[[0, 2], [2, 0]], B=[0, 3], tau=0.1)
+    >>> dfree = auv.delay_free(paper)
+    >>> dfree.residual < 1e-12, dfree.iterations <= 10
+    (True, True)
+    """
+
+    A: np.ndarray
+    model: LinearDelayModel
+    residual: float
+    residual_abs: float
+    iterations: int
+    method: str
+    residual_history: tuple[float, ...]
+    start: str
+    eigenvalue_check: np.ndarray
+    contraction: Mapping[str, Any]
+
+    # delegating properties: a DelayFreeModel reads like its LinearDelayModel
+    A0 = property(lambda self: self.model.A0, doc="Current-state matrix (1/s).")
+    A1 = property(lambda self: self.model.A1, doc="Delayed-state matrix (1/s).")
+    B = property(lambda self: self.model.B, doc="Input matrix.")
+    D = property(lambda self: self.model.D, doc="Disturbance matrix.")
+    C = property(lambda self: self.model.C, doc="Output matrix.")
+    tau = property(lambda self: self.model.tau, doc="State delay (s).")
+    state_names = property(lambda self: self.model.state_names, doc="State names.")
+    input_names = property(lambda self: self.model.input_names, doc="Input names.")
+    disturbance_names = property(lambda self: self.model.disturbance_names, doc="Disturbance names.")
+    output_names = property(lambda self: self.model.output_names, doc="Output names.")
+    n_states = property(lambda self: self.model.n_states, doc="Number of states.")
+    n_inputs = property(lambda self: self.model.n_inputs, doc="Number of inputs.")
+    n_disturbances = property(lambda self: self.model.n_disturbances, doc="Number of disturbances.")
+
+    @property
+    def eigenvalues(self) -> np.ndarray:
+        """Eigenvalues of ``A`` (1/s), sorted by real part, descending."""
+        return _sort_roots(np.linalg.eigvals(self.A))
+
+    def match_roots(self, roots: "CharacteristicRoots | None" = None, tol: float = 1e-8) -> np.ndarray:
+        """Which characteristic roots the eigenvalues of ``A`` are.
+
+        Parameters
+        ----------
+        roots : CharacteristicRoots, optional
+            Rightmost roots of the delay system; computed with
+            ``count = 2 n + 10`` when omitted.
+        tol : float
+            Relative distance (``|l - s| <= tol max(1, |s|)``) for a match.
+
+        Returns
+        -------
+        (n,) ndarray of int
+            For each entry of :attr:`eigenvalues`, its index in
+            ``roots.roots`` (0 = rightmost), or -1 when it is not among them
+            (it is then to the left of every listed root).
+        """
+        if roots is None:
+            roots = characteristic_roots(self.model, count=2 * self.n_states + 10)
+        return _match(self.eigenvalues, np.asarray(roots.roots), tol)
+
+    def initial_transformed_state(self, x0) -> np.ndarray:
+        """``x~(0)`` for the constant history ``x(t) = x0`` on ``[-tau, 0]``.
+
+        ``x~(0) = x0 + (int_0^tau expm(-A s) ds) A1 x0`` (eq. 19 at t = 0).
+        The paper's eq. (20) writes ``x~(0) = x(0)``, which holds only for a
+        zero history.
+
+        Parameters
+        ----------
+        x0 : (n,) array_like
+            Constant initial history (state units).
+
+        Returns
+        -------
+        (n,) ndarray
+        """
+        from ._arrays import as_vector
+
+        x0 = as_vector(x0, "x0", self.n_states)
+        return x0 + _integral_expm(-self.A, self.tau) @ (self.A1 @ x0)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain-Python dictionary of the result (JSON-ready with ``auv_symbolic.io.to_jsonable``)."""
+        return {
+            "A": self.A.tolist(), "residual": self.residual, "residual_abs": self.residual_abs,
+            "iterations": self.iterations, "method": self.method,
+            "residual_history": list(self.residual_history), "start": self.start,
+            "eigenvalues": self.eigenvalues, "eigenvalue_check": self.eigenvalue_check.tolist(),
+            "contraction": dict(self.contraction), "model": self.model.to_dict(),
+        }
+
+    def __repr__(self) -> str:
+        return (f"DelayFreeModel(n={self.n_states}, tau={self.tau:g} s, residual={self.residual:.1e}, "
+                f"iterations={self.iterations}, method={self.method!r})")
+
+
+def _integral_expm(M: np.ndarray, T: float) -> np.ndarray:
+    """``int_0^T expm(M s) ds`` from one block exponential (Van Loan)."""
+    n = M.shape[0]
+    big = np.zeros((2 * n, 2 * n))
+    big[:n, :n] = M
+    big[:n, n:] = np.eye(n)
+    return _sla.expm(big * T)[:n, n:]
+
+
+def _delta(s: complex, A0: np.ndarray, A1: np.ndarray, tau: float) -> np.ndarray:
+    return s * np.eye(A0.shape[0]) - A0 - A1 * np.exp(-s * tau)
+
+
+def _eig_check(lams: np.ndarray, A0, A1, tau) -> np.ndarray:
+    out = np.empty(len(lams))
+    for k, lam in enumerate(lams):
+        sv = np.linalg.svd(_delta(lam, A0, A1, tau), compute_uv=False)
+        out[k] = sv[-1] / max(sv[0], np.finfo(float).tiny)
+    return out
+
+
+def delay_free(
+    lin: LinearDelayModel,
+    *,
+    tau: float | None = None,
+    start: str | np.ndarray = "auto",
+    fixed_point_iterations: int = 3,
+    max_iterations: int = 20,
+    rtol: float = 1e-12,
+) -> DelayFreeModel:
+    """Solve ``A = A0 + expm(-tau A) A1`` by Newton's method (paper eq. 20).
+
+    Newton's method is applied to ``F(X) = X - A0 - expm(-tau X) A1`` with
+    the exact derivative ``F'(X)[E] = E + tau L(-tau X, E) A1``, where
+    ``L`` is the Frechet derivative of the matrix exponential, in Kronecker
+    form: ``vec(F'(X)[E]) = (I + tau (A1^T kron I) K(-tau X)) vec(E)``.
+    ``K`` comes from the eigendecomposition of ``-tau X`` (divided
+    differences of ``exp``) or, for a badly conditioned eigenbasis, column
+    by column from ``scipy.linalg.expm_frechet``. The residual is always
+    evaluated exactly, so an inexact ``K`` can only slow convergence.
+
+    Starts, in order (``start="auto"``): (1) ``fixed_point_iterations``
+    steps of the fixed point ``X <- A0 + expm(-tau X) A1`` from ``A0 + A1``
+    (it contracts under the condition of :func:`fixed_point_contraction`),
+    (2) ``A0 + A1`` itself. The first start that converges is returned.
+
+    Every solution ``A`` has eigenvalues that are characteristic roots of the
+    delay system: for a left eigenvector ``v^H A = l v^H``,
+    ``v^H expm(-tau A) = e^{-l tau} v^H``, so ``v^H (l I - A0 - A1 e^{-l tau}) = 0``.
+    The result records this check (:attr:`DelayFreeModel.eigenvalue_check`);
+    :meth:`DelayFreeModel.match_roots` says which roots they are. The
+    equation may have several solutions (several choices of n roots); the
+    starts above pick the one continuous in tau from ``A0 + A1``.
+
+    Parameters
+    ----------
+    lin : LinearDelayModel
+        The delay model (A0, A1, tau in s).
+    tau : float, optional
+        Override of ``lin.tau`` (s), > 0; the result's model carries it.
+    start : {"auto", "fixed-point", "A0+A1"} or (n, n) array_like
+        Starting point(s) of Newton's method.
+    fixed_point_iterations : int
+        Fixed-point steps before Newton in the ``"fixed-point"`` start.
+    max_iterations : int
+        Newton iterations per start.
+    rtol : float
+        Required relative residual (see :func:`delay_free_residual`).
+
+    Returns
+    -------
+    DelayFreeModel
+
+    Raises
+    ------
+    DelaySpecError
+        If ``tau`` is given and not finite and > 0.
+    DesignError
+        If no start converges; the message and ``.residual_history``
+        attribute hold the residuals of every attempt.
+
+    Examples
+    --------
+    >>> import auv_symbolic as auv
+    >>> paper = auv.LinearDelayModel(A0=[[-0.594, 1.0597], [-3.9403, -0.396]],
+    ...                              A1=[[0, 2], [2, 0]], B=[0, 3], tau=0.1)
+    >>> auv.delay_free(paper).A.round(4)
+    array([[-1.2815,  3.262 ],
+           [-2.0141,  0.0285]])
+    """
+    lin = _check_model(lin)
+    if tau is not None:
+        tau = _resolve_tau(lin, tau)
+        lin = lin.with_matrices(tau=tau)
+    tau = float(lin.tau)
+    A0, A1 = lin.A0, lin.A1
+    n = lin.n_states
+    contraction = fixed_point_contraction(A0, A1, tau)
+    if tau == 0.0 or not np.any(A1 != 0.0):
+        A = A0 + A1
+        absr, rel = delay_free_residual(A, A0, A1, tau)
+        lam = _sort_roots(np.linalg.eigvals(A))
+        return DelayFreeModel(readonly(A), lin, rel, absr, 0, "closed form (no delay)", (rel,), "no-delay",
+                              readonly(_eig_check(lam, A0, A1, tau)), contraction)
+
+    if isinstance(start, str):
+        if start == "auto":
+            starts = ["fixed-point", "A0+A1"]
+        elif start in ("fixed-point", "A0+A1"):
+            starts = [start]
+        else:
+            raise DesignError(f"unknown start {start!r}; use 'auto', 'fixed-point', 'A0+A1' or a matrix")
+    else:
+        starts = [as_matrix(start, "start", (n, n))]
+
+    eye = np.eye(n * n)
+    A1T_kron = np.kron(A1.T, np.eye(n))
+    attempts: dict[str, list[float]] = {}
+    for st in starts:
+        label = "given" if not isinstance(st, str) else st
+        history: list[float] = []
+        X = np.array(A0 + A1) if isinstance(st, str) else np.array(st)
+        prefix = ""
+        if label == "fixed-point":
+            for _ in range(int(fixed_point_iterations)):
+                X = A0 + _sla.expm(-tau * X) @ A1
+                history.append(delay_free_residual(X, A0, A1, tau)[1])
+            prefix = f" from fixed-point({int(fixed_point_iterations)})"
+        else:
+            prefix = f" from {label}"
+        kinds = set()
+        iterations = 0
+        E = _sla.expm(-tau * X)
+        F = X - A0 - E @ A1
+        scale = np.linalg.norm(A0) + np.linalg.norm(E @ A1)
+        rel = float(np.linalg.norm(F) / scale)
+        if not history or history[-1] != rel:
+            history.append(rel)
+        while rel > 0.1 * rtol and iterations < max_iterations and np.isfinite(rel):
+            K, kind = _expm_frechet_kron(-tau * X)
+            kinds.add(kind)
+            J = eye + tau * (A1T_kron @ K)
+            try:
+                step = np.linalg.solve(J, -F.reshape(-1, order="F")).reshape(n, n, order="F")
+            except np.linalg.LinAlgError:
+                break
+            X_new = X + step
+            E_new = _sla.expm(-tau * X_new)
+            F_new = X_new - A0 - E_new @ A1
+            rel_new = float(np.linalg.norm(F_new) / (np.linalg.norm(A0) + np.linalg.norm(E_new @ A1)))
+            iterations += 1
+            history.append(rel_new)
+            if not np.isfinite(rel_new):
+                break
+            stagnated = rel_new >= rel and rel_new <= rtol
+            X, E, F, rel = X_new, E_new, F_new, rel_new
+            if stagnated:
+                break
+        attempts[label] = history
+        if np.isfinite(rel) and rel <= rtol:
+            absr, rel = delay_free_residual(X, A0, A1, tau)
+            lam = _sort_roots(np.linalg.eigvals(X))
+            method = f"newton({'+'.join(sorted(kinds)) or 'none'}-kron){prefix}"
+            return DelayFreeModel(readonly(X), lin, rel, absr, iterations, method, tuple(history), label,
+                                  readonly(_eig_check(lam, A0, A1, tau)), contraction)
+    summary = "; ".join(f"start {k}: " + ", ".join(f"{r:.2e}" for r in v) for k, v in attempts.items())
+    err = DesignError(
+        f"A = A0 + expm(-tau A) A1 did not converge (tau = {tau:g} s, rtol = {rtol:g}); relative residuals: "
+        f"{summary}. The fixed point contracts only if tau*||A1||*exp(tau*||A0|| + 1) < 1 "
+        f"(here {contraction['x'] * math.e:.3g}); try a smaller tau or a start matrix.")
+    err.residual_history = attempts
+    raise err
+
+
+# ---------------------------------------------------------------------------
+# characteristic roots of det(s I - A0 - A1 e^{-s tau}) = 0
+# ---------------------------------------------------------------------------
+
+def _sort_roots(roots: np.ndarray) -> np.ndarray:
+    roots = np.asarray(roots, dtype=complex)
+    order = np.lexsort((-roots.imag, -np.round(roots.real, 12)))
+    return roots[order]
+
+
+def _match(values: np.ndarray, roots: np.ndarray, tol: float) -> np.ndarray:
+    out = np.full(len(values), -1, dtype=int)
+    used: set[int] = set()
+    for k, v in enumerate(values):
+        if len(roots) == 0:
+            break
+        dist = np.abs(roots - v)
+        for j in np.argsort(dist):
+            if dist[j] > tol * max(1.0, abs(roots[j])):
+                break
+            if int(j) not in used:
+                out[k] = int(j)
+                used.add(int(j))
+                break
+    return out
+
+
+def _cheb(N: int) -> tuple[np.ndarray, np.ndarray]:
+    """Chebyshev points ``x_j = cos(j pi / N)`` and differentiation matrix (Trefethen 2000)."""
+    x = np.cos(np.pi * np.arange(N + 1) / N)
+    c = np.ones(N + 1)
+    c[0] = c[-1] = 2.0
+    c *= (-1.0) ** np.arange(N + 1)
+    X = np.tile(x, (N + 1, 1)).T
+    dX = X - X.T
+    Dm = np.outer(c, 1.0 / c) / (dX + np.eye(N + 1))
+    Dm -= np.diag(Dm.sum(axis=1))
+    return x, Dm
+
+
+def generator_matrix(A0, A1, tau: float, n_nodes: int) -> np.ndarray:
+    """Chebyshev collocation of the infinitesimal generator (Breda, Maset, Vermiglio 2005).
+
+    The state space ``C([-tau, 0], R^n)`` is replaced by the values at the
+    ``N + 1`` Chebyshev points ``theta_j = tau (cos(j pi / N) - 1) / 2``
+    (``theta_0 = 0``, ``theta_N = -tau``). On ``theta_1..theta_N`` the
+    generator acts as ``d/dtheta`` (the scaled Chebyshev differentiation
+    matrix); at ``theta_0`` the domain condition gives the DDE itself,
+    ``A0 u(0) + A1 u(-tau)``. The eigenvalues of the resulting
+    ``n (N + 1)`` square matrix converge spectrally to the rightmost
+    characteristic roots, as in DDE-BIFTOOL's ``mxorder``/``psd`` method.
+
+    Parameters
+    ----------
+    A0, A1 : (n, n) array_like
+        Model matrices (1/s).
+    tau : float
+        Delay (s), > 0.
+    n_nodes : int
+        ``N``, the polynomial degree (``N + 1`` nodes).
+
+    Returns
+    -------
+    (n (N + 1), n (N + 1)) ndarray
+
+    Examples
+    --------
+    >>> generator_matrix([[-1.0]], [[0.5]], 1.0, 4).shape
+    (5, 5)
+    """
+    A0 = np.asarray(A0, dtype=float)
+    A1 = np.asarray(A1, dtype=float)
+    n = A0.shape[0]
+    N = int(n_nodes)
+    _, Dm = _cheb(N)
+    Dm = Dm * (2.0 / tau)
+    M = np.zeros((n * (N + 1), n * (N + 1)))
+    M[:n, :n] = A0
+    M[:n, n * N:] = A1
+    M[n:, :] = np.kron(Dm[1:, :], np.eye(n))
+    return M
+
+
+def _newton_root(s: complex, A0, A1, tau, tol=1e-14, max_iter=30) -> tuple[complex, bool]:
+    """Newton on ``det Delta(s) = 0`` with ``(det)'/det = tr(Delta^-1 Delta')``."""
+    n = A0.shape[0]
+    eye = np.eye(n)
+    for _ in range(max_iter):
+        e = np.exp(-s * tau)
+        Dl = s * eye - A0 - A1 * e
+        Dp = eye + tau * A1 * e
+        try:
+            tr = np.trace(np.linalg.solve(Dl, Dp))
+        except np.linalg.LinAlgError:
+            return s, True  # Delta(s) exactly singular: s is a root
+        if tr == 0 or not np.isfinite(tr):
+            return s, False
+        step = 1.0 / tr
+        s = s - step
+        if abs(step) <= tol * max(1.0, abs(s)):
+            return s, True
+    return s, False
+
+
+@dataclass(frozen=True, eq=False)
+class CharacteristicRoots:
+    """Rightmost roots of ``det(s I - A0 - A1 e^{-s tau}) = 0``.
+
+    Array-like: ``np.asarray(roots)``, ``len(roots)``, ``roots[0]`` (the
+    rightmost) all work on :attr:`roots`.
+
+    Attributes
+    ----------
+    roots : (k,) complex ndarray
+        Roots (1/s), sorted by real part, descending (ties: positive
+        imaginary part first).
+    residuals : (k,) ndarray
+        ``sigma_min(Delta(s)) / ||Delta(s)||_2`` at each root (about 1e-16).
+    refined : (k,) bool ndarray
+        Whether Newton's refinement on the exact equation converged (always
+        True: unconverged eigenvalues of the discretisation are dropped and the
+        discretisation is refined instead).
+    tau : float
+        Delay (s).
+    n_nodes : int
+        Degree N of the Chebyshev discretisation (0: no delay, exact eig).
+    method : str
+        ``"chebyshev-generator+newton"`` or ``"eig"`` (no delay).
+
+    Examples
+    --------
+    >>> import auv_symbolic as auv
+    >>> lin = auv.LinearDelayModel(A0=[[-1.0]], A1=[[0.5]], B=[[1.0]], tau=1.0)
+    >>> r = auv.characteristic_roots(lin, count=3)
+    >>> r.stable
+    True
+    """
+
+    roots: np.ndarray
+    residuals: np.ndarray
+    refined: np.ndarray
+    tau: float
+    n_nodes: int
+    method: str
+
+    @property
+    def spectral_abscissa(self) -> float:
+        """Largest real part (1/s); the delay system is exponentially stable iff it is < 0."""
+        return float(self.roots.real.max()) if len(self.roots) else float("-inf")
+
+    @property
+    def stable(self) -> bool:
+        """True when every root has a negative real part (the rightmost roots decide)."""
+        return self.spectral_abscissa < 0.0
+
+    def __array__(self, dtype=None, copy=None):
+        return np.asarray(self.roots, dtype=dtype)
+
+    def __len__(self) -> int:
+        return len(self.roots)
+
+    def __getitem__(self, item):
+        return self.roots[item]
+
+    def __iter__(self):
+        return iter(self.roots)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain-Python dictionary (complex roots as ``{"re", "im"}`` after ``to_jsonable``)."""
+        return {"roots": self.roots, "residuals": self.residuals.tolist(), "refined": self.refined.tolist(),
+                "tau": self.tau, "n_nodes": self.n_nodes, "method": self.method,
+                "stable": self.stable, "spectral_abscissa": self.spectral_abscissa}
+
+    def __repr__(self) -> str:
+        return (f"CharacteristicRoots(k={len(self.roots)}, spectral_abscissa={self.spectral_abscissa:.6g}, "
+                f"stable={self.stable}, n_nodes={self.n_nodes})")
+
+
+def characteristic_roots(lin, count: int = 10, *, n_nodes: int | None = None,
+                         tau: float | None = None) -> CharacteristicRoots:
+    """Rightmost roots of the delay system's characteristic equation.
+
+    ``det(s I - A0 - A1 e^{-s tau}) = 0``: eigenvalues of the Chebyshev
+    collocation of the infinitesimal generator (:func:`generator_matrix`),
+    each refined by Newton's method on the exact equation; duplicates
+    (two approximations converging to one root) are merged.
+
+    Parameters
+    ----------
+    lin : LinearDelayModel or DelayFreeModel
+        The delay model (A0, A1 in 1/s, tau in s).
+    count : int
+        How many rightmost roots to return (complex pairs count twice). A
+        delay-free model (``tau = 0`` or ``A1 = 0``) has only ``n``.
+    n_nodes : int, optional
+        Chebyshev degree N. Default ``max(24, 2 * count)``, capped so that
+        the generator stays below 1200 rows; doubling it should not move
+        the rightmost roots (it does not, after Newton refinement).
+    tau : float, optional
+        Override of the model's delay (s), > 0.
+
+    Returns
+    -------
+    CharacteristicRoots
+
+    Raises
+    ------
+    DelaySpecError
+        For a given ``tau`` that is not finite and > 0.
+
+    Examples
+    --------
+    >>> import auv_symbolic as auv
+    >>> paper = auv.LinearDelayModel(A0=[[-0.594, 1.0597], [-3.9403, -0.396]],
+    ...                              A1=[[0, 2], [2, 0]], B=[0, 3], tau=0.1)
+    >>> r = auv.characteristic_roots(paper, count=4)
+    >>> r.roots[:2].round(4)
+    array([-0.6265+2.4781j, -0.6265-2.4781j])
+    """
+    if isinstance(lin, DelayFreeModel):
+        lin = lin.model
+    lin = _check_model(lin)
+    tau = _resolve_tau(lin, tau)
+    count = int(count)
+    if count < 1:
+        raise ShapeError(f"count must be a positive integer, got {count}")
+    A0, A1 = lin.A0, lin.A1
+    n = lin.n_states
+    if tau == 0.0 or not np.any(A1 != 0.0):
+        r = _sort_roots(np.linalg.eigvals(A0 + A1))[:count]
+        return CharacteristicRoots(readonly_c(r), readonly(_eig_check(r, A0, A1, tau)),
+                                   _ro(np.ones(len(r), bool)), tau, 0, "eig")
+    if n_nodes is None:
+        n_nodes = max(24, 2 * count)
+        n_nodes = min(n_nodes, max(8, 1200 // n - 1))
+    N = int(n_nodes)
+    if N < 2:
+        raise ShapeError(f"n_nodes must be >= 2, got {N}")
+    while True:
+        roots = _refined_generator_roots(A0, A1, tau, N, count)
+        # too few converged roots: the rightmost part of the spectrum is not
+        # resolved yet, so refine the discretisation (up to 2000 rows)
+        if len(roots) >= count or n * (2 * N + 1) > 2000:
+            break
+        N *= 2
+    roots = roots[:count]
+    ok = np.ones(len(roots), dtype=bool)
+    return CharacteristicRoots(readonly_c(roots), readonly(_eig_check(roots, A0, A1, tau)), _ro(ok),
+                               tau, N, "chebyshev-generator+newton")
+
+
+def _refined_generator_roots(A0, A1, tau, N, count) -> np.ndarray:
+    """Converged, de-duplicated Newton refinements of the generator's rightmost eigenvalues."""
+    approx = _sort_roots(np.linalg.eigvals(generator_matrix(A0, A1, tau, N)))
+    # refine more candidates than asked for: the discretisation may order near-ties differently
+    cand = approx[: min(len(approx), 2 * count + 4)]
+    roots: list[complex] = []
+    for s0 in cand:
+        s, conv = _newton_root(complex(s0), A0, A1, tau)
+        # a spurious eigenvalue of the discretisation does not converge, or
+        # converges far away: drop it rather than report it as a root
+        if not conv or abs(s - s0) > 0.5 * max(1.0, abs(s0)):
+            continue
+        if abs(s.imag) <= 1e-12 * max(1.0, abs(s)):
+            s = complex(s.real, 0.0)
+        if all(abs(s - r) > 1e-9 * max(1.0, abs(s)) for r in roots):
+            roots.append(s)
+    return _sort_roots(np.array(roots, dtype=complex))
+
+
+def scalar_roots_lambertw(a: float, b: float, tau: float, branches=range(-3, 4)) -> np.ndarray:
+    """Roots of ``s = a + b e^{-s tau}`` (scalar DDE) in closed form.
+
+    ``s = a + W_k(b tau e^{-a tau}) / tau`` over the Lambert-W branches
+    ``k``; the principal branch ``k = 0`` gives the rightmost root for
+    ``b tau e^{-a tau} >= -1/e`` (Shinozaki and Mori 2006).
+
+    Parameters
+    ----------
+    a, b : float
+        Coefficients (1/s) of ``x' = a x + b x(t - tau)``.
+    tau : float
+        Delay (s), > 0.
+    branches : iterable of int
+        Lambert-W branches to evaluate.
+
+    Returns
+    -------
+    complex ndarray, sorted by real part, descending.
+
+    Examples
+    --------
+    >>> scalar_roots_lambertw(-1.0, 0.5, 1.0, branches=[0]).real.round(6)
+    array([-0.680917])
+    """
+    z = b * tau * math.exp(-a * tau)
+    return _sort_roots(np.array([a + complex(_lambertw(z, k)) / tau for k in branches]))
+
+
+def readonly_c(arr) -> np.ndarray:
+    """A read-only complex copy."""
+    out = np.array(arr, dtype=complex, copy=True)
+    out.setflags(write=False)
+    return out
+
+
+def _ro(arr) -> np.ndarray:
+    out = np.array(arr, copy=True)
+    out.setflags(write=False)
+    return out
