@@ -1,0 +1,587 @@
+"""Exact linearisation about a trim trajectory, for one point or ten thousand.
+
+For the model ``x' = f(x, x_tau, u, w)`` (CONTRACTS.md) the linear delay model
+about an operating point ``op`` is::
+
+    dx'(t) = A0 dx(t) + A1 dx(t - tau) + B du(t) + D dw(t),    y = C dx
+
+with ``A0 = df/dx``, ``A1 = df/dx_tau``, ``B = df/du``, ``D = df/dw`` evaluated
+on the trim trajectory at t = 0: ``x = op.x``, ``x_tau = op.x - tau op.xdot``
+(the delayed state lies on the trajectory too), ``u = op.u``, ``w = op.w``.
+The Jacobians are CasADi's exact (algorithmic) derivatives, built once per
+model as one Function returning only the structural nonzeros of
+``[A0 A1 B D]``; a batch of points is one ``Function.map`` call (threaded)
+evaluated through a CasADi ``FunctionBuffer`` straight into numpy memory.
+
+Deviation coordinates: ``dx(t) = x(t) - x*(t)`` with ``x*(t)`` the trim
+trajectory (``op.reference_state(t)``; for x_n, y_e in a turn the circle of
+:func:`auv_symbolic.trim.reference_trajectory`), ``du = u - op.u``,
+``dw = w - op.w``. Nothing in ``f`` depends on x_n or y_e (their columns are
+structurally zero), so only their rows need care: in a steady turn the rows
+``x_n_dot, y_e_dot`` rotate with ``psi*(t)``, i.e. in NED deviation
+coordinates the exact first-order model is time-varying in those two rows,
+``[A0]_xy(t) = Rz(psi_dot t) [A0]_xy(0)``, and the matrices returned describe
+t = 0. With ``position_frame="path"`` the horizontal deviation is instead
+``e(t) = Rz(psi_dot t)^T (p(t) - p*(t))`` (the frame turning with the
+trajectory), whose dynamics ``e' = [A0]_xy(0) dx - psi_dot S e``
+(``S = [[0, -1], [1, 0]]``) are exactly time-invariant; ``A0[x_n, y_e] =
+psi_dot`` and ``A0[y_e, x_n] = -psi_dot`` are then the only position columns
+that are not zero. Straight-level and dive trims are time-invariant in both
+frames (they coincide).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import threading
+from concurrent.futures import Executor
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Mapping, Sequence
+
+import casadi as ca
+import numpy as np
+
+from ._arrays import readonly
+from ._model_cache import cached, sx_function
+from ._names import indices_of
+from .delay import LinearDelayModel
+from .errors import LinearisationError, ModelFileError, NameSelectionError, ShapeError
+from .operating_point import OperatingPoint
+
+__all__ = [
+    "linearise", "linearise_many", "linearise_arrays", "jacobian_sparsity", "JacobianBatch",
+    "save_linear_model", "load_linear_model",
+]
+
+#: points per mapped CasADi call in a batch
+DEFAULT_MAP_CHUNK = 1024
+
+
+# --------------------------------------------------------------------------
+# the Jacobian Function (built once per model)
+# --------------------------------------------------------------------------
+@dataclass(frozen=True)
+class _JacobianKernel:
+    """The nonzeros of ``[A0 A1 B D]`` as a CasADi Function, and where they go."""
+
+    fn: ca.Function            # (x, x_tau, u, w) -> nz (nnz,)
+    rows: np.ndarray           # row of each nonzero in [A0 A1 B D]
+    cols: np.ndarray           # column of each nonzero
+    n_x: int
+    n_u: int
+    n_w: int
+    serialized: str = field(repr=False)
+    maps: dict = field(default_factory=dict, repr=False, compare=False)
+
+    def mapped(self, chunk: int) -> tuple[ca.Function, Any, Any]:
+        """``fn.map(chunk, "thread")`` and its buffer, built once per chunk size and thread.
+
+        A FunctionBuffer holds its own work memory, so each Python thread (a
+        Dask worker thread, say) gets its own; the map itself is shared.
+        """
+        key = (chunk, threading.get_ident())
+        entry = self.maps.get(key)
+        if entry is None:
+            threads = max(1, min(os.cpu_count() or 1, 8))
+            fmap = self.maps.get(chunk)
+            if fmap is None:
+                fmap = self.maps.setdefault(chunk, self.fn.map(chunk, "thread", threads))
+            buf, trigger = fmap.buffer()
+            entry = (fmap, buf, trigger)
+            self.maps[key] = entry
+        return entry
+
+
+def _build_kernel(model) -> _JacobianKernel:
+    f = sx_function(model)
+    nx, nu, nw = f.size1_in(0), f.size1_in(2), f.size1_in(3)
+    x = ca.SX.sym("x", nx)
+    xt = ca.SX.sym("x_tau", nx)
+    u = ca.SX.sym("u", nu)
+    w = ca.SX.sym("w", nw)
+    xdot = f(x, xt, u, w)
+    J = ca.jacobian(xdot, ca.vertcat(x, xt, u, w))
+    sp = J.sparsity()
+    rows, cols = (np.asarray(v, dtype=np.intp) for v in sp.get_triplet())
+    nz = ca.vertcat(*J.nonzeros()) if sp.nnz() else ca.SX(0, 1)
+    fn = ca.Function("linearisation_nz", [x, xt, u, w], [nz], ["x", "x_tau", "u", "w"], ["nz"])
+    return _JacobianKernel(fn=fn, rows=rows, cols=cols, n_x=nx, n_u=nu, n_w=nw, serialized=fn.serialize())
+
+
+def _kernel(model) -> _JacobianKernel:
+    return cached(model, "jacobian_kernel", lambda: _build_kernel(model))
+
+
+def jacobian_sparsity(model) -> dict[str, np.ndarray]:
+    """Structural nonzeros of A0, A1, B and D (``casadi.jacobian_sparsity``).
+
+    Returns
+    -------
+    dict with boolean arrays ``A0`` (n, n), ``A1`` (n, n), ``B`` (n, p), ``D`` (n, m):
+    True where the entry can be nonzero at some point, False where it is an
+    exact zero for every state, input and disturbance.
+    """
+    def build():
+        f = sx_function(model)
+        args = [ca.SX.sym(f.name_in(i), f.size1_in(i)) for i in range(4)]
+        xdot = f(*args)
+        out = {}
+        for key, arg in zip(("A0", "A1", "B", "D"), args):
+            sp = ca.jacobian_sparsity(xdot, arg)
+            dense = np.zeros(sp.shape, dtype=bool)
+            r, c = sp.get_triplet()
+            dense[np.asarray(r, dtype=int), np.asarray(c, dtype=int)] = True
+            dense.setflags(write=False)
+            out[key] = dense
+        return out
+    return dict(cached(model, "jacobian_sparsity", build))
+
+
+# --------------------------------------------------------------------------
+# batch evaluation (serial, threaded map, or across an Executor)
+# --------------------------------------------------------------------------
+def _eval_block(kernel: _JacobianKernel, X, XT, U, W, chunk: int, progress=None) -> np.ndarray:
+    """Nonzeros for N points, (N, nnz), via the mapped Function and its buffer."""
+    N = X.shape[0]
+    nnz = kernel.rows.size
+    out = np.empty((N, nnz))
+    if N == 0 or nnz == 0:
+        return out
+    if N < chunk:  # a power of two >= N keeps the number of distinct maps small
+        chunk = max(16, 1 << (N - 1).bit_length())
+    fmap, buf, trigger = kernel.mapped(chunk)
+    full = (N // chunk) * chunk
+    pads = []
+    if full < N:  # last partial chunk: pad by repeating the final point
+        pad = chunk - (N - full)
+        pads = [np.ascontiguousarray(np.vstack([A[full:], np.repeat(A[-1:], pad, axis=0)]))
+                for A in (X, XT, U, W)]
+    res = np.empty((chunk, nnz))
+    for start in range(0, N, chunk):
+        if start < full:
+            blocks = [A[start:start + chunk] for A in (X, XT, U, W)]
+        else:
+            blocks = pads
+        for i, B in enumerate(blocks):
+            buf.set_arg(i, memoryview(B))
+        buf.set_res(0, memoryview(res))
+        trigger()
+        stop = min(start + chunk, N)
+        out[start:stop] = res[:stop - start]
+        if progress is not None:
+            progress.update(stop - start)
+    return out
+
+
+_WORKER_KERNELS: dict[int, _JacobianKernel] = {}
+
+
+def _worker_eval(serialized: str, rows, cols, sizes, X, XT, U, W, chunk: int) -> np.ndarray:
+    """Executed in a worker: deserialize the Function once per process, evaluate a chunk."""
+    key = hash(serialized)
+    kernel = _WORKER_KERNELS.get(key)
+    if kernel is None:
+        fn = ca.Function.deserialize(serialized)
+        kernel = _JacobianKernel(fn=fn, rows=np.asarray(rows), cols=np.asarray(cols), n_x=sizes[0],
+                                 n_u=sizes[1], n_w=sizes[2], serialized=serialized)
+        if len(_WORKER_KERNELS) > 4:
+            _WORKER_KERNELS.clear()
+        _WORKER_KERNELS[key] = kernel
+    return _eval_block(kernel, X, XT, U, W, chunk)
+
+
+def _as_points(values, name: str, N: int, size: int) -> np.ndarray:
+    arr = np.asarray(values, dtype=float)
+    if arr.ndim == 1 and arr.size == size:
+        arr = np.broadcast_to(arr, (N, size))
+    if arr.shape != (N, size):
+        raise ShapeError(f"{name} must have shape ({N}, {size}) (one row per point), got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        k = int(np.argwhere(~np.isfinite(arr))[0][0])
+        raise LinearisationError(f"{name} holds NaN or inf at point {k}: {arr[k]}")
+    return np.ascontiguousarray(arr, dtype=float)
+
+
+@dataclass(frozen=True, eq=False)
+class JacobianBatch:
+    """Jacobians at N points, stacked along the first axis.
+
+    Attributes
+    ----------
+    A0, A1 : (N, n, n) ndarray
+    B : (N, n, p) ndarray
+    D : (N, n, m) ndarray
+    state_names, input_names, disturbance_names : tuple of str
+    """
+
+    A0: np.ndarray
+    A1: np.ndarray
+    B: np.ndarray
+    D: np.ndarray
+    state_names: tuple[str, ...]
+    input_names: tuple[str, ...]
+    disturbance_names: tuple[str, ...]
+
+    def __len__(self) -> int:
+        return self.A0.shape[0]
+
+
+def linearise_arrays(model, x, u, w=None, x_tau=None, *, executor: Executor | None = None,
+                     chunk_size: int | None = None, progress: bool | None = None) -> JacobianBatch:
+    """Exact Jacobians at N points given as arrays, in one vectorised call.
+
+    Parameters
+    ----------
+    model : VehicleModel
+    x : (N, n) array_like
+        States (SI, rad).
+    u : (N, p) array_like
+        Inputs (rad, rpm).
+    w : (N, m) array_like, optional
+        Disturbances; zeros by default. A single row is broadcast.
+    x_tau : (N, n) array_like, optional
+        Delayed states; ``x`` by default.
+    executor : concurrent.futures.Executor, optional
+        Splits the points into chunks evaluated by the executor's workers
+        (``ProcessPoolExecutor``, or ``dask.distributed.Client.get_executor()``).
+        Workers receive the serialized CasADi Function and rebuild it once.
+    chunk_size : int, optional
+        Points per executor task (default: N / (2 * workers)).
+    progress : bool, optional
+        tqdm progress bar; by default shown for N >= 20000.
+
+    Returns
+    -------
+    JacobianBatch
+        Bit-identical with or without an executor.
+    """
+    kernel = _kernel(model)
+    X = np.asarray(x, dtype=float)
+    if X.ndim != 2 or X.shape[1] != kernel.n_x:
+        raise ShapeError(f"x must have shape (N, {kernel.n_x}), got {X.shape}")
+    N = X.shape[0]
+    X = _as_points(X, "x", N, kernel.n_x)
+    U = _as_points(u, "u", N, kernel.n_u)
+    W = _as_points(np.zeros(kernel.n_w) if w is None else w, "w", N, kernel.n_w)
+    XT = X if x_tau is None else _as_points(x_tau, "x_tau", N, kernel.n_x)
+    show = (N >= 20000) if progress is None else bool(progress)
+    bar = None
+    if show:
+        from tqdm.auto import tqdm
+        bar = tqdm(total=N, desc="linearise", unit="pt")
+    try:
+        if executor is None:
+            nzs = _eval_block(kernel, X, XT, U, W, DEFAULT_MAP_CHUNK, bar)
+        else:
+            workers = int(getattr(executor, "_max_workers", 0) or 2)
+            size = int(chunk_size) if chunk_size else max(1, math.ceil(N / (2 * workers)))
+            futures = []
+            for start in range(0, N, size):
+                sl = slice(start, min(start + size, N))
+                futures.append((sl, executor.submit(
+                    _worker_eval, kernel.serialized, kernel.rows, kernel.cols,
+                    (kernel.n_x, kernel.n_u, kernel.n_w), X[sl], XT[sl], U[sl], W[sl], DEFAULT_MAP_CHUNK)))
+            nzs = np.empty((N, kernel.rows.size))
+            for sl, fut in futures:
+                nzs[sl] = fut.result()
+                if bar is not None:
+                    bar.update(sl.stop - sl.start)
+    finally:
+        if bar is not None:
+            bar.close()
+    nx, nu, nw = kernel.n_x, kernel.n_u, kernel.n_w
+    ncol = 2 * nx + nu + nw
+    full = np.zeros((N, nx * ncol))
+    full[:, kernel.rows * ncol + kernel.cols] = nzs  # flat scatter: 10x faster than 3-D fancy indexing
+    full = full.reshape(N, nx, ncol)
+    A0 = full[:, :, :nx]
+    A1 = full[:, :, nx:2 * nx]
+    B = full[:, :, 2 * nx:2 * nx + nu]
+    D = full[:, :, 2 * nx + nu:]
+    return JacobianBatch(A0=A0, A1=A1, B=B, D=D, state_names=tuple(model.state_names),
+                         input_names=tuple(model.input_names),
+                         disturbance_names=tuple(model.disturbance_names))
+
+
+# --------------------------------------------------------------------------
+# operating points -> LinearDelayModel
+# --------------------------------------------------------------------------
+def _check_op(model, op) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    for attr in ("x", "u", "w"):
+        if not hasattr(op, attr):
+            raise LinearisationError(f"linearise needs an OperatingPoint (from trim), got {type(op).__name__}")
+    model_id = str(getattr(model, "model_id", ""))
+    op_id = str(getattr(op, "model_id", ""))
+    if op_id != model_id:
+        raise LinearisationError(
+            f"the operating point belongs to model {op_id!r}, not to {model_id!r}; trim this model "
+            "(same vehicle parameters and delay) and linearise at that point.")
+    nx, nu, nw = len(model.state_names), int(model.n_inputs), int(model.n_disturbances)
+    parts = []
+    for attr, size in (("x", nx), ("u", nu), ("w", nw), ("xdot", nx)):
+        value = getattr(op, attr, None)
+        if value is None and attr == "xdot":
+            value = np.zeros(nx)
+        arr = np.asarray(value, dtype=float).reshape(-1)
+        if arr.size != size:
+            raise LinearisationError(f"operating point {attr} has {arr.size} entries, the model needs {size}")
+        if not np.all(np.isfinite(arr)):
+            raise LinearisationError(f"operating point {attr} holds NaN or inf: {arr}; "
+                                     "trim again (trim never returns such a point).")
+        parts.append(arr)
+    return tuple(parts)
+
+
+def _output_matrix(model, outputs) -> tuple[np.ndarray | None, list[str] | None]:
+    names = tuple(model.state_names)
+    if outputs is None:
+        return None, None
+    if isinstance(outputs, str):
+        outputs = [outputs]
+    outputs = list(outputs)
+    idx = indices_of(outputs, names, "state (output)")
+    C = np.zeros((len(idx), len(names)))
+    C[np.arange(len(idx)), idx] = 1.0
+    return C, [names[k] for k in idx]
+
+
+def _path_frame(A0: np.ndarray, names: Sequence[str], psi_rate: float) -> np.ndarray:
+    if psi_rate == 0.0:
+        return A0
+    A0 = np.array(A0)
+    ix, iy = names.index("x_n"), names.index("y_e")
+    A0[..., ix, iy] += psi_rate
+    A0[..., iy, ix] -= psi_rate
+    return A0
+
+
+def _model_info(model, op, position_frame: str) -> dict[str, Any]:
+    op_dict = op.to_dict() if hasattr(op, "to_dict") else {}
+    return {
+        "vehicle": str(getattr(model, "name", "")),
+        "model_id": str(getattr(model, "model_id", "")),
+        "tau": float(getattr(model, "tau", 0.0) or 0.0),
+        "position_frame": position_frame,
+        "coordinates": "deviation from the trim trajectory x*(t) at t = 0: dx = x - x*(t), "
+                       "du = u - u*, dw = w - w*",
+        "operating_point": op_dict,
+    }
+
+
+def _to_models(model, batch: JacobianBatch, ops, outputs, position_frame) -> list[LinearDelayModel]:
+    C, out_names = _output_matrix(model, outputs)
+    names = list(model.state_names)
+    tau = float(getattr(model, "tau", 0.0) or 0.0)
+    result = []
+    ipsi = names.index("psi") if "psi" in names else None
+    for k, op in enumerate(ops):
+        A0 = batch.A0[k]
+        if position_frame == "path" and ipsi is not None:
+            A0 = _path_frame(A0, names, float(np.asarray(op.xdot)[ipsi]))
+        result.append(LinearDelayModel(
+            A0=A0, A1=batch.A1[k], B=batch.B[k], D=batch.D[k], C=C, tau=tau,
+            state_names=batch.state_names, input_names=batch.input_names,
+            disturbance_names=batch.disturbance_names, output_names=out_names,
+            info=_model_info(model, op, position_frame)))
+    return result
+
+
+def _check_frame(position_frame: str) -> None:
+    if position_frame not in ("ned", "path"):
+        raise LinearisationError(f"position_frame must be 'ned' or 'path', got {position_frame!r}")
+
+
+def linearise(model, op: OperatingPoint, outputs: Sequence[str] | None = None, *,
+              position_frame: str = "ned") -> LinearDelayModel:
+    """Exact linear delay model of ``model`` about the trim trajectory ``op``.
+
+    Parameters
+    ----------
+    model : VehicleModel
+    op : OperatingPoint
+        From :func:`auv_symbolic.trim` on this very model (``op.model_id``
+        must equal ``model.model_id``).
+    outputs : sequence of str, optional
+        State names measured (rows of C); all states by default (C = I).
+    position_frame : {"ned", "path"}
+        Coordinates of the horizontal position deviation; see the module
+        docstring. Only a turn makes them differ.
+
+    Returns
+    -------
+    LinearDelayModel
+        A0 = df/dx (1/s), A1 = df/dx_tau, B = df/du, D = df/dw, C, tau =
+        model.tau; names on every axis; ``info["operating_point"]`` holds the
+        operating point.
+
+    Raises
+    ------
+    LinearisationError
+        An operating point of another model, or NaN/inf in it.
+    NameSelectionError
+        An unknown output name.
+
+    Examples
+    --------
+    >>> op = auv.trim(model, auv.StraightLevel(speed=1.5))          # doctest: +SKIP
+    >>> lin = auv.linearise(model, op)                            # doctest: +SKIP
+    >>> heave_pitch = lin.select(states=["w", "q", "z_d", "theta"], inputs=["delta_s"])  # doctest: +SKIP
+    """
+    _check_frame(position_frame)
+    x, u, w, xdot = _check_op(model, op)
+    kernel = _kernel(model)
+    tau = float(getattr(model, "tau", 0.0) or 0.0)
+    x_tau = x - tau * xdot if tau > 0.0 else x
+    nz = np.asarray(kernel.fn(x, x_tau, u, w), dtype=float).reshape(-1)
+    nx, nu, nw = kernel.n_x, kernel.n_u, kernel.n_w
+    full = np.zeros((nx, 2 * nx + nu + nw))
+    full[kernel.rows, kernel.cols] = nz
+    batch = JacobianBatch(A0=full[None, :, :nx], A1=full[None, :, nx:2 * nx],
+                          B=full[None, :, 2 * nx:2 * nx + nu], D=full[None, :, 2 * nx + nu:],
+                          state_names=tuple(model.state_names), input_names=tuple(model.input_names),
+                          disturbance_names=tuple(model.disturbance_names))
+    return _to_models(model, batch, [op], outputs, position_frame)[0]
+
+
+def linearise_many(model, ops: Sequence[OperatingPoint], executor: Executor | None = None, *,
+                   outputs: Sequence[str] | None = None, position_frame: str = "ned",
+                   chunk_size: int | None = None, progress: bool | None = None) -> list[LinearDelayModel]:
+    """``linearise`` at many operating points in one vectorised CasADi call.
+
+    Parameters
+    ----------
+    model : VehicleModel
+    ops : sequence of OperatingPoint
+    executor : concurrent.futures.Executor, optional
+        Any executor: ``ProcessPoolExecutor`` on one machine, or
+        ``dask.distributed.Client(...).get_executor()`` on a cluster. The
+        points are split into chunks; each worker deserializes the CasADi
+        Jacobian Function (``Function.serialize``) once. The matrices are
+        bit-identical to the serial call.
+    outputs, position_frame
+        As in :func:`linearise`.
+    chunk_size : int, optional
+        Points per executor task.
+    progress : bool, optional
+        tqdm progress bar (default: only for >= 20000 points).
+
+    Returns
+    -------
+    list of LinearDelayModel, in the order of ``ops``.
+
+    Examples
+    --------
+    >>> ops = [auv.trim(model, auv.StraightLevel(s)) for s in (0.5, 1.0, 1.5)]   # doctest: +SKIP
+    >>> lins = auv.linearise_many(model, ops)                                       # doctest: +SKIP
+    """
+    _check_frame(position_frame)
+    ops = list(ops)
+    checked = [_check_op(model, op) for op in ops]
+    nx = len(model.state_names)
+    if not ops:
+        return []
+    X = np.array([c[0] for c in checked])
+    U = np.array([c[1] for c in checked])
+    W = np.array([c[2] for c in checked])
+    tau = float(getattr(model, "tau", 0.0) or 0.0)
+    XT = X - tau * np.array([c[3] for c in checked]) if tau > 0.0 else X
+    batch = linearise_arrays(model, X.reshape(-1, nx), U, W, XT, executor=executor,
+                             chunk_size=chunk_size, progress=progress)
+    return _to_models(model, batch, ops, outputs, position_frame)
+
+
+# --------------------------------------------------------------------------
+# exports with round trip: .npz, .json, .mat
+# --------------------------------------------------------------------------
+_NAME_KEYS = ("state_names", "input_names", "disturbance_names", "output_names")
+_MAT_KEYS = ("A0", "A1", "B", "D", "C")
+
+
+def save_linear_model(lin: LinearDelayModel, path: str | os.PathLike) -> Path:
+    """Write ``lin`` atomically; the format follows the suffix (.npz, .json, .mat).
+
+    Every format holds the five matrices, tau, the four name lists and the
+    ``info`` mapping (as JSON text in .npz and .mat), and loads back with
+    :func:`load_linear_model` to an equal model (matrices bit for bit).
+    """
+    import io as _io
+    import json
+
+    from .io import atomic_save_npz, atomic_write_bytes, atomic_write_json, to_jsonable
+
+    path = Path(path)
+    suffix = path.suffix.lower()
+    data = lin.to_dict()
+    info_json = json.dumps(to_jsonable(data["info"]))
+    if suffix == ".json":
+        return atomic_write_json(path, data)
+    if suffix == ".npz":
+        arrays = {k: getattr(lin, k) for k in _MAT_KEYS}
+        arrays.update({k: np.array(list(getattr(lin, k)), dtype=str) for k in _NAME_KEYS})
+        return atomic_save_npz(path, tau=np.float64(lin.tau), info_json=np.array(info_json), **arrays)
+    if suffix == ".mat":
+        import scipy.io
+
+        mdict = {k: np.asarray(getattr(lin, k)) for k in _MAT_KEYS}
+        for k in _NAME_KEYS:
+            cell = np.empty((len(getattr(lin, k)),), dtype=object)
+            cell[:] = list(getattr(lin, k))
+            mdict[k] = cell
+        mdict["tau"] = float(lin.tau)
+        mdict["info_json"] = info_json
+        buffer = _io.BytesIO()
+        scipy.io.savemat(buffer, mdict, do_compression=True, oned_as="column")
+        return atomic_write_bytes(path, buffer.getvalue())
+    raise ShapeError(f"unknown linear-model file type {suffix!r} for {str(path)!r}; use .npz, .json or .mat")
+
+
+def load_linear_model(path: str | os.PathLike) -> LinearDelayModel:
+    """Read a file written by :func:`save_linear_model` (.npz, .json, .mat)."""
+    import json
+
+    path = Path(path)
+    suffix = path.suffix.lower()
+    if not path.is_file():
+        raise ModelFileError(f"linear-model file {str(path)!r} does not exist")
+    try:
+        if suffix == ".json":
+            return LinearDelayModel.from_dict(json.loads(path.read_text(encoding="utf-8")))
+        if suffix == ".npz":
+            with np.load(path, allow_pickle=False) as z:
+                data = {k: z[k] for k in _MAT_KEYS}
+                data.update({k: [str(s) for s in z[k].tolist()] for k in _NAME_KEYS})
+                data["tau"] = float(z["tau"])
+                data["info"] = json.loads(str(z["info_json"]))
+        elif suffix == ".mat":
+            import scipy.io
+
+            z = scipy.io.loadmat(path, squeeze_me=False, chars_as_strings=True)
+            data = {}
+            for k in _NAME_KEYS:
+                cell = z[k]
+                data[k] = [str(np.asarray(e).reshape(-1)[0]) for e in cell.reshape(-1)] if cell.size else []
+            n = len(data["state_names"])
+            shapes = {"A0": (n, n), "A1": (n, n), "B": (n, len(data["input_names"])),
+                      "D": (n, len(data["disturbance_names"])), "C": (len(data["output_names"]), n)}
+            for k in _MAT_KEYS:
+                arr = np.asarray(z[k], dtype=float)
+                data[k] = arr.reshape(shapes[k]) if arr.size == 0 else arr
+            data["tau"] = float(np.asarray(z["tau"]).reshape(-1)[0])
+            data["info"] = json.loads(str(np.asarray(z["info_json"]).reshape(-1)[0]))
+        else:
+            raise ShapeError(f"unknown linear-model file type {suffix!r}; use .npz, .json or .mat")
+    except (KeyError, ValueError, OSError) as exc:
+        if isinstance(exc, (ShapeError, NameSelectionError)):
+            raise
+        raise ModelFileError(f"cannot read linear model from {str(path)!r}: {exc}") from None
+    return LinearDelayModel(
+        A0=data["A0"], A1=data["A1"], B=np.asarray(data["B"], dtype=float).reshape(len(data["state_names"]), -1)
+        if np.asarray(data["B"]).size == 0 else data["B"],
+        D=np.asarray(data["D"], dtype=float).reshape(len(data["state_names"]), len(data["disturbance_names"]))
+        if np.asarray(data["D"]).size == 0 else data["D"],
+        C=np.asarray(data["C"], dtype=float).reshape(len(data["output_names"]), len(data["state_names"]))
+        if np.asarray(data["C"]).size == 0 else data["C"],
+        tau=data["tau"], state_names=data["state_names"], input_names=data["input_names"],
+        disturbance_names=data["disturbance_names"], output_names=data["output_names"], info=data["info"])

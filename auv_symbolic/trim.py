@@ -1,0 +1,724 @@
+"""Trim conditions and the trim solver.
+
+A trim is a *trajectory*, not a point: at trim every velocity, rate and
+attitude angle is constant, while the positions grow along the path. Which
+states grow depends on the condition:
+
+=================  ==========================  ===================================
+condition          growing states              fixed at t = 0 (by the condition)
+=================  ==========================  ===================================
+``StraightLevel``  x_n, y_e                    x_n = y_e = 0, z_d = depth, psi = heading
+``SteadyTurn``     x_n, y_e, psi               x_n = y_e = 0, z_d = depth, psi(0) = heading
+``Dive``           x_n, y_e, z_d               x_n = y_e = 0, z_d(0) = depth, psi = heading, theta = pitch
+=================  ==========================  ===================================
+
+The trim equations are ``xdot_i = target_i`` for every state that does not
+grow (target 0, except ``psi_dot = yaw_rate`` in a turn) plus the speed
+``|nu_r| = speed`` (speed through the water: ``nu_r = nu - R(Theta)^T v_c``,
+which is the ground speed when there is no current). The unknowns are the
+states not fixed by the condition and all inputs. When the delayed state
+``x_tau`` enters ``f``, it is evaluated on the trim trajectory,
+``x_tau = x*(-tau) = x - tau * xdot*``: the delayed heading lags by
+``tau * yaw_rate`` in a turn, and the delayed positions (which ``f`` never
+reads) lag likewise.
+
+Solvers
+-------
+* Square problem (as many unknowns as equations, e.g. REMUS 100 with
+  delta_r, delta_s, n_rpm): CasADi ``rootfinder`` (Newton, exact Jacobian).
+  The solution is then checked against the actuator limits.
+* Under-determined problem (NPS AUV II: the stern plane and two bow planes
+  can trade off against each other and against pitch): ipopt (CasADi
+  ``nlpsol``) minimising the normalised fin effort ``sum (delta_i /
+  delta_max_i)^2`` subject to the trim equations and the actuator bounds,
+  followed by a minimum-norm Newton polish (``z -= pinv(J) F`` with the exact
+  Jacobian) that brings the residual to round-off.
+* If the square Newton solve does not converge, ipopt is tried as well.
+
+A condition that cannot be met within the actuator limits raises
+:class:`~auv_symbolic.errors.TrimError` naming the condition, the residual,
+the actuator that limits it and the reachable limit of the condition's
+parameter (found by a second ipopt solve that moves the speed, yaw rate or
+pitch as close to the request as the bounds allow). ``trim`` never returns
+``None`` or a point whose residual exceeds ``tol``.
+
+Deviation coordinates
+---------------------
+``linearise(model, op)`` is about the trim trajectory ``x*(t)``:
+``dx(t) = x(t) - x*(t)``, ``du = u - u*``, ``dw = w - w*``. For every state
+except x_n and y_e in a turn, ``x*(t) = op.reference_state(t) = x + xdot t``
+exactly. In a turn the horizontal position follows a circle (see
+:func:`reference_trajectory`), and the NED rows of ``x_n_dot, y_e_dot`` rotate
+with ``psi*(t)``: the linear model returned by ``linearise`` is then exact at
+t = 0 and, for those two rows, time-varying afterwards; all other rows are
+time-invariant along the whole turn. ``linearise(..., position_frame="path")``
+expresses the horizontal position deviation in the frame that turns with the
+trajectory, which makes the model exactly time-invariant (see
+:mod:`auv_symbolic.linearise`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, Mapping, Sequence
+
+import casadi as ca
+import numpy as np
+
+from ._model_cache import cached, sx_function
+from .errors import ShapeError, TrimError
+from .operating_point import OperatingPoint
+
+__all__ = ["StraightLevel", "SteadyTurn", "Dive", "trim", "reference_trajectory", "TrimCondition"]
+
+#: residual tolerance of the trim equations (SI units: m/s^2, rad/s^2, m/s, rad/s)
+DEFAULT_TOL = 1e-10
+#: relative tolerance on actuator bounds (round-off of an active bound)
+_BOUND_RTOL = 1e-9
+# condition parameter vector P = [speed, yaw_rate, pitch, depth, heading]
+_P_NAMES = ("speed", "yaw_rate", "pitch", "depth", "heading")
+
+
+def _finite(value, what: str, cond_repr: str) -> float:
+    try:
+        out = float(value)
+    except (TypeError, ValueError):
+        raise TrimError(f"{cond_repr}: {what} must be a number, got {value!r}") from None
+    if not math.isfinite(out):
+        raise TrimError(f"{cond_repr}: {what} must be finite, got {value!r}")
+    return out
+
+
+class TrimCondition:
+    """Base class of the trim conditions (frozen dataclasses)."""
+
+    kind: str = ""
+    growing: tuple[str, ...] = ()
+    #: condition parameter the limit search moves when the request is out of reach
+    limit_parameter: str = "speed"
+
+    def _validate(self) -> None:
+        r = repr(self)
+        speed = _finite(self.speed, "speed (m/s)", r)
+        if speed <= 0.0:
+            raise TrimError(f"{r}: speed must be > 0 m/s (got {speed:g}); the trim solver "
+                            "needs forward motion for the fins and the propeller model.")
+        _finite(self.depth, "depth (m)", r)
+        heading = _finite(self.heading, "heading (rad)", r)
+        if abs(heading) > 2 * math.pi:
+            raise TrimError(f"{r}: heading must be in radians within [-2 pi, 2 pi], got {heading:g}")
+
+    def parameters(self) -> np.ndarray:
+        """``[speed, yaw_rate, pitch, depth, heading]``."""
+        return np.array([float(getattr(self, n, 0.0)) for n in _P_NAMES])
+
+    def fixed_states(self) -> dict[str, int]:
+        """State name -> index into the parameter vector fixing it at t = 0."""
+        return {"z_d": 3, "psi": 4}
+
+    def rate_targets(self) -> dict[str, int]:
+        """Non-growing states whose rate target is a parameter (index), not zero."""
+        return {}
+
+
+@dataclass(frozen=True)
+class StraightLevel(TrimCondition):
+    """Straight and level flight at constant speed and depth.
+
+    Parameters
+    ----------
+    speed : float
+        Speed through the water (m/s), > 0.
+    depth : float
+        Depth z_d (m, positive down).
+    heading : float
+        Heading psi (rad); matters only with a current.
+
+    Examples
+    --------
+    >>> op = auv.trim(model, auv.StraightLevel(speed=1.5))   # doctest: +SKIP
+    """
+
+    speed: float
+    depth: float = 0.0
+    heading: float = 0.0
+
+    kind = "straight_level"
+    growing = ("x_n", "y_e")
+    limit_parameter = "speed"
+
+    def __post_init__(self) -> None:
+        self._validate()
+
+
+@dataclass(frozen=True)
+class SteadyTurn(TrimCondition):
+    """Steady horizontal turn at constant speed, depth and yaw rate.
+
+    Roll angle, sideslip, all body rates and the inputs are solved for; the
+    heading grows at ``yaw_rate`` (psi_dot, rad/s, positive turning to
+    starboard) and the path is a horizontal circle.
+
+    Parameters
+    ----------
+    speed : float
+        Speed through the water (m/s), > 0.
+    yaw_rate : float
+        Heading rate psi_dot (rad/s), nonzero.
+    depth : float
+        Depth z_d (m).
+    heading : float
+        Heading psi at t = 0 (rad).
+    """
+
+    speed: float
+    yaw_rate: float
+    depth: float = 0.0
+    heading: float = 0.0
+
+    kind = "steady_turn"
+    growing = ("x_n", "y_e", "psi")
+    limit_parameter = "yaw_rate"
+
+    def __post_init__(self) -> None:
+        self._validate()
+        rate = _finite(self.yaw_rate, "yaw_rate (rad/s)", repr(self))
+        if rate == 0.0:
+            raise TrimError(f"{self!r}: yaw_rate is zero; use StraightLevel for straight flight.")
+
+    def rate_targets(self) -> dict[str, int]:
+        return {"psi": 1}
+
+
+@dataclass(frozen=True)
+class Dive(TrimCondition):
+    """Steady straight dive (or climb) at constant speed and body pitch.
+
+    Parameters
+    ----------
+    speed : float
+        Speed through the water (m/s), > 0.
+    pitch : float
+        Pitch angle theta (rad, positive nose up; a dive has pitch < 0),
+        |pitch| < 80 deg.
+    depth : float
+        Depth z_d at t = 0 (m).
+    heading : float
+        Heading psi (rad).
+    """
+
+    speed: float
+    pitch: float
+    depth: float = 0.0
+    heading: float = 0.0
+
+    kind = "dive"
+    growing = ("x_n", "y_e", "z_d")
+    limit_parameter = "pitch"
+
+    def __post_init__(self) -> None:
+        self._validate()
+        pitch = _finite(self.pitch, "pitch (rad)", repr(self))
+        if abs(pitch) >= math.radians(80.0):
+            raise TrimError(f"{self!r}: |pitch| must be < 80 deg (1.396 rad) away from the Euler "
+                            f"singularity, got {pitch:g} rad")
+
+    def fixed_states(self) -> dict[str, int]:
+        return {"z_d": 3, "psi": 4, "theta": 2}
+
+
+_UNITS = {"speed": "m/s", "yaw_rate": "rad/s", "pitch": "rad"}
+
+
+# --------------------------------------------------------------------------
+# symbolic problem, built once per (model, condition kind)
+# --------------------------------------------------------------------------
+@dataclass
+class _Problem:
+    kind: str
+    free_states: list[int]
+    n_inputs: int
+    fixed: dict[int, int]            # state index -> parameter index
+    growing: list[int]
+    equations: list[str]
+    F: ca.Function                   # (z, P, w) -> residual
+    J: ca.Function                   # (z, P, w) -> dF/dz
+    assemble: ca.Function            # (z, P, w) -> (x, x_tau, u, xdot)
+    state_names: tuple[str, ...] = ()
+    input_names: tuple[str, ...] = ()
+    solvers: dict = field(default_factory=dict)
+
+    @property
+    def n_free(self) -> int:
+        return len(self.free_states) + self.n_inputs
+
+    @property
+    def n_eq(self) -> int:
+        return len(self.equations)
+
+
+def _current_indices(model) -> list[int] | None:
+    names = tuple(model.disturbance_names)
+    try:
+        return [names.index(n) for n in ("current_n", "current_e", "current_d")]
+    except ValueError:
+        return None
+
+
+def _rzyx_T_times(phi, theta, psi, v):
+    """R_zyx(phi, theta, psi)^T v (NED -> BODY)."""
+    cphi, sphi, cth, sth, cpsi, spsi = ca.cos(phi), ca.sin(phi), ca.cos(theta), ca.sin(theta), ca.cos(psi), ca.sin(psi)
+    R = ca.vertcat(
+        ca.horzcat(cpsi * cth, -spsi * cphi + cpsi * sth * sphi, spsi * sphi + cpsi * cphi * sth),
+        ca.horzcat(spsi * cth, cpsi * cphi + sphi * sth * spsi, -cpsi * sphi + sth * spsi * cphi),
+        ca.horzcat(-sth, cth * sphi, cth * cphi),
+    )
+    return R.T @ v
+
+
+def _build_problem(model, cond: TrimCondition) -> _Problem:
+    f = sx_function(model)
+    names = tuple(model.state_names)
+    idx = {n: k for k, n in enumerate(names)}
+    nx, nu, nw = len(names), int(model.n_inputs), int(model.n_disturbances)
+    fixed = {idx["x_n"]: -1, idx["y_e"]: -1}
+    fixed.update({idx[n]: p for n, p in cond.fixed_states().items()})
+    free_states = [k for k in range(nx) if k not in fixed]
+    growing = [idx[n] for n in cond.growing]
+    rated = [k for k in range(nx) if k not in growing or names[k] in cond.rate_targets()]
+    targets = {idx[n]: p for n, p in cond.rate_targets().items()}
+
+    z = ca.SX.sym("z", len(free_states) + nu)
+    P = ca.SX.sym("P", len(_P_NAMES))
+    w = ca.SX.sym("w", nw)
+    xs = []
+    for k in range(nx):
+        if k in fixed:
+            xs.append(P[fixed[k]] if fixed[k] >= 0 else ca.SX(0.0))
+        else:
+            xs.append(z[free_states.index(k)])
+    x = ca.vertcat(*xs)
+    u = z[len(free_states):]
+    # growing-state rates on the trajectory: psi by the condition, positions by f itself
+    # (kinematics never read positions, so f(x, x, ...) gives their rate exactly)
+    xdot0 = f(x, x, u, w)
+    grow_rate = ca.SX.zeros(nx)
+    for k in growing:
+        grow_rate[k] = P[targets[k]] if k in targets else xdot0[k]
+    tau = float(getattr(model, "tau", 0.0) or 0.0)
+    x_tau = x - tau * grow_rate if tau > 0.0 else x
+    xdot = f(x, x_tau, u, w)
+    res, eqs = [], []
+    for k in rated:
+        res.append(xdot[k] - (P[targets[k]] if k in targets else 0.0))
+        eqs.append(f"d{names[k]}/dt" + (" - target" if k in targets else ""))
+    cur = _current_indices(model)
+    vel = x[idx["u"]:idx["u"] + 3] if "u" in idx else x[6:9]
+    if cur is not None:
+        vc = ca.vertcat(*[w[i] for i in cur])
+        vel = vel - _rzyx_T_times(x[idx["phi"]], x[idx["theta"]], x[idx["psi"]], vc)
+    res.append(ca.sqrt(ca.sumsqr(vel)) - P[0])
+    eqs.append("speed")
+    F = ca.vertcat(*res)
+    xdot_traj = ca.SX.zeros(nx)
+    for k in growing:
+        xdot_traj[k] = grow_rate[k]
+    return _Problem(
+        kind=cond.kind, free_states=free_states, n_inputs=nu, fixed=fixed, growing=growing, equations=eqs,
+        F=ca.Function("trim_residual", [z, P, w], [F]),
+        J=ca.Function("trim_residual_jacobian", [z, P, w], [ca.jacobian(F, z)]),
+        assemble=ca.Function("trim_assemble", [z, P, w], [x, x_tau, u, xdot, xdot_traj]),
+        state_names=names, input_names=tuple(model.input_names),
+    )
+
+
+def _problem(model, cond: TrimCondition) -> _Problem:
+    return cached(model, ("trim_problem", cond.kind), lambda: _build_problem(model, cond))
+
+
+# --------------------------------------------------------------------------
+# numerics
+# --------------------------------------------------------------------------
+def _residual(prob: _Problem, z, P, w) -> np.ndarray:
+    return np.asarray(prob.F(z, P, w), dtype=float).reshape(-1)
+
+
+def _scales(model, prob: _Problem, speed: float) -> np.ndarray:
+    lo = np.asarray(model.input_lower, dtype=float)
+    hi = np.asarray(model.input_upper, dtype=float)
+    s_in = np.maximum(np.maximum(np.abs(lo), np.abs(hi)), 1e-3)
+    s_x = np.ones(len(prob.free_states))
+    for j, k in enumerate(prob.free_states):
+        if prob.state_names[k] in ("u", "v", "w"):
+            s_x[j] = max(speed, 0.1)
+    return np.concatenate([s_x, s_in])
+
+
+def _propeller_index(model) -> int | None:
+    names = tuple(model.input_names)
+    for cand in ("n_rpm", "n"):
+        if cand in names:
+            return names.index(cand)
+    return None
+
+
+def _initial_guess(model, prob: _Problem, cond: TrimCondition, P, w) -> np.ndarray:
+    names = prob.state_names
+    x0 = np.zeros(len(names))
+    x0[names.index("u")] = cond.speed
+    if isinstance(cond, SteadyTurn):
+        x0[names.index("r")] = cond.yaw_rate
+    for k, p in prob.fixed.items():
+        if p >= 0:
+            x0[k] = P[p]
+    lo = np.asarray(model.input_lower, dtype=float)
+    hi = np.asarray(model.input_upper, dtype=float)
+    u0 = np.clip(np.zeros(prob.n_inputs), lo, hi)
+    ip = _propeller_index(model)
+    if ip is not None:
+        iu = names.index("u")
+
+        def surge(n):
+            uu = u0.copy()
+            uu[ip] = n
+            return float(model.xdot(x0, uu, w)[iu])
+
+        a, b = max(lo[ip], 0.0), hi[ip]
+        try:
+            fa, fb = surge(a), surge(b)
+            if fa < 0.0 < fb:
+                from scipy.optimize import brentq
+                u0[ip] = brentq(surge, a, b, xtol=1e-9 * max(b, 1.0))
+            else:
+                u0[ip] = b if fb <= 0.0 else 0.5 * (a + b)
+        except Exception:  # guess only; the solver decides
+            u0[ip] = 0.5 * (a + b)
+    return np.concatenate([x0[prob.free_states], u0])
+
+
+def _newton(prob: _Problem, z0, P, w, max_iter: int = 60):
+    solver = prob.solvers.get("newton")
+    if solver is None:
+        z = ca.SX.sym("z", prob.F.size1_in(0))
+        Pw = ca.SX.sym("Pw", prob.F.size1_in(1) + prob.F.size1_in(2))
+        nP = prob.F.size1_in(1)
+        G = ca.Function("trim_G", [z, Pw], [prob.F(z, Pw[:nP], Pw[nP:])])
+        solver = ca.rootfinder("trim_newton", "newton", G,
+                               {"abstol": 1e-13, "abstolStep": 1e-15, "max_iter": max_iter,
+                                "error_on_fail": False})
+        prob.solvers["newton"] = solver
+    try:
+        z = np.asarray(solver(z0, np.concatenate([P, w])), dtype=float).reshape(-1)
+    except RuntimeError:
+        return None, {"success": False, "iter_count": max_iter}
+    stats = dict(solver.stats())
+    return z, {"success": bool(stats.get("success", False)), "iter_count": stats.get("iter_count")}
+
+
+def _ipopt_solver(prob: _Problem, fin_mask: np.ndarray, scale: np.ndarray, with_parameter: bool):
+    key = ("ipopt", with_parameter, tuple(fin_mask), tuple(np.round(scale, 12)))
+    solver = prob.solvers.get(key)
+    if solver is not None:
+        return solver
+    nz = prob.n_free
+    nP = prob.F.size1_in(1)
+    nw = prob.F.size1_in(2)
+    zeta = ca.SX.sym("zeta", nz + (1 if with_parameter else 0))
+    par = ca.SX.sym("par", nP + nw + (2 if with_parameter else 0))
+    z = zeta[:nz] * scale
+    P = par[:nP]
+    w = par[nP:nP + nw]
+    if with_parameter:
+        # par[-2] = index of the moved parameter (as float), par[-1] = requested value
+        which = par[nP + nw]
+        req = par[nP + nw + 1]
+        s = zeta[nz]
+        P = ca.vertcat(*[ca.if_else(which == j, s, P[j]) for j in range(nP)])
+        objective = (s - req) ** 2 + 1e-6 * ca.sumsqr(zeta[:nz][np.flatnonzero(fin_mask).tolist()])
+    else:
+        fins = zeta[:nz][np.flatnonzero(fin_mask).tolist()] if fin_mask.any() else ca.SX(0.0)
+        objective = ca.sumsqr(fins)
+    g = prob.F(z, P, w)
+    nlp = {"x": zeta, "p": par, "f": objective, "g": g}
+    opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes", "ipopt.tol": 1e-12,
+            "ipopt.constr_viol_tol": 1e-12, "ipopt.max_iter": 300, "error_on_fail": False}
+    solver = ca.nlpsol(f"trim_ipopt_{prob.kind}", "ipopt", nlp, opts)
+    prob.solvers[key] = solver
+    return solver
+
+
+def _bounds(model, prob: _Problem, scale: np.ndarray):
+    lo = np.full(prob.n_free, -np.inf)
+    hi = np.full(prob.n_free, np.inf)
+    for j, k in enumerate(prob.free_states):
+        if prob.state_names[k] in ("phi", "theta"):
+            lo[j], hi[j] = -1.4, 1.4
+    nfs = len(prob.free_states)
+    lo[nfs:] = np.asarray(model.input_lower, dtype=float)
+    hi[nfs:] = np.asarray(model.input_upper, dtype=float)
+    return lo / scale, hi / scale
+
+
+def _polish(prob: _Problem, z, P, w, scale, iterations: int = 8) -> np.ndarray:
+    """Minimum-norm Newton steps (in scaled variables) onto the solution manifold."""
+    z = np.array(z, dtype=float)
+    best, best_r = z.copy(), np.max(np.abs(_residual(prob, z, P, w)))
+    for _ in range(iterations):
+        F = _residual(prob, z, P, w)
+        if np.max(np.abs(F)) < 1e-15:
+            break
+        J = np.asarray(prob.J(z, P, w), dtype=float) * scale[None, :]
+        step, *_ = np.linalg.lstsq(J, F, rcond=None)
+        z = z - step * scale
+        r = np.max(np.abs(_residual(prob, z, P, w)))
+        if r < best_r:
+            best, best_r = z.copy(), r
+        elif r > 10 * best_r:
+            break
+    return best
+
+
+def _fin_mask(model, prob: _Problem) -> np.ndarray:
+    ip = _propeller_index(model)
+    mask = np.zeros(prob.n_free, dtype=bool)
+    nfs = len(prob.free_states)
+    for j in range(prob.n_inputs):
+        if j != ip:
+            mask[nfs + j] = True
+    return mask
+
+
+def _bound_violations(model, u) -> list[tuple[str, float, float, str]]:
+    lo = np.asarray(model.input_lower, dtype=float)
+    hi = np.asarray(model.input_upper, dtype=float)
+    out = []
+    for j, name in enumerate(model.input_names):
+        tol = _BOUND_RTOL * max(abs(lo[j]), abs(hi[j]), 1.0)
+        if u[j] > hi[j] + tol:
+            out.append((name, float(u[j]), float(hi[j]), "upper"))
+        elif u[j] < lo[j] - tol:
+            out.append((name, float(u[j]), float(lo[j]), "lower"))
+    return out
+
+
+def _limit_search(model, prob: _Problem, cond: TrimCondition, P, w, z_start, scale, fin_mask):
+    """Move the condition's parameter as close to the request as the bounds allow."""
+    pname = cond.limit_parameter
+    pj = _P_NAMES.index(pname)
+    req = float(P[pj])
+    solver = _ipopt_solver(prob, fin_mask, scale, with_parameter=True)
+    lo, hi = _bounds(model, prob, scale)
+    s_lo, s_hi = (0.0, req) if req > 0 else (req, 0.0)
+    if pname == "speed":
+        s_lo = 1e-3
+    zeta0 = np.clip(np.asarray(z_start, dtype=float) / scale, lo, hi)
+    best = None
+    for s0 in (0.5 * req, 0.9 * req, 0.2 * req):
+        try:
+            sol = solver(x0=np.append(zeta0, s0), p=np.concatenate([P, w, [pj, req]]),
+                         lbx=np.append(lo, s_lo), ubx=np.append(hi, s_hi), lbg=0.0, ubg=0.0)
+        except RuntimeError:
+            continue
+        zeta = np.asarray(sol["x"], dtype=float).reshape(-1)
+        Ps = np.array(P, dtype=float)
+        Ps[pj] = zeta[-1]
+        r = np.max(np.abs(_residual(prob, zeta[:-1] * scale, Ps, w)))
+        if r < 1e-6 and (best is None or abs(zeta[-1] - req) < abs(best[0] - req)):
+            best = (float(zeta[-1]), zeta[:-1] * scale)
+    if best is None:
+        return None
+    s, z = best
+    u = z[len(prob.free_states):]
+    lo_u = np.asarray(model.input_lower, dtype=float)
+    hi_u = np.asarray(model.input_upper, dtype=float)
+    active = []
+    for j, name in enumerate(model.input_names):
+        span = hi_u[j] - lo_u[j]
+        if abs(u[j] - hi_u[j]) < 1e-5 * span:
+            active.append(f"{name} at its upper limit {hi_u[j]:g}")
+        elif abs(u[j] - lo_u[j]) < 1e-5 * span:
+            active.append(f"{name} at its lower limit {lo_u[j]:g}")
+    return {"parameter": pname, "value": s, "active": active, "z": z}
+
+
+def _fail(model, prob, cond, P, w, z_try, scale, fin_mask, reason: str, residual: float) -> TrimError:
+    limit = _limit_search(model, prob, cond, P, w, z_try, scale, fin_mask)
+    msg = f"{cond!r} cannot be trimmed for {getattr(model, 'name', 'the model')}: {reason}"
+    msg += f"; residual of the best attempt {residual:.3g}"
+    if limit is not None:
+        unit = _UNITS.get(limit["parameter"], "")
+        active = ", ".join(limit["active"]) or "no actuator at a limit (equations cease to have a solution)"
+        msg += (f". Reachable limit within the actuator limits: {limit['parameter']} = "
+                f"{limit['value']:.6g} {unit} ({active})")
+    else:
+        msg += ". No trim within the actuator limits was found near this condition"
+    msg += ". Ask for less, or change the vehicle's actuator limits."
+    return TrimError(msg)
+
+
+def _as_disturbance(model, w) -> np.ndarray:
+    nw = int(model.n_disturbances)
+    if w is None:
+        return np.zeros(nw)
+    if isinstance(w, Mapping):
+        out = np.zeros(nw)
+        names = tuple(model.disturbance_names)
+        from ._names import indices_of
+        for name, value in w.items():
+            out[indices_of([name], names, "disturbance")[0]] = float(value)
+        w = out
+    arr = np.asarray(w, dtype=float).reshape(-1)
+    if arr.size != nw:
+        raise ShapeError(f"trim: w has {arr.size} entries, the model has {nw} disturbance channels "
+                         f"({', '.join(model.disturbance_names)})")
+    if not np.all(np.isfinite(arr)):
+        raise ShapeError(f"trim: w holds a non-finite value: {arr}")
+    return arr
+
+
+def trim(model, condition: TrimCondition, *, w=None, tol: float = DEFAULT_TOL) -> OperatingPoint:
+    """Trim ``model`` at ``condition``: the inputs and states of a steady motion.
+
+    Parameters
+    ----------
+    model : VehicleModel
+        From :func:`auv_symbolic.build_model` (anything with the CONTRACTS
+        model interface: ``f``, names, ``input_lower/upper``, ``tau``, ``model_id``).
+    condition : StraightLevel, SteadyTurn or Dive
+    w : (9,) array_like or mapping, optional
+        Constant disturbance (external body forces N, N m; NED current m/s),
+        zeros by default; a mapping gives channels by name.
+    tol : float
+        Largest acceptable residual of the trim equations (m/s^2, rad/s^2, m/s).
+
+    Returns
+    -------
+    OperatingPoint
+        ``x`` at t = 0, ``u``, ``w``, ``xdot`` (the trajectory's rates, zero
+        except for the growing states), ``residual``, ``status``,
+        ``growing_states``, and ``info`` (solver, iterations, x_tau, turn
+        radius, ...).
+
+    Raises
+    ------
+    TrimError
+        A bad condition, or one that cannot be met within the actuator limits
+        (the message names the limiting actuator and the reachable limit).
+
+    Examples
+    --------
+    >>> op = auv.trim(model, auv.StraightLevel(speed=1.5))             # doctest: +SKIP
+    >>> op.u                                                       # doctest: +SKIP
+    """
+    if not isinstance(condition, TrimCondition):
+        raise TrimError(f"trim: condition must be StraightLevel, SteadyTurn or Dive, got {condition!r}")
+    w = _as_disturbance(model, w)
+    cur = _current_indices(model)
+    if isinstance(condition, SteadyTurn) and cur is not None and np.any(w[cur[:2]] != 0.0):
+        raise TrimError(f"{condition!r}: a horizontal current makes a turn unsteady (the body-frame "
+                        "current rotates with the heading), so there is no trim; set current_n = "
+                        "current_e = 0 or trim straight-level.")
+    prob = _problem(model, condition)
+    P = condition.parameters()
+    scale = _scales(model, prob, condition.speed)
+    fin_mask = _fin_mask(model, prob)
+    z0 = _initial_guess(model, prob, condition, P, w)
+    attempts = []
+    z = None
+    solver_name = ""
+    iterations = None
+    if prob.n_free == prob.n_eq:
+        zn, st = _newton(prob, z0, P, w)
+        attempts.append(("newton", st))
+        if zn is not None and np.all(np.isfinite(zn)):
+            rn = np.max(np.abs(_residual(prob, zn, P, w)))
+            if st["success"] or rn <= tol:
+                z, solver_name, iterations = zn, "rootfinder (newton)", st["iter_count"]
+    elif prob.n_free < prob.n_eq:
+        raise TrimError(f"{condition!r}: {prob.n_eq} trim equations but only {prob.n_free} unknowns "
+                        f"for {getattr(model, 'name', 'this model')}; the condition over-constrains it.")
+    if z is not None and _bound_violations(model, z[len(prob.free_states):]):
+        viol = _bound_violations(model, z[len(prob.free_states):])
+        reason = "; ".join(f"it needs {n} = {v:.6g}, beyond its {side} limit {b:g}" for n, v, b, side in viol)
+        rn = float(np.max(np.abs(_residual(prob, z, P, w))))
+        raise _fail(model, prob, condition, P, w, z, scale, fin_mask, reason, rn)
+    if z is None:
+        solver = _ipopt_solver(prob, fin_mask, scale, with_parameter=False)
+        lo, hi = _bounds(model, prob, scale)
+        sol = solver(x0=np.clip(z0 / scale, lo, hi), p=np.concatenate([P, w]), lbx=lo, ubx=hi, lbg=0.0, ubg=0.0)
+        st = dict(solver.stats())
+        attempts.append(("ipopt", {"success": st.get("success"), "return_status": st.get("return_status"),
+                                   "iter_count": st.get("iter_count")}))
+        zi = np.asarray(sol["x"], dtype=float).reshape(-1) * scale
+        ri = float(np.max(np.abs(_residual(prob, zi, P, w))))
+        ok = st.get("return_status") in ("Solve_Succeeded", "Solved_To_Acceptable_Level") and ri < 1e-6
+        if not ok:
+            raise _fail(model, prob, condition, P, w, zi, scale, fin_mask,
+                        f"ipopt ended with {st.get('return_status')} within the actuator limits", ri)
+        z = _polish(prob, zi, P, w, scale)
+        solver_name, iterations = "ipopt + min-norm Newton polish", st.get("iter_count")
+        viol = _bound_violations(model, z[len(prob.free_states):])
+        if viol:
+            reason = "; ".join(f"{n} = {v:.6g} beyond its {side} limit {b:g}" for n, v, b, side in viol)
+            raise _fail(model, prob, condition, P, w, z, scale, fin_mask, reason, ri)
+    residual_vec = _residual(prob, z, P, w)
+    residual = float(np.max(np.abs(residual_vec)))
+    if not residual <= tol:
+        raise _fail(model, prob, condition, P, w, z, scale, fin_mask,
+                    f"the solver stopped at residual {residual:.3g} > tol {tol:g}", residual)
+    x, x_tau, u, xdot_model, xdot_traj = (np.asarray(v, dtype=float).reshape(-1)
+                                          for v in prob.assemble(z, P, w))
+    names = prob.state_names
+    iu = names.index("u")
+    if x[iu] <= 0.0:
+        raise TrimError(f"{condition!r}: the solver converged to a point with u = {x[iu]:.4g} m/s <= 0 "
+                        "(backwards); no forward trim found.")
+    info: dict[str, Any] = {
+        "solver": solver_name, "iterations": iterations, "attempts": attempts,
+        "equations": list(prob.equations), "residuals": residual_vec.tolist(),
+        "unknowns": [names[k] for k in prob.free_states] + list(model.input_names),
+        "x_tau": x_tau.tolist(), "tau": float(getattr(model, "tau", 0.0) or 0.0),
+        "xdot_model": xdot_model.tolist(), "tol": tol,
+    }
+    if isinstance(condition, SteadyTurn):
+        vh = math.hypot(xdot_traj[names.index("x_n")], xdot_traj[names.index("y_e")])
+        info["turn_radius"] = vh / abs(condition.yaw_rate)
+        info["horizontal_speed"] = vh
+    if isinstance(condition, Dive):
+        info["flight_path_angle"] = math.atan2(-xdot_traj[names.index("z_d")],
+                                               math.hypot(xdot_traj[names.index("x_n")],
+                                                          xdot_traj[names.index("y_e")]))
+    return OperatingPoint(
+        x=x, u=u, w=w, xdot=xdot_traj, condition=condition, residual=residual,
+        status=f"solved: {solver_name}", model_id=str(getattr(model, "model_id", "")),
+        state_names=names, input_names=tuple(model.input_names),
+        disturbance_names=tuple(model.disturbance_names),
+        growing_states=tuple(condition.growing), info=info,
+    )
+
+
+def reference_trajectory(op: OperatingPoint, t) -> np.ndarray:
+    """The exact trim trajectory ``x*(t)``, including the circle of a turn.
+
+    ``op.reference_state(t) = x + xdot t`` is exact for every state except
+    x_n and y_e in a turn, where it is the tangent line. Here the horizontal
+    velocity rotates with the heading: ``p(t) = p0 + (1/psi_dot)
+    [[sin a, cos a - 1], [1 - cos a, sin a]] v_h0`` with ``a = psi_dot t``.
+
+    Returns
+    -------
+    (12,) array for scalar t, (12, len(t)) for an array of times.
+    """
+    out = op.reference_state(t)
+    names = op.state_names
+    if "psi" not in op.growing_states:
+        return out
+    ix, iy, ipsi = names.index("x_n"), names.index("y_e"), names.index("psi")
+    rate = op.xdot[ipsi]
+    vx, vy = op.xdot[ix], op.xdot[iy]
+    a = rate * np.asarray(t, dtype=float)
+    out = np.array(out, dtype=float)
+    out[ix] = op.x[ix] + (np.sin(a) * vx + (np.cos(a) - 1.0) * vy) / rate
+    out[iy] = op.x[iy] + ((1.0 - np.cos(a)) * vx + np.sin(a) * vy) / rate
+    return out
