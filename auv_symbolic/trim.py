@@ -502,13 +502,24 @@ def _bound_violations(model, u) -> list[tuple[str, float, float, str]]:
     return out
 
 
-def _limit_search(model, prob: _Problem, cond: TrimCondition, P, w, z_start, scale, fin_mask):
-    """Move the condition's parameter as close to the request as the bounds allow."""
+def _limit_search(model, prob: _Problem, cond: TrimCondition, P, w, z_start, scale, fin_mask,
+                  fins_zero: bool = False):
+    """Move the condition's parameter as close to the request as the bounds allow.
+
+    ``fins_zero`` holds every fin at zero (the propeller-limited speed).
+    """
     pname = cond.limit_parameter
     pj = _P_NAMES.index(pname)
     req = float(P[pj])
     solver = _ipopt_solver(prob, fin_mask, scale, with_parameter=True)
     lo, hi = _bounds(model, prob, scale)
+    if fins_zero:
+        lo, hi = lo.copy(), hi.copy()
+        zero_ok = fin_mask & (lo <= 0.0) & (hi >= 0.0)
+        # a 1e-13 wide box, not lo == hi: CasADi would count fixed variables and warn
+        # "overconstrained" (the lateral equations are satisfied by symmetry)
+        lo[zero_ok] = -1e-13
+        hi[zero_ok] = 1e-13
     s_lo, s_hi = (0.0, req) if req > 0 else (req, 0.0)
     if pname == "speed":
         s_lo = 1e-3
@@ -551,6 +562,11 @@ def _fail(model, prob, cond, P, w, z_try, scale, fin_mask, reason: str, residual
         active = ", ".join(limit["active"]) or "no actuator at a limit (equations cease to have a solution)"
         msg += (f". Reachable limit within the actuator limits: {limit['parameter']} = "
                 f"{limit['value']:.6g} {unit} ({active})")
+        if limit["parameter"] == "speed" and fin_mask.any():
+            plain = _limit_search(model, prob, cond, P, w, z_try, scale, fin_mask, fins_zero=True)
+            if plain is not None and abs(plain["value"] - limit["value"]) > 1e-9:
+                active0 = ", ".join(plain["active"]) or "no actuator at a limit"
+                msg += (f"; with the fins at zero: speed = {plain['value']:.6g} {unit} ({active0})")
     else:
         msg += ". No trim within the actuator limits was found near this condition"
     msg += ". Ask for less, or change the vehicle's actuator limits."
@@ -722,3 +738,8 @@ def reference_trajectory(op: OperatingPoint, t) -> np.ndarray:
     out[ix] = op.x[ix] + (np.sin(a) * vx + (np.cos(a) - 1.0) * vy) / rate
     out[iy] = op.x[iy] + ((1.0 - np.cos(a)) * vx + np.sin(a) * vy) / rate
     return out
+
+
+from ._callable_module import make_module_callable  # noqa: E402
+
+make_module_callable(__name__, trim)
