@@ -1,0 +1,235 @@
+"""Past values: the initial history and the distributed-delay quadrature.
+
+The grid has a fixed step ``h = tau / N``; every step k stores a *block*, the
+values of the collocation polynomial at the nodes ``t_k + theta_l h`` with
+``theta = [0, c_1, ..., c_s]`` (start value and stage values). A delayed stage
+value ``x(t_k + c_i h - tau)`` is then exactly stage i of the block N steps
+back: no interpolation.
+
+The law's memory term
+
+    I(t) = int_{t - tau}^{t} expm(A (t - tau - h')) A1 x(h') dh'
+
+is computed by quadrature over the stored blocks, at every stage time
+``t = t_k + c_i h``:
+
+* steps lying wholly inside the window use the Radau rule of the collocation
+  nodes (weights ``h b_l``, nodes ``c_l``): it is exact for polynomials of
+  degree ``2s - 2`` and, like the method itself, of order ``2s - 1`` at the grid
+  (the sum is what the Radau method would give for the quadrature ODE
+  ``v' = expm(A (t - tau - h')) A1 x(h')``);
+* the two partial steps at the ends of the window (the window ends at a stage
+  time, so it is not aligned with the grid) integrate the collocation
+  polynomial exactly against the matrix exponential (Gauss-Legendre on the
+  piece); the current step's piece is implicit in the stage values and goes
+  into the Newton system.
+
+Every weight matrix depends only on ``(A, A1, h, c)``, not on k, so they are
+computed once.
+
+Why not an extra ODE: differentiating ``I`` gives
+``I' = A I + expm(-A tau) A1 x(t) - A1 x(t - tau)``, whose homogeneous part is
+``A`` itself. Integrating that (or the paper's ``x_tilde' = A x_tilde + B u + D w``)
+alongside the plant is unstable when ``A`` has eigenvalues with positive real
+part: round-off and truncation errors in ``I`` grow like
+``exp(max Re(lambda(A)) t)``, and ``x = x_tilde - I`` is then the difference
+of two growing quantities, even when the closed loop is stable. The
+quadrature over the window never amplifies anything outside the window
+(``||expm(A s)||`` for ``s`` in ``[-tau, 0]`` only).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg
+
+from ..errors import ShapeError
+from .radau import RadauTableau, lagrange_matrix
+
+_GL_POINTS = 16  # Gauss-Legendre points per partial step: exact to round-off for h ||A|| <~ 1
+
+
+class History:
+    """The state on ``[-tau, 0]``: a constant, a function of t, or a past Trajectory.
+
+    Parameters
+    ----------
+    value : array_like (n,), callable, Trajectory or None
+        * constant: the state before t = 0;
+        * callable ``phi(t)``: ``t`` a (M,) array of times <= 0, returning an
+          (n, M) array (an (n,) result for a scalar call is accepted too);
+        * a :class:`Trajectory`: its dense output over its last ``tau``
+          seconds, its end time mapped to t = 0 (absolute states for a
+          nonlinear plant).
+    n : int
+        Number of states expected.
+    default : (n,) ndarray
+        Used when ``value`` is None.
+    """
+
+    def __init__(self, value, n: int, default: np.ndarray):
+        self.n = int(n)
+        self.kind = "default"
+        self._const = None
+        self._fun = None
+        if value is None:
+            self.kind = "constant"
+            self._const = np.asarray(default, dtype=float).reshape(self.n)
+        elif hasattr(value, "state_names") and callable(value) and hasattr(value, "t"):
+            self.kind = "trajectory"
+            traj = value
+            if traj.x.shape[0] != self.n:
+                raise ShapeError(f"history trajectory has {traj.x.shape[0]} states, the plant has {self.n}")
+            t_end = float(traj.t[-1])
+            self._fun = lambda t: traj(np.asarray(t) + t_end)
+            self._t_min = float(traj.t[0]) - t_end - float(getattr(traj, "tau", 0.0))
+        elif callable(value):
+            self.kind = "function"
+            self._fun = value
+        else:
+            try:
+                arr = np.array(value, dtype=float)
+            except (TypeError, ValueError):
+                raise ShapeError(f"history must be an array of {self.n} states, a function of t or a "
+                                 f"Trajectory, got {value!r}") from None
+            if arr.ndim == 0 and self.n == 1:
+                arr = arr.reshape(1)
+            if arr.shape != (self.n,):
+                raise ShapeError(f"history has shape {arr.shape}, expected ({self.n},): one value per state")
+            self.kind = "constant"
+            self._const = arr
+        if self._const is not None and not np.all(np.isfinite(self._const)):
+            raise ShapeError(f"history holds a non-finite value: {self._const}")
+
+    def __call__(self, t) -> np.ndarray:
+        """History values at times ``t`` (M,) -> (n, M), validated."""
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        if self._const is not None:
+            return np.repeat(self._const[:, None], t.size, axis=1)
+        if self.kind == "trajectory" and t.size and t.min() < self._t_min - 1e-12:
+            raise ShapeError(f"the history trajectory covers t >= {self._t_min:g} s only (relative to the "
+                             f"new start), the run needs t = {t.min():g} s")
+        try:
+            vals = np.asarray(self._fun(t), dtype=float)
+        except ShapeError:
+            raise
+        except Exception as exc:  # noqa: BLE001 - a user function; say which
+            raise ShapeError(f"history function failed on an array of {t.size} times: {exc!r}") from None
+        if vals.shape == (self.n,) and t.size == 1:
+            vals = vals.reshape(self.n, 1)
+        elif vals.shape != (self.n, t.size):
+            if vals.shape == (self.n,) or vals.ndim == 1 and self.n == 1 and vals.size == t.size:
+                vals = vals.reshape(self.n, t.size) if vals.size == self.n * t.size else \
+                    np.column_stack([np.asarray(self._fun(float(ti)), dtype=float).reshape(-1) for ti in t])
+            if vals.shape != (self.n, t.size):
+                raise ShapeError(f"history function returned shape {vals.shape} for {t.size} times; "
+                                 f"expected ({self.n}, {t.size}) (one row per state)")
+        if not np.all(np.isfinite(vals)):
+            bad = int(np.argwhere(~np.isfinite(vals))[0][1])
+            raise ShapeError(f"history holds a non-finite value at t = {t[bad]:g} s")
+        return vals
+
+
+def history_blocks(history: History, tab: RadauTableau, h: float, n_blocks: int) -> np.ndarray:
+    """Blocks of steps ``-n_blocks .. -1``: history values at the nodes.
+
+    Returns
+    -------
+    (n_blocks, s + 1, n) ndarray
+    """
+    if n_blocks == 0:
+        return np.zeros((0, tab.stages + 1, history.n))
+    starts = h * np.arange(-n_blocks, 0)
+    times = (starts[:, None] + h * tab.nodes[None, :]).reshape(-1)
+    times[-1] = 0.0 if abs(times[-1]) < 1e-15 else times[-1]
+    vals = history(times)  # (n, n_blocks*(s+1))
+    return vals.T.reshape(n_blocks, tab.stages + 1, history.n)
+
+
+@dataclass(frozen=True, eq=False)
+class DistributedDelayQuadrature:
+    """Weights of ``I(t_k + c_i h)`` on the stored blocks (see module docstring).
+
+    Attributes
+    ----------
+    window : (s, n, n_window * (s+1) * n) ndarray
+        ``window[i] @ vec(blocks k-n_window .. k-1)`` is the part of I at stage i
+        from past steps (block-major, then node, then state).
+    current : (s, n, (s+1) * n) ndarray
+        ``current[i] @ vec([x_k, Z_1, ..., Z_s])``: the part from the current step.
+    n_delay : int
+        Steps in the law's delay (tau / h).
+    """
+
+    window: np.ndarray
+    current: np.ndarray
+    n_delay: int
+
+    @classmethod
+    def build(cls, A, A1, n_delay: int, h: float, tab: RadauTableau, n_window: int | None = None):
+        """Weights for the law matrices ``A``, ``A1`` with ``tau = n_delay * h``.
+
+        ``n_window >= n_delay`` pads the window (the plant may need a longer one).
+        """
+        A = np.asarray(A, dtype=float)
+        A1 = np.asarray(A1, dtype=float)
+        n = A.shape[0]
+        s = tab.stages
+        q_nodes = s + 1
+        n_window = n_delay if n_window is None else n_window
+        tau = n_delay * h
+        window = np.zeros((s, n, n_window, q_nodes, n))
+        current = np.zeros((s, n, q_nodes, n))
+        if n_delay == 0 or not np.any(A1):
+            return cls(window.reshape(s, n, -1), current.reshape(s, n, -1), n_delay)
+        gl_x, gl_w = np.polynomial.legendre.leggauss(_GL_POINTS)
+        expm = scipy.linalg.expm
+
+        def piece(lo, hi, shift):
+            """h int_lo^hi expm(A((c - theta) h + shift)) l_l(theta) dtheta, per node l -> (q, n, n)."""
+            if hi - lo <= 0.0:
+                return np.zeros((q_nodes, n, n))
+            th = 0.5 * (hi - lo) * gl_x + 0.5 * (hi + lo)
+            wt = 0.5 * (hi - lo) * gl_w
+            L = lagrange_matrix(tab.nodes, th)  # (G, q)
+            out = np.zeros((q_nodes, n, n))
+            for g in range(th.size):
+                Eg = expm(A * ((c_i - th[g]) * h + shift)) @ A1
+                out += (h * wt[g] * L[g])[:, None, None] * Eg[None]
+            return out
+
+        for i in range(s):
+            c_i = tab.c[i]
+            # current step, [t_k, t_k + c_i h]: argument (c_i - theta) h - tau
+            cur = piece(0.0, c_i, -tau)
+            current[i] = np.transpose(cur, (1, 0, 2))
+            # oldest step of the window, k - n_delay: [c_i h, h], argument (c_i - theta) h
+            old = piece(c_i, 1.0, 0.0)
+            b_old = n_window - n_delay
+            window[i, :, b_old] += np.transpose(old, (1, 0, 2))
+            # whole steps q = 1 .. n_delay-1 back: Radau rule on the stage values
+            for q in range(1, n_delay):
+                b_idx = n_window - q
+                for l in range(s):
+                    arg = (q - n_delay + c_i - tab.c[l]) * h
+                    window[i, :, b_idx, l + 1] += h * tab.b[l] * (expm(A * arg) @ A1)
+        return cls(window.reshape(s, n, -1), current.reshape(s, n, -1), n_delay)
+
+    def evaluate(self, window_blocks: np.ndarray, current_block: np.ndarray) -> np.ndarray:
+        """I at the s stage times of a step, from numpy blocks.
+
+        Parameters
+        ----------
+        window_blocks : (n_window, s+1, n) ndarray
+        current_block : (s+1, n) ndarray
+
+        Returns
+        -------
+        (n, s) ndarray
+        """
+        wv = window_blocks.reshape(-1)
+        cv = current_block.reshape(-1)
+        return np.stack([self.window[i] @ wv + self.current[i] @ cv for i in range(self.window.shape[0])],
+                        axis=1)

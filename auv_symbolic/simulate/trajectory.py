@@ -1,0 +1,153 @@
+"""The result of a simulation: arrays on the grid, names, counters, dense output."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Mapping
+
+import numpy as np
+
+from ..errors import ShapeError
+from .radau import lagrange_matrix
+
+
+@dataclass(frozen=True, eq=False)
+class Trajectory:
+    """A simulated run (time along the last axis, as ``solve_ivp``).
+
+    Attributes
+    ----------
+    t : (N,) ndarray
+        Grid times (s), ``t[k] = k h``.
+    x : (n, N) ndarray
+        States as integrated: deviations for a linear plant, absolute states
+        for a nonlinear one (SI units, rad).
+    x_dev : (n, N) ndarray
+        Deviation from the plant's reference trajectory (equals ``x`` for a linear plant).
+    u, u_dev : (p, N) ndarray
+        Inputs applied to the plant (after saturation and actuator dynamics),
+        absolute / deviation from trim.
+    w : (m, N) ndarray
+        Exosystem state.
+    d : (n_d, N) ndarray
+        Plant disturbance channels driven by the exosystem, ``H w`` (deviation from ``op.w``).
+    y : (q, N) ndarray
+        Outputs (``C x`` for a linear plant, the states for a nonlinear one).
+    x_tilde : (n_law, N) ndarray or None
+        The law's transformed state ``x + int expm(A(t - tau - h)) A1 x(h) dh``.
+    state_names, input_names, disturbance_names, output_names : tuple of str
+    law_state_names : tuple of str
+    counters : dict
+        ``nsteps``, ``nfev`` (right-hand-side evaluations, per stage), ``njev``,
+        ``newton_iterations`` (per step, fixed), ``newton_residual_max``,
+        ``step_reductions``, ``build_time``, ``run_time`` (s), ``h``, ``stages``,
+        ``n_delay``.
+    success : bool
+    message : str
+    """
+
+    t: np.ndarray
+    x: np.ndarray
+    x_dev: np.ndarray
+    u: np.ndarray
+    u_dev: np.ndarray
+    w: np.ndarray
+    d: np.ndarray
+    y: np.ndarray
+    x_tilde: np.ndarray | None
+    state_names: tuple
+    input_names: tuple
+    disturbance_names: tuple
+    output_names: tuple
+    law_state_names: tuple = ()
+    counters: Mapping[str, Any] = field(default_factory=dict)
+    success: bool = True
+    message: str = ""
+    h: float = 0.0
+    tau: float = 0.0
+    nodes: np.ndarray | None = None
+    block_start: float = 0.0
+    blocks: np.ndarray | None = None      # (n_blocks, s+1, n) deviation values at the nodes
+    reference: Any = None                 # callable t -> (n, M) reference state, or None
+
+    # -- dense output ------------------------------------------------------
+    def __call__(self, t) -> np.ndarray:
+        """States (as in ``x``) at time(s) ``t`` from the collocation polynomials.
+
+        Covers ``[-tau, t[-1]]`` (the history blocks included). Returns (n,) for
+        a scalar ``t``, (n, M) for an array.
+        """
+        return self._dense(t, absolute=True)
+
+    def dense_dev(self, t) -> np.ndarray:
+        """Deviation states at ``t`` (dense output)."""
+        return self._dense(t, absolute=False)
+
+    def _dense(self, t, absolute: bool) -> np.ndarray:
+        scalar = np.ndim(t) == 0
+        tt = np.atleast_1d(np.asarray(t, dtype=float))
+        if self.blocks is None:
+            raise ShapeError("this trajectory holds no collocation data for dense output")
+        lo, hi = self.block_start, self.block_start + self.h * self.blocks.shape[0]
+        tol = 1e-9 * max(1.0, abs(hi))
+        if tt.size and (tt.min() < lo - tol or tt.max() > hi + tol):
+            raise ShapeError(f"dense output covers [{lo:g}, {hi:g}] s, asked for [{tt.min():g}, {tt.max():g}] s")
+        pos = (tt - lo) / self.h
+        k = np.clip(np.floor(pos).astype(int), 0, self.blocks.shape[0] - 1)
+        theta = pos - k
+        # a time on a grid point belongs to the step it ends (stage c_s = 1)
+        on_grid = (np.abs(theta) < 1e-12) & (k > 0)
+        k = np.where(on_grid, k - 1, k)
+        theta = np.where(on_grid, 1.0, theta)
+        out = np.empty((self.blocks.shape[2], tt.size))
+        for j in range(tt.size):
+            L = lagrange_matrix(self.nodes, theta[j])[0]
+            out[:, j] = L @ self.blocks[k[j]]
+        if absolute and self.reference is not None:
+            out = out + self.reference(tt)
+        return out[:, 0] if scalar else out
+
+    # -- export ------------------------------------------------------------
+    def to_dict(self) -> dict[str, Any]:
+        """Plain-Python dictionary (names with every array) for JSON."""
+        out = {
+            "t": self.t.tolist(),
+            "state_names": list(self.state_names), "input_names": list(self.input_names),
+            "disturbance_names": list(self.disturbance_names), "output_names": list(self.output_names),
+            "law_state_names": list(self.law_state_names),
+            "x": self.x.tolist(), "x_dev": self.x_dev.tolist(), "u": self.u.tolist(), "u_dev": self.u_dev.tolist(),
+            "w": self.w.tolist(), "d": self.d.tolist(), "y": self.y.tolist(),
+            "x_tilde": None if self.x_tilde is None else self.x_tilde.tolist(),
+            "counters": {k: (v.item() if isinstance(v, np.generic) else v) for k, v in self.counters.items()},
+            "success": bool(self.success), "message": self.message, "h": self.h, "tau": self.tau,
+        }
+        return out
+
+    def to_npz(self, path) -> Any:
+        """Write the arrays and names to ``path`` (.npz), atomically."""
+        from ..io import atomic_save_npz
+
+        arrays = {k: getattr(self, k) for k in ("t", "x", "x_dev", "u", "u_dev", "w", "d", "y")}
+        if self.x_tilde is not None:
+            arrays["x_tilde"] = self.x_tilde
+        for k in ("state_names", "input_names", "disturbance_names", "output_names", "law_state_names"):
+            arrays[k] = np.array(getattr(self, k), dtype=str)
+        arrays["counters_json"] = np.array(__import__("json").dumps(
+            {k: (v.item() if isinstance(v, np.generic) else v) for k, v in self.counters.items()}))
+        return atomic_save_npz(path, **arrays)
+
+    def state(self, name: str) -> np.ndarray:
+        """One state's row of ``x`` by name."""
+        from .._names import indices_of
+
+        return self.x[indices_of([name], self.state_names, "state")[0]]
+
+    def input(self, name: str) -> np.ndarray:
+        """One input's row of ``u`` by name."""
+        from .._names import indices_of
+
+        return self.u[indices_of([name], self.input_names, "input")[0]]
+
+    def __repr__(self) -> str:
+        return (f"Trajectory(t=[{self.t[0]:g}, {self.t[-1]:g}] s, {self.t.size} points, "
+                f"states={len(self.state_names)}, success={self.success}, h={self.h:g})")
