@@ -496,7 +496,7 @@ class DelayFreeModel:
         ----------
         roots : CharacteristicRoots, optional
             Rightmost roots of the delay system; computed with
-            ``count = 2 n + 10`` when omitted.
+            ``count = n + 4`` when omitted.
         tol : float
             Relative distance (``|l - s| <= tol max(1, |s|)``) for a match.
 
@@ -508,7 +508,7 @@ class DelayFreeModel:
             (it is then to the left of every listed root).
         """
         if roots is None:
-            roots = characteristic_roots(self.model, count=2 * self.n_states + 10)
+            roots = characteristic_roots(self.model, count=self.n_states + 4)
         return _match(self.eigenvalues, np.asarray(roots.roots), tol)
 
     def initial_transformed_state(self, x0) -> np.ndarray:
@@ -804,27 +804,6 @@ def generator_matrix(A0, A1, tau: float, n_nodes: int) -> np.ndarray:
     return M
 
 
-def _newton_root(s: complex, A0, A1, tau, tol=1e-14, max_iter=30) -> tuple[complex, bool]:
-    """Newton on ``det Delta(s) = 0`` with ``(det)'/det = tr(Delta^-1 Delta')``."""
-    n = A0.shape[0]
-    eye = np.eye(n)
-    for _ in range(max_iter):
-        e = np.exp(-s * tau)
-        Dl = s * eye - A0 - A1 * e
-        Dp = eye + tau * A1 * e
-        try:
-            tr = np.trace(np.linalg.solve(Dl, Dp))
-        except np.linalg.LinAlgError:
-            return s, True  # Delta(s) exactly singular: s is a root
-        if tr == 0 or not np.isfinite(tr):
-            return s, False
-        step = 1.0 / tr
-        s = s - step
-        if abs(step) <= tol * max(1.0, abs(s)):
-            return s, True
-    return s, False
-
-
 @dataclass(frozen=True, eq=False)
 class CharacteristicRoots:
     """Rightmost roots of ``det(s I - A0 - A1 e^{-s tau}) = 0``.
@@ -913,12 +892,15 @@ def characteristic_roots(lin, count: int = 10, *, n_nodes: int | None = None,
     lin : LinearDelayModel or DelayFreeModel
         The delay model (A0, A1 in 1/s, tau in s).
     count : int
-        How many rightmost roots to return (complex pairs count twice). A
-        delay-free model (``tau = 0`` or ``A1 = 0``) has only ``n``.
+        How many rightmost roots to return (complex pairs count twice; one
+        more is returned when the cut would split a pair). A delay-free
+        model (``tau = 0`` or ``A1 = 0``) has only ``n``.
     n_nodes : int, optional
-        Chebyshev degree N. Default ``max(24, 2 * count)``, capped so that
-        the generator stays below 1200 rows; doubling it should not move
-        the rightmost roots (it does not, after Newton refinement).
+        Chebyshev degree N. Default ``max(12, 4 ceil(count / n) + 8)``,
+        capped so that the generator stays below 1200 rows; it is doubled
+        while fewer than ``count`` eigenvalues converge under Newton's
+        refinement. Doubling it does not move the rightmost roots (they
+        are refined on the exact equation).
     tau : float, optional
         Override of the model's delay (s), > 0.
 
@@ -954,7 +936,9 @@ def characteristic_roots(lin, count: int = 10, *, n_nodes: int | None = None,
         return CharacteristicRoots(readonly_c(r), readonly(_eig_check(r, A0, A1, tau)),
                                    _ro(np.ones(len(r), bool)), tau, 0, "eig")
     if n_nodes is None:
-        n_nodes = max(24, 2 * count)
+        # about n roots per "layer" of the retarded spectrum; each layer
+        # needs a few more collocation nodes (too few: the loop below doubles N)
+        n_nodes = max(12, 4 * math.ceil(count / n) + 8)
         n_nodes = min(n_nodes, max(8, 1200 // n - 1))
     N = int(n_nodes)
     if N < 2:
@@ -966,28 +950,76 @@ def characteristic_roots(lin, count: int = 10, *, n_nodes: int | None = None,
         if len(roots) >= count or n * (2 * N + 1) > 2000:
             break
         N *= 2
-    roots = roots[:count]
+    cut = count
+    # keep complex-conjugate pairs together
+    if cut < len(roots) and roots[cut - 1].imag != 0.0 and abs(roots[cut] - np.conj(roots[cut - 1])) <= (
+            1e-9 * max(1.0, abs(roots[cut]))):
+        cut += 1
+    roots = roots[:cut]
     ok = np.ones(len(roots), dtype=bool)
     return CharacteristicRoots(readonly_c(roots), readonly(_eig_check(roots, A0, A1, tau)), _ro(ok),
                                tau, N, "chebyshev-generator+newton")
 
 
+def _newton_roots(s0: np.ndarray, A0, A1, tau, tol=1e-14, max_iter=15) -> tuple[np.ndarray, np.ndarray]:
+    """Batched Newton on ``det Delta(s) = 0`` for many starting points at once."""
+    n = A0.shape[0]
+    eye = np.eye(n)
+    s = np.array(s0, dtype=complex)
+    done = np.zeros(s.size, dtype=bool)
+    for _ in range(max_iter):
+        act = ~done
+        if not act.any():
+            break
+        sa = s[act]
+        e = np.exp(-sa * tau)[:, None, None]
+        Dl = sa[:, None, None] * eye - A0 - A1 * e
+        Dp = eye + tau * A1 * e
+        with np.errstate(all="ignore"):
+            try:
+                tr = np.trace(np.linalg.solve(Dl, Dp), axis1=1, axis2=2)
+            except np.linalg.LinAlgError:  # an exactly singular Delta: fall back to one at a time
+                tr = np.array([_trace_or_inf(d, p) for d, p in zip(Dl, Dp)])
+            step = np.where(np.isfinite(tr) & (tr != 0), 1.0 / tr, 0.0)
+        sa = sa - step
+        s[act] = sa
+        idx = np.flatnonzero(act)
+        conv = np.abs(step) <= tol * np.maximum(1.0, np.abs(sa))
+        done[idx[conv]] = True
+    return s, done
+
+
+def _trace_or_inf(Dl, Dp) -> complex:
+    try:
+        return complex(np.trace(np.linalg.solve(Dl, Dp)))
+    except np.linalg.LinAlgError:
+        return complex(np.inf)  # Delta exactly singular: s is a root, step 0
+
+
 def _refined_generator_roots(A0, A1, tau, N, count) -> np.ndarray:
-    """Converged, de-duplicated Newton refinements of the generator's rightmost eigenvalues."""
+    """Newton-refined rightmost eigenvalues of the generator that can be trusted.
+
+    An eigenvalue of the discretisation that approximates a root is already
+    accurate (spectral convergence), so Newton moves it little; one that
+    Newton moves far (or not to convergence) is spurious: it marks where the
+    degree N no longer resolves the spectrum. Only roots to the right of the
+    rightmost spurious eigenvalue are returned, because a true root to its
+    left could be hidden; the caller refines N when that leaves too few.
+    """
     approx = _sort_roots(np.linalg.eigvals(generator_matrix(A0, A1, tau, N)))
-    # refine more candidates than asked for: the discretisation may order near-ties differently
-    cand = approx[: min(len(approx), 2 * count + 4)]
+    cand = approx[: min(len(approx), 3 * count + 12)]
+    refined, conv = _newton_roots(cand, A0, A1, tau)
+    moved = np.abs(refined - cand) / np.maximum(1.0, np.abs(cand))
+    good = conv & (moved <= 1e-3)
+    if not np.all(good):
+        limit = float(cand[~good].real.max())
+        good &= refined.real > limit
     roots: list[complex] = []
-    for s0 in cand:
-        s, conv = _newton_root(complex(s0), A0, A1, tau)
-        # a spurious eigenvalue of the discretisation does not converge, or
-        # converges far away: drop it rather than report it as a root
-        if not conv or abs(s - s0) > 0.5 * max(1.0, abs(s0)):
-            continue
+    for s in refined[good]:
         if abs(s.imag) <= 1e-12 * max(1.0, abs(s)):
             s = complex(s.real, 0.0)
         if all(abs(s - r) > 1e-9 * max(1.0, abs(s)) for r in roots):
-            roots.append(s)
+            roots.append(complex(s))
     return _sort_roots(np.array(roots, dtype=complex))
 
 

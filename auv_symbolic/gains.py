@@ -291,7 +291,9 @@ class SuppressionLaw:
 
 
 def _check_weights(Q, R, n: int, p: int) -> tuple[np.ndarray, np.ndarray]:
-    Q = as_matrix(Q, "Q", (n, n))
+    # a scalar weight means that multiple of the identity
+    Q = as_matrix(Q * np.eye(n) if np.ndim(Q) == 0 else Q, "Q", (n, n))
+    R = R * np.eye(p) if np.ndim(R) == 0 else R
     R = as_matrix(R, "R", (p, p))
     if not np.allclose(Q, Q.T, rtol=1e-12, atol=1e-14 * max(1.0, np.abs(Q).max())):
         raise DesignError("Q must be symmetric (Q = Q^T)")
@@ -356,14 +358,19 @@ def design_law(dfree: DelayFreeModel, Q, R, exosystem: Exosystem | None = None, 
     ----------
     dfree : DelayFreeModel
         From :func:`auv_symbolic.delay_free`.
-    Q : (n, n) array_like
-        State weight of eq. (21), symmetric positive semidefinite.
+    Q : (n, n) array_like or float
+        State weight of eq. (21), symmetric positive semidefinite (a scalar
+        means that multiple of the identity).
     R : (p, p) array_like or float
-        Input weight, symmetric positive definite.
+        Input weight, symmetric positive definite (a scalar: times the identity).
     exosystem : Exosystem, optional
         Disturbance model; ``None``: no disturbance (``K_w`` has no columns).
     root_count : int, optional
-        Open-loop characteristic roots to compute (default ``2 n + 10``).
+        Open-loop characteristic roots to compute (default ``n + 1``: with
+        eig(A) the n rightmost roots, this is the rightmost uncontrolled
+        root or pair, the one that decides the warning). More cost time:
+        resolving deeper into the retarded spectrum needs a finer
+        discretisation.
     stability_margin : float
         Warn when an uncontrolled root has real part > ``-stability_margin`` (1/s).
     refine : bool
@@ -454,7 +461,7 @@ def design_law(dfree: DelayFreeModel, Q, R, exosystem: Exosystem | None = None, 
         res_P1 = 0.0
     K_w = np.linalg.solve(R, B.T @ P1)
 
-    count = int(root_count) if root_count is not None else 2 * n + 10
+    count = int(root_count) if root_count is not None else n + 1
     roots = characteristic_roots(dfree.model, count=count)
     idx = _match(dfree.eigenvalues, np.asarray(roots.roots), 1e-7)
     mask = np.ones(len(roots.roots), dtype=bool)

@@ -1,0 +1,197 @@
+"""delay_free (Newton on A = A0 + expm(-tau A) A1) and characteristic_roots."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.linalg as sla
+
+import auv_symbolic as auv
+from auv_symbolic.delay import (
+    delay_free_residual,
+    fixed_point_contraction,
+    generator_matrix,
+    scalar_roots_lambertw,
+)
+from auv_symbolic.errors import DelaySpecError, DesignError, ShapeError
+from auv_symbolic.examples import liu2022
+
+
+@pytest.fixture(scope="module")
+def paper():
+    return liu2022.model()
+
+
+def _random_model(n: int, seed: int, scale: float = 0.3, tau: float = 0.1):
+    rng = np.random.default_rng(seed)
+    A0 = rng.normal(size=(n, n)) - 2.0 * np.eye(n)
+    A1 = scale * rng.normal(size=(n, n))
+    return auv.LinearDelayModel(A0=A0, A1=A1, B=rng.normal(size=(n, 2)), tau=tau)
+
+
+def test_paper_A_by_newton(paper):
+    dfree = auv.delay_free(paper)
+    assert dfree.residual <= 1e-12
+    assert dfree.iterations <= 10
+    assert "newton" in dfree.method
+    assert dfree.start == "fixed-point"
+    A = dfree.A
+    # independent check of the equation
+    assert np.linalg.norm(A - paper.A0 - sla.expm(-paper.tau * A) @ paper.A1) <= 1e-12 * np.linalg.norm(A)
+    # quadratic convergence: the last Newton residuals fall fast
+    hist = dfree.residual_history
+    assert hist[-1] <= 1e-14 and len(hist) >= 2
+
+
+def test_both_starts_converge_to_the_same_solution(paper):
+    a = auv.delay_free(paper, start="fixed-point")
+    b = auv.delay_free(paper, start="A0+A1")
+    assert b.start == "A0+A1" and b.iterations <= 10
+    np.testing.assert_allclose(a.A, b.A, atol=1e-12)
+
+
+def test_eigenvalues_of_A_are_characteristic_roots(paper):
+    dfree = auv.delay_free(paper)
+    assert np.all(dfree.eigenvalue_check <= 1e-13)
+    for lam in dfree.eigenvalues:
+        det = np.linalg.det(lam * np.eye(2) - paper.A0 - paper.A1 * np.exp(-lam * paper.tau))
+        assert abs(det) <= 1e-12
+    roots = auv.characteristic_roots(paper, count=10)
+    idx = dfree.match_roots(roots)
+    assert sorted(idx.tolist()) == [0, 1]  # A's eigenvalues are the two rightmost roots
+
+
+def test_delay_free_properties_delegate(paper):
+    dfree = auv.delay_free(paper)
+    assert dfree.state_names == paper.state_names
+    assert dfree.input_names == paper.input_names
+    assert dfree.disturbance_names == paper.disturbance_names
+    np.testing.assert_array_equal(dfree.A1, paper.A1)
+    assert dfree.tau == paper.tau
+    assert dfree.model is paper
+    assert isinstance(dfree.to_dict()["A"], list)
+
+
+def test_n12_newton_converges():
+    lin = _random_model(12, seed=3)
+    dfree = auv.delay_free(lin)
+    assert dfree.residual <= 1e-12 and dfree.iterations <= 10
+    assert np.all(dfree.eigenvalue_check <= 1e-12)
+    assert np.all(dfree.match_roots() >= 0)
+
+
+def test_no_delay_is_closed_form():
+    lin = _random_model(3, seed=1, tau=0.0)
+    dfree = auv.delay_free(lin)
+    np.testing.assert_array_equal(dfree.A, lin.A0 + lin.A1)
+    assert dfree.method.startswith("closed form")
+
+
+def test_contraction_condition_matches_lambert_w_bound(paper):
+    c = fixed_point_contraction(paper.A0, paper.A1, paper.tau)
+    a0 = np.linalg.norm(paper.A0, 2)
+    a1 = np.linalg.norm(paper.A1, 2)
+    assert c["contracts"]
+    # rho* solves rho = a0 + a1 exp(tau rho), q = tau a1 exp(tau rho)
+    assert c["rho"] == pytest.approx(a0 + a1 * np.exp(paper.tau * c["rho"]), rel=1e-12)
+    assert c["q"] == pytest.approx(paper.tau * a1 * np.exp(paper.tau * c["rho"]), rel=1e-12)
+    # the fixed point really contracts at rate <= q: error ratios of the iteration
+    A = auv.delay_free(paper).A
+    X = paper.A0 + paper.A1
+    errs = []
+    for _ in range(8):
+        X = paper.A0 + sla.expm(-paper.tau * X) @ paper.A1
+        errs.append(np.linalg.norm(X - A, 2))
+    ratios = np.array(errs[1:]) / np.array(errs[:-1])
+    assert np.all(ratios <= c["q"] + 1e-9)
+    big = fixed_point_contraction(paper.A0, 20 * paper.A1, 1.0)
+    assert not big["contracts"]
+
+
+def test_nonconvergence_raises_with_history():
+    lin = auv.LinearDelayModel(A0=[[0.0]], A1=[[-50.0]], B=[[1.0]], tau=1.0)
+    with pytest.raises(DesignError) as info:
+        auv.delay_free(lin, max_iterations=3, start="A0+A1")
+    assert "did not converge" in str(info.value)
+    assert "A0+A1" in info.value.residual_history
+
+
+def test_tau_override_must_be_positive(paper):
+    with pytest.raises(DelaySpecError):
+        auv.delay_free(paper, tau=0.0)
+    with pytest.raises(DelaySpecError):
+        auv.delay_free(paper, tau=-0.1)
+    with pytest.raises(DelaySpecError):
+        auv.characteristic_roots(paper, tau=float("nan"))
+    assert auv.delay_free(paper, tau=0.05).tau == 0.05
+
+
+def test_bad_model_inputs():
+    with pytest.raises(ShapeError):
+        auv.LinearDelayModel(A0=[[1.0, np.nan], [0, 1]], B=[1, 0], tau=0.1)
+    with pytest.raises(ShapeError):
+        auv.LinearDelayModel(A0=np.eye(2), A1=np.eye(3), B=[1, 0], tau=0.1)
+    with pytest.raises(ShapeError):
+        auv.LinearDelayModel(A0=np.eye(2), B=[1, 0], tau=-0.1)
+    with pytest.raises(ShapeError):
+        auv.delay_free("not a model")
+
+
+@pytest.mark.parametrize("a,b,tau", [(-1.0, 0.5, 1.0), (0.2, -1.5, 0.7), (-0.5, -2.0, 0.3), (1.0, -3.0, 0.1)])
+def test_scalar_roots_match_lambert_w(a, b, tau):
+    lin = auv.LinearDelayModel(A0=[[a]], A1=[[b]], B=[[1.0]], tau=tau)
+    roots = auv.characteristic_roots(lin, count=7)
+    exact = scalar_roots_lambertw(a, b, tau, branches=range(-6, 7))
+    for s in roots.roots:
+        assert np.min(np.abs(exact - s)) <= 1e-10 * max(1.0, abs(s))
+    # the rightmost root is the principal branch (b tau e^{-a tau} >= -1/e) or the k=0/-1 pair
+    assert abs(roots.roots[0].real - exact[0].real) <= 1e-10
+    assert roots.stable == bool(exact[0].real < 0)
+
+
+def test_paper_roots_stable_under_doubling(paper):
+    r1 = auv.characteristic_roots(paper, count=9, n_nodes=30)
+    r2 = auv.characteristic_roots(paper, count=9, n_nodes=60)
+    np.testing.assert_allclose(r1.roots, r2.roots, atol=1e-8)
+    assert r1.stable and r1.spectral_abscissa == pytest.approx(-0.6265055, abs=1e-6)
+    assert np.all(r1.residuals <= 1e-13)
+    # array-like
+    assert len(r1) == 9 and np.asarray(r1).shape == (9,) and r1[0] == r1.roots[0]
+    # sorted by real part, descending
+    assert np.all(np.diff(r1.roots.real) <= 1e-12)
+
+
+def test_generator_eigenvalues_converge_without_newton(paper):
+    """Spectral accuracy of the discretisation itself, before refinement."""
+    exact = auv.characteristic_roots(paper, count=2).roots[0]
+    errs = []
+    for N in (4, 8, 16):
+        ev = np.linalg.eigvals(generator_matrix(paper.A0, paper.A1, paper.tau, N))
+        errs.append(np.min(np.abs(ev - exact)))
+    assert errs[2] < 1e-10 < errs[0]
+
+
+def test_roots_without_delay_are_eigenvalues():
+    lin = _random_model(3, seed=2, tau=0.0)
+    roots = auv.characteristic_roots(lin, count=10)
+    assert len(roots) == 3 and roots.method == "eig"
+    # a pair is never split: asking for 10 roots of the paper gives 11 (the 10th starts a pair)
+    assert len(auv.characteristic_roots(liu2022.model(), count=10)) == 11
+    np.testing.assert_allclose(np.sort_complex(roots.roots), np.sort_complex(np.linalg.eigvals(lin.A0 + lin.A1)))
+
+
+def test_residual_function():
+    A = auv.delay_free(liu2022.model()).A
+    absr, rel = delay_free_residual(A, liu2022.A0, liu2022.A1, liu2022.TAU)
+    assert rel <= 1e-12 and absr <= 1e-12
+
+
+def test_initial_transformed_state(paper):
+    dfree = auv.delay_free(paper)
+    x0 = np.array([1.0, -2.0])
+    # quadrature of eq. (19) at t = 0 with a constant history
+    h = np.linspace(-paper.tau, 0.0, 2001)
+    vals = np.stack([sla.expm(dfree.A * (-paper.tau - hk)) @ paper.A1 @ x0 for hk in h])
+    from scipy.integrate import simpson
+    expected = x0 + simpson(vals, x=h, axis=0)
+    np.testing.assert_allclose(dfree.initial_transformed_state(x0), expected, atol=1e-12)
