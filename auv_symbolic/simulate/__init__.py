@@ -86,7 +86,7 @@ class Simulator:
     def __init__(self, plant, law=None, exosystem=None, *, t_end: float, h: float | None = None,
                  stages: int = 3, newton_iterations: int | None = None, jit: bool = False,
                  max_step_reductions: int = 2, newton_tol: float = 1e-9, max_step: float = DEFAULT_MAX_STEP,
-                 linear_fast_path: bool = True):
+                 linear_fast_path: bool = True, newton: str = "exact"):
         try:
             t_end = float(t_end)
         except (TypeError, ValueError):
@@ -109,6 +109,9 @@ class Simulator:
         self.max_step_reductions = int(max_step_reductions)
         self.newton_tol = float(newton_tol)
         self.linear_fast_path = bool(linear_fast_path)
+        if newton not in ("exact", "simplified"):
+            raise SimulationSetupError(f"newton must be 'exact' or 'simplified', got {newton!r}")
+        self.newton = newton
         law_tau = self.lw.tau if self.lw is not None else 0.0
         self.h0 = _choose_step(h, [plant.tau, law_tau], max_step)
         if newton_iterations is None:
@@ -128,7 +131,8 @@ class Simulator:
         N_p = _delay_steps(self.plant.tau, h, "plant delay")
         N_l = _delay_steps(self.lw.tau, h, "law delay") if self.lw is not None else 0
         t0 = time.perf_counter()
-        prog = build_step(self.plant, self.lw, self.ew, self.tab, h, N_p, N_l, self.newton_iterations)
+        prog = build_step(self.plant, self.lw, self.ew, self.tab, h, N_p, N_l, self.newton_iterations,
+                          simplified_newton=self.newton == "simplified")
         K = max(1, math.ceil(self.t_end / h - 1e-9))
         entry: dict[str, Any] = {"prog": prog, "K": K}
         if prog.linear and self.linear_fast_path:
@@ -297,10 +301,10 @@ class Simulator:
         nit = prog.iterations
         counters = {
             "nsteps": K, "h": h, "stages": s, "n_delay": prog.n_plant_delay, "n_law_delay": prog.n_law_delay,
-            "newton_iterations": nit,
+            "newton_iterations": nit, "newton": self.newton,
             # linear mode: the step is one precomputed matrix (one Jacobian at build, no rhs calls)
             "nfev": K * s * (nit + 1) if entry["mode"] != "linear" else 0,
-            "njev": K * nit if entry["mode"] != "linear" else 1,
+            "njev": (K * (1 if self.newton == "simplified" else nit)) if entry["mode"] != "linear" else 1,
             "newton_residual_max": float(np.max(res[:K])) if K else 0.0,
             "build_time": self.build_time, "compile_time": self.compile_time, "run_time": run_time,
             "mode": entry["mode"],

@@ -394,7 +394,8 @@ class StepProgram:
 
 
 def build_step(plant, lw: LawWiring | None, ew: ExoWiring, tab: RadauTableau, h: float,
-               n_plant_delay: int, n_law_delay: int, iterations: int) -> StepProgram:
+               n_plant_delay: int, n_law_delay: int, iterations: int,
+               simplified_newton: bool = False) -> StepProgram:
     """Build the closed-loop collocation step as one ``casadi.Function``."""
     import casadi as ca
     import scipy.linalg
@@ -509,7 +510,7 @@ def build_step(plant, lw: LawWiring | None, ew: ExoWiring, tab: RadauTableau, h:
     acc_m = ca.MX.sym("acc", acc.numel())
     t_m = ca.MX.sym("t_k")
     V_sol, res = newton_stages(lambda v: R_only(v, acc_m, t_m), lambda v: RJ(v, acc_m, t_m)[1],
-                               predictor(acc_m), iterations)
+                               predictor(acc_m), iterations, simplified_newton)
     acc_next_m, small_m = post(V_sol, acc_m, t_m)
     step = ca.Function("collocation_step", [acc_m, t_m], [acc_next_m, ca.vertcat(small_m, res)],
                        ["acc", "t_k"], ["acc_next", "out"])

@@ -119,7 +119,7 @@ def lagrange_matrix(nodes, points) -> np.ndarray:
     return out
 
 
-def newton_stages(residual, jacobian, V0, iterations: int):
+def newton_stages(residual, jacobian, V0, iterations: int, simplified: bool = False):
     """Unrolled Newton iterations on the stage equations (CasADi MX).
 
     Parameters
@@ -130,9 +130,13 @@ def newton_stages(residual, jacobian, V0, iterations: int):
     V0 : MX
         Predictor.
     iterations : int
-        Number of full Newton iterations (a fixed count: the run is one
+        Number of Newton iterations (a fixed count: the run is one
         compiled call, so there is no data-dependent exit; the final residual
         is returned and checked by the driver).
+    simplified : bool
+        Evaluate the (exact) Jacobian once, at the predictor, and reuse it in
+        every iteration (Hairer-Wanner's simplified Newton): linear instead of
+        quadratic convergence, a third of the Jacobian evaluations.
 
     Returns
     -------
@@ -144,6 +148,7 @@ def newton_stages(residual, jacobian, V0, iterations: int):
     import casadi as ca
 
     V = V0
+    J0 = jacobian(V0) if simplified else None
     for _ in range(iterations):
-        V = V - ca.solve(jacobian(V), residual(V), "qr")
+        V = V - ca.solve(J0 if simplified else jacobian(V), residual(V), "qr")
     return V, ca.mmax(ca.fabs(residual(V)))
