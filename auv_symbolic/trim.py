@@ -479,6 +479,22 @@ def _polish(prob: _Problem, z, P, w, scale, iterations: int = 8) -> np.ndarray:
     return best
 
 
+def _snap_zeros(prob: _Problem, z, P, w, scale, tol: float) -> np.ndarray:
+    """Set unknowns below 1e-13 of their scale to exactly zero, if the residual allows.
+
+    A symmetric trim (straight and level, no lateral forces) then has exactly
+    zero lateral states and fins, so the lateral and longitudinal blocks of
+    its Jacobian decouple exactly instead of to 1e-28.
+    """
+    small = (np.abs(z) < 1e-13 * scale) & (z != 0.0)
+    if not small.any():
+        return z
+    snapped = np.where(small, 0.0, z)
+    r0 = float(np.max(np.abs(_residual(prob, z, P, w))))
+    r1 = float(np.max(np.abs(_residual(prob, snapped, P, w))))
+    return snapped if r1 <= min(tol, max(10.0 * r0, 1e-14)) else z
+
+
 def _fin_mask(model, prob: _Problem) -> np.ndarray:
     ip = _propeller_index(model)
     mask = np.zeros(prob.n_free, dtype=bool)
@@ -678,6 +694,7 @@ def trim(model, condition: TrimCondition, *, w=None, tol: float = DEFAULT_TOL) -
         if viol:
             reason = "; ".join(f"{n} = {v:.6g} beyond its {side} limit {b:g}" for n, v, b, side in viol)
             raise _fail(model, prob, condition, P, w, z, scale, fin_mask, reason, ri)
+    z = _snap_zeros(prob, z, P, w, scale, tol)
     residual_vec = _residual(prob, z, P, w)
     residual = float(np.max(np.abs(residual_vec)))
     if not residual <= tol:

@@ -1,0 +1,393 @@
+"""Exact linearisation: complex-step agreement, structural zeros, decoupling,
+sweeps across executors (bit-identical), exports with round trip, the Pade
+option against python-control, and the errors."""
+
+from __future__ import annotations
+
+import json
+import types
+from concurrent.futures import ProcessPoolExecutor
+
+import numpy as np
+import pytest
+
+import auv_symbolic as auv
+from auv_symbolic._complex_step import evaluate_complex
+from auv_symbolic._model_cache import sx_function
+from auv_symbolic.errors import LinearisationError, NameSelectionError, ShapeError
+from auv_symbolic.linearise import (
+    _kernel, jacobian_sparsity, linearise, linearise_arrays, linearise_many, load_linear_model,
+    save_linear_model,
+)
+from auv_symbolic.operating_point import OperatingPoint
+from auv_symbolic.trim import Dive, SteadyTurn, StraightLevel, reference_trajectory, trim
+
+LATERAL = ["y_e", "phi", "psi", "v", "p", "r"]
+LONGITUDINAL = ["x_n", "z_d", "theta", "u", "w", "q"]
+
+
+@pytest.fixture(scope="module")
+def nps():
+    return auv.build_model("nps_auv2")
+
+
+@pytest.fixture(scope="module")
+def nps_delayed():
+    return auv.build_model("nps_auv2", delay=auv.StateDelay(0.1, auv.DELAY_TERMS))
+
+
+@pytest.fixture(scope="module")
+def remus():
+    return auv.build_model("remus100")
+
+
+@pytest.fixture(scope="module")
+def nps_op(nps):
+    return trim(nps, StraightLevel(speed=1.5))
+
+
+def _random_points(model, count, seed):
+    rng = np.random.default_rng(seed)
+    x = np.zeros((count, 12))
+    x[:, 0:3] = rng.uniform(-50, 50, (count, 3))
+    x[:, 3:6] = rng.uniform(-0.5, 0.5, (count, 3))
+    x[:, 6] = rng.uniform(0.5, 2.0, count)
+    x[:, 7:9] = rng.uniform(-0.3, 0.3, (count, 2))
+    x[:, 9:12] = rng.uniform(-0.2, 0.2, (count, 3))
+    x_tau = x + rng.normal(0.0, 0.02, x.shape)
+    lo, hi = np.asarray(model.input_lower), np.asarray(model.input_upper)
+    u = rng.uniform(0.8 * lo, 0.8 * hi, (count, model.n_inputs))
+    u[:, -1] = rng.uniform(200.0, 0.95 * hi[-1], count)
+    w = np.hstack([rng.uniform(-100, 100, (count, 6)), rng.uniform(-0.5, 0.5, (count, 3))])
+    return x, x_tau, u, w
+
+
+def _complex_step_batch(model, x, x_tau, u, w, h=1e-20):
+    """d xdot / d [x, x_tau, u, w] at every point, by complex step (independent of CasADi AD)."""
+    f = sx_function(model)
+    pts = [x, x_tau, u, w]
+    sizes = [a.shape[1] for a in pts]
+    total, N = sum(sizes), x.shape[0]
+    args, col = [], 0
+    for a, n in zip(pts, sizes):
+        big = np.repeat(a.T[:, :, None], total, axis=2).astype(complex)  # (n, N, total)
+        big[np.arange(n), :, col + np.arange(n)] += 1j * h
+        args.append(big.reshape(n, N * total))
+        col += n
+    out = evaluate_complex(f, args)[0].reshape(12, N, total)
+    jac = np.imag(out) / h  # (12, N, total)
+    return np.transpose(jac, (1, 0, 2))  # (N, 12, total)
+
+
+@pytest.mark.parametrize("which", ["nps", "nps_delayed", "remus"])
+def test_jacobians_match_complex_step(which, request):
+    model = request.getfixturevalue(which)
+    x, x_tau, u, w = _random_points(model, 120, seed=7)
+    batch = linearise_arrays(model, x, u, w, x_tau)
+    ref = _complex_step_batch(model, x, x_tau, u, w)
+    exact = np.concatenate([batch.A0, batch.A1, batch.B, batch.D], axis=2)
+    assert exact.shape == ref.shape
+    # relative to the largest entry of each matrix at each point
+    worst = 0.0
+    col = 0
+    for n in (12, 12, model.n_inputs, model.n_disturbances):
+        blk = slice(col, col + n)
+        scale = np.max(np.abs(ref[:, :, blk]), axis=(1, 2), keepdims=True)
+        scale = np.where(scale == 0.0, 1.0, scale)
+        worst = max(worst, float(np.max(np.abs(exact[:, :, blk] - ref[:, :, blk]) / scale)))
+        col += n
+    assert worst <= 1e-10, worst
+    # entrywise too, where the entry is not tiny
+    big = np.abs(ref) > 1e-6 * np.max(np.abs(ref))
+    assert np.max(np.abs(exact - ref)[big] / np.abs(ref)[big]) <= 1e-10
+
+
+def test_fourth_order_central_difference_agrees_off_trim(nps, nps_op):
+    # Off the trim: at v = w = q = r = 0 the cross-flow speed sqrt(v_x^2 + w_x^2) + 1e-6 has a
+    # curvature scale of 1e-6 (reference section 5), so no finite difference step is accurate there.
+    x = nps_op.x + np.array([0, 0, 0, 0.1, 0.05, 0.2, 0.1, 0.1, 0.05, 0.02, 0.03, 0.05])
+    u = nps_op.u
+    op = types.SimpleNamespace(x=x, u=u, w=nps_op.w, xdot=np.zeros(12), model_id=nps.model_id)
+    lin = linearise(nps, op)
+    A = np.zeros((12, 12))
+    for j in range(12):
+        h = 1e-3
+        e = np.zeros(12)
+        e[j] = h
+        f = [nps.xdot(x + k * e, u) for k in (-2, -1, 1, 2)]
+        A[:, j] = (f[0] - 8 * f[1] + 8 * f[2] - f[3]) / (12 * h)
+    assert np.max(np.abs(A - lin.A0)) <= 1e-8 * np.max(np.abs(lin.A0))
+
+
+def test_structural_zeros(nps, nps_delayed, remus):
+    for model in (nps, nps_delayed, remus):
+        sp = jacobian_sparsity(model)
+        names = list(model.state_names)
+        for pos in ("x_n", "y_e"):
+            assert not sp["A0"][:, names.index(pos)].any()
+            assert not sp["A1"][:, names.index(pos)].any()
+    assert not jacobian_sparsity(nps)["A1"].any()  # no delay: A1 is structurally zero
+    sp = jacobian_sparsity(nps_delayed)
+    assert sp["A1"].any()
+    # and the numbers respect the pattern exactly
+    x, x_tau, u, w = _random_points(nps_delayed, 20, seed=3)
+    batch = linearise_arrays(nps_delayed, x, u, w, x_tau)
+    assert np.all(batch.A0[:, ~sp["A0"]] == 0.0) and np.all(batch.A1[:, ~sp["A1"]] == 0.0)
+    assert np.all(batch.B[:, ~sp["B"]] == 0.0) and np.all(batch.D[:, ~sp["D"]] == 0.0)
+
+
+def _blocks(lin):
+    names = list(lin.state_names)
+    lat = [names.index(n) for n in LATERAL]
+    lon = [names.index(n) for n in LONGITUDINAL]
+    ins = list(lin.input_names)
+    lat_in = [ins.index("delta_r")]
+    lon_in = [ins.index(n) for n in ins if n != "delta_r"]
+    return lat, lon, lat_in, lon_in
+
+
+def test_lateral_longitudinal_decoupling_at_straight_level():
+    # NPS AUV II with a diagonal inertia tensor about the CO: exact zeros
+    vehicle = auv.load_vehicle("nps_auv2").with_parameters(Ixy=0.0, Iyz=0.0, Ixz=0.0)
+    model = auv.build_model(vehicle)
+    op = trim(model, StraightLevel(speed=1.5))
+    lin = linearise(model, op)
+    lat, lon, lat_in, lon_in = _blocks(lin)
+    assert np.all(lin.A0[np.ix_(lat, lon)] == 0.0)
+    assert np.all(lin.A0[np.ix_(lon, lat)] == 0.0)
+    assert np.all(lin.B[np.ix_(lat, lon_in)] == 0.0)
+    assert np.all(lin.B[np.ix_(lon, lat_in)] == 0.0)
+    assert np.any(lin.A0[np.ix_(lat, lat)] != 0.0) and np.any(lin.A0[np.ix_(lon, lon)] != 0.0)
+
+
+def test_nps_products_of_inertia_are_the_only_coupling(nps, nps_op):
+    # With the tabulated Ixy = Iyz = Ixz = -13.58 kg m^2 the mass matrix couples pitch with
+    # roll and yaw, so A0 = M^-1 (force Jacobian) couples the blocks (entries up to ~3e-3);
+    # the kinematic rows stay exactly decoupled and the force Jacobian M A0 decouples to round-off.
+    lin = linearise(nps, nps_op)
+    lat, lon, lat_in, lon_in = _blocks(lin)
+    kin = [k for k in lat if k < 6], [k for k in lon if k < 6]
+    assert np.all(lin.A0[np.ix_(kin[0], lon)] == 0.0) and np.all(lin.A0[np.ix_(kin[1], lat)] == 0.0)
+    coupling = np.max(np.abs(lin.A0[np.ix_(lat, lon)]))
+    assert 1e-4 < coupling < 1e-2
+    M = nps.mass_matrix()
+    forces = M @ lin.A0[6:]
+    forces_B = M @ lin.B[6:]
+    lat_nu = [k - 6 for k in lat if k >= 6]
+    lon_nu = [k - 6 for k in lon if k >= 6]
+    scale = np.max(np.abs(forces))
+    assert np.max(np.abs(forces[np.ix_(lat_nu, lon)])) <= 1e-12 * scale
+    assert np.max(np.abs(forces[np.ix_(lon_nu, lat)])) <= 1e-12 * scale
+    assert np.max(np.abs(forces_B[np.ix_(lat_nu, lon_in)])) <= 1e-12 * np.max(np.abs(forces_B))
+
+
+def test_delay_split_sums_to_undelayed_jacobian(nps, nps_delayed):
+    op0 = trim(nps, SteadyTurn(1.5, 0.04))
+    opd = trim(nps_delayed, SteadyTurn(1.5, 0.04))
+    lin0, lind = linearise(nps, op0), linearise(nps_delayed, opd)
+    assert lind.tau == 0.1 and lind.has_delay and not lin0.has_delay
+    # same trim (the delay does not change a steady state except through the lagged heading,
+    # which f only reads in the position rows)
+    assert np.allclose(opd.u, op0.u, rtol=1e-9, atol=1e-9)
+    total = lind.A0 + lind.A1
+    rows = [k for k, n in enumerate(lin0.state_names) if n not in ("x_n", "y_e")]
+    assert np.allclose(total[rows], lin0.A0[rows], rtol=1e-10, atol=1e-12)
+
+
+def test_names_info_and_select(nps, nps_op):
+    lin = linearise(nps, nps_op)
+    assert lin.state_names == nps.state_names
+    assert lin.input_names == nps.input_names
+    assert lin.disturbance_names == nps.disturbance_names
+    assert lin.output_names == nps.state_names
+    assert lin.info["model_id"] == nps.model_id
+    assert lin.info["operating_point"]["u"]["n_rpm"] == pytest.approx(1193.662, abs=1e-3)
+    json.dumps(lin.to_dict())  # info is plain JSON
+    hp = lin.select(states=["w", "q", "z_d", "theta"], inputs=["delta_s"])
+    assert hp.A0.shape == (4, 4) and hp.B.shape == (4, 1) and hp.state_names == ("w", "q", "z_d", "theta")
+    paper = lin.select(states=["u", "v", "w", "r"])
+    assert paper.A0.shape == (4, 4)
+    y = linearise(nps, nps_op, outputs=["z_d", "theta"])
+    assert y.C.shape == (2, 12) and y.output_names == ("z_d", "theta")
+
+
+def test_errors(nps, nps_op, remus, nps_delayed):
+    lin = linearise(nps, nps_op)
+    with pytest.raises(NameSelectionError, match="Did you mean 'theta'"):
+        lin.select(states=["thetta"])
+    with pytest.raises(NameSelectionError):
+        lin.select(inputs=["rudder"])
+    with pytest.raises(NameSelectionError):
+        linearise(nps, nps_op, outputs=["depth"])
+    with pytest.raises(LinearisationError, match="model_id|belongs to model"):
+        linearise(remus, nps_op)
+    with pytest.raises(LinearisationError, match="belongs to model"):
+        linearise(nps_delayed, nps_op)  # same vehicle, different delay
+    with pytest.raises(LinearisationError, match="belongs to model"):
+        linearise_many(nps, [nps_op, trim(remus, StraightLevel(1.0))])
+    for field in ("x", "u"):
+        bad = types.SimpleNamespace(x=nps_op.x.copy(), u=nps_op.u.copy(), w=nps_op.w, xdot=nps_op.xdot,
+                                    model_id=nps.model_id)
+        getattr(bad, field)[0] = np.nan
+        with pytest.raises(LinearisationError, match="NaN"):
+            linearise(nps, bad)
+    with pytest.raises(ShapeError):  # an OperatingPoint cannot even hold NaN
+        OperatingPoint(x=np.full(12, np.nan), u=nps_op.u, w=nps_op.w, xdot=np.zeros(12))
+    x = np.tile(nps_op.x, (3, 1))
+    u = np.tile(nps_op.u, (3, 1))
+    u[1, 2] = np.nan
+    with pytest.raises(LinearisationError, match="point 1"):
+        linearise_arrays(nps, x, u)
+    with pytest.raises(LinearisationError):
+        linearise(nps, nps_op, position_frame="body")
+    with pytest.raises(LinearisationError):
+        linearise(nps, "not an operating point")
+
+
+def test_kernel_built_once_per_model(nps, remus):
+    assert _kernel(nps) is _kernel(nps)
+    assert _kernel(nps) is not _kernel(remus)
+    other = auv.build_model("nps_auv2")
+    assert _kernel(other) is not _kernel(nps)  # keyed on the model object, no global surprise
+
+
+def test_linearise_many_equals_linearise_bitwise(nps):
+    ops = [trim(nps, StraightLevel(s)) for s in (0.6, 1.0, 1.4, 1.8)]
+    ops.append(trim(nps, SteadyTurn(1.2, 0.03)))
+    ops.append(trim(nps, Dive(1.2, -0.1)))
+    many = linearise_many(nps, ops)
+    for op, lin in zip(ops, many):
+        one = linearise(nps, op)
+        for k in ("A0", "A1", "B", "D", "C"):
+            assert np.array_equal(getattr(one, k), getattr(lin, k))
+        assert lin.info["operating_point"]["condition"] == one.info["operating_point"]["condition"]
+
+
+def _sweep_arrays(model, count=3000):
+    x, x_tau, u, w = _random_points(model, count, seed=11)
+    return x, u, w, x_tau
+
+
+def _assert_batches_identical(a, b):
+    for k in ("A0", "A1", "B", "D"):
+        assert np.array_equal(getattr(a, k), getattr(b, k)), k
+
+
+def test_process_pool_sweep_bit_identical(nps_delayed):
+    x, u, w, x_tau = _sweep_arrays(nps_delayed)
+    serial = linearise_arrays(nps_delayed, x, u, w, x_tau)
+    with ProcessPoolExecutor(max_workers=2) as pool:
+        par = linearise_arrays(nps_delayed, x, u, w, x_tau, executor=pool, chunk_size=700)
+    _assert_batches_identical(serial, par)
+
+
+def test_process_pool_linearise_many(nps):
+    ops = [trim(nps, StraightLevel(s)) for s in np.linspace(0.5, 1.8, 6)]
+    serial = linearise_many(nps, ops)
+    with ProcessPoolExecutor(max_workers=2) as pool:
+        par = linearise_many(nps, ops, executor=pool, chunk_size=2)
+    for a, b in zip(serial, par):
+        assert np.array_equal(a.A0, b.A0) and np.array_equal(a.B, b.B) and np.array_equal(a.D, b.D)
+
+
+@pytest.mark.slow
+def test_dask_sweep_bit_identical(nps_delayed):
+    distributed = pytest.importorskip("distributed")
+    x, u, w, x_tau = _sweep_arrays(nps_delayed)
+    serial = linearise_arrays(nps_delayed, x, u, w, x_tau)
+    with distributed.Client(processes=False, n_workers=1, threads_per_worker=2,
+                            dashboard_address=None) as client:
+        par = linearise_arrays(nps_delayed, x, u, w, x_tau, executor=client.get_executor(), chunk_size=500)
+    _assert_batches_identical(serial, par)
+
+
+def test_large_batch_progress_and_chunks(nps, capsys):
+    x, u, w, x_tau = _sweep_arrays(nps, 2500)
+    a = linearise_arrays(nps, x, u, w, x_tau, progress=True)
+    assert "linearise" in capsys.readouterr().err  # tqdm bar on stderr
+    b = linearise_arrays(nps, x[:1300], u[:1300], w[:1300], x_tau[:1300])
+    _assert_batches_identical(types.SimpleNamespace(**{k: getattr(a, k)[:1300] for k in ("A0", "A1", "B", "D")}), b)
+
+
+# -- turn: the time-varying position rows and the path frame --------------------
+def test_turn_position_rows_rotate_with_heading(remus):
+    op = trim(remus, SteadyTurn(1.5, 0.05))
+    lin0 = linearise(remus, op)
+    t = 20.0
+    x_t = reference_trajectory(op, t)
+    op_t = OperatingPoint(x=x_t, u=op.u, w=op.w, xdot=op.xdot, condition=op.condition, model_id=op.model_id,
+                          state_names=op.state_names, input_names=op.input_names,
+                          disturbance_names=op.disturbance_names, growing_states=op.growing_states)
+    lin_t = linearise(remus, op_t)
+    a = 0.05 * t
+    Rz = np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
+    # every row but x_n, y_e is time-invariant along the turn
+    assert np.allclose(lin_t.A0[2:], lin0.A0[2:], rtol=0, atol=1e-12)
+    assert np.allclose(lin_t.B[2:], lin0.B[2:], rtol=0, atol=1e-12)
+    # the position rows rotate with psi*(t)
+    assert np.allclose(lin_t.A0[:2], Rz @ lin0.A0[:2], rtol=0, atol=1e-12)
+    path = linearise(remus, op, position_frame="path")
+    assert path.A0[0, 1] == pytest.approx(0.05) and path.A0[1, 0] == pytest.approx(-0.05)
+    assert np.array_equal(path.A0[2:], lin0.A0[2:])
+    assert path.info["position_frame"] == "path"
+    straight = trim(remus, StraightLevel(1.5))
+    assert np.array_equal(linearise(remus, straight, position_frame="path").A0, linearise(remus, straight).A0)
+
+
+# -- exports ---------------------------------------------------------------------
+@pytest.mark.parametrize("suffix", [".npz", ".json", ".mat"])
+def test_export_round_trip(nps_delayed, suffix, tmp_path):
+    op = trim(nps_delayed, SteadyTurn(1.5, 0.04))
+    for lin in (linearise(nps_delayed, op), linearise(nps_delayed, op).select(states=["w", "q", "theta"],
+                                                                              inputs=["delta_s"],
+                                                                              disturbances=[])):
+        path = save_linear_model(lin, tmp_path / f"lin{suffix}")
+        back = load_linear_model(path)
+        for k in ("A0", "A1", "B", "D", "C"):
+            assert np.array_equal(getattr(lin, k), getattr(back, k)), k
+        assert back.tau == lin.tau
+        for k in ("state_names", "input_names", "disturbance_names", "output_names"):
+            assert getattr(back, k) == getattr(lin, k)
+        assert back.info["model_id"] == nps_delayed.model_id
+        assert back.info["operating_point"]["condition"]["type"] == "SteadyTurn"
+    assert [p.name for p in tmp_path.iterdir()] == [f"lin{suffix}"]  # no temporary files left
+
+
+def test_export_bad_suffix(nps, nps_op, tmp_path):
+    with pytest.raises(ShapeError):
+        save_linear_model(linearise(nps, nps_op), tmp_path / "lin.csv")
+    with pytest.raises(auv.ModelFileError):
+        load_linear_model(tmp_path / "missing.npz")
+
+
+def test_to_statespace_names_and_delay_free_limit(nps_delayed):
+    control = pytest.importorskip("control")
+    lin = linearise(nps_delayed, trim(nps_delayed, StraightLevel(1.5)))
+    ss = lin.to_statespace()
+    assert np.array_equal(ss.A, lin.A0 + lin.A1)
+    assert list(ss.state_labels) == list(lin.state_names)
+    assert list(ss.input_labels) == list(lin.input_names) + list(lin.disturbance_names)
+
+
+def test_pade_option_matches_python_control_interconnection():
+    control = pytest.importorskip("control")
+    # a small delay system where every state is delayed
+    A0 = np.array([[-0.594, 1.0597], [-3.9403, -0.396]])
+    A1 = np.array([[0.0, 0.2], [0.2, -0.1]])
+    B = np.array([[0.0], [3.0]])
+    lin = auv.LinearDelayModel(A0=A0, A1=A1, B=B, tau=0.3, state_names=["a", "b"], input_names=["u"])
+    approx = lin.to_statespace(pade_order=3)
+    # python-control: plant with inputs [z_a, z_b, u], the delays as Pade blocks in feedback
+    plant = control.ss(A0, np.hstack([A1, B]), np.eye(2), np.zeros((2, 3)))
+    num, den = control.pade(0.3, 3)
+    delay = control.append(control.tf2ss(num, den), control.tf2ss(num, den))
+    loop = control.interconnect(
+        [control.ss(plant, inputs=["za", "zb", "u"], outputs=["a", "b"], name="plant"),
+         control.ss(delay, inputs=["a", "b"], outputs=["za", "zb"], name="delay")],
+        inputs=["u"], outputs=["a", "b"])
+    w = np.logspace(-2, 2, 40)
+    r1 = approx.frequency_response(w)
+    r2 = loop.frequency_response(w)
+    assert np.allclose(np.squeeze(r1.complex[:, 0]), np.squeeze(r2.complex), rtol=1e-9, atol=1e-12)
+    assert np.allclose(np.sort_complex(np.linalg.eigvals(approx.A)), np.sort_complex(np.linalg.eigvals(loop.A)),
+                       rtol=1e-8)
