@@ -104,3 +104,13 @@ def __getattr__(name: str):
 
 def __dir__():
     return __all__
+
+
+# These functions share their name with the module that defines them. Importing
+# such a submodule (from anywhere) makes Python bind the package attribute to
+# the module, shadowing a lazily loaded function, so they are bound eagerly:
+# once the submodule is in sys.modules, the attribute is never rebound.
+from .compare import compare  # noqa: E402
+from .linearise import linearise  # noqa: E402
+from .simulate import simulate  # noqa: E402
+from .trim import trim  # noqa: E402

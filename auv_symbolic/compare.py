@@ -18,7 +18,7 @@ import numpy as np
 from scipy.integrate import trapezoid
 
 from ._names import indices_of
-from .errors import ShapeError
+from .errors import ShapeError, SimulationError
 
 
 @dataclass(frozen=True)
@@ -207,7 +207,9 @@ def amplitude_sweep(run: Callable[[float], tuple[Any, Any]], amplitudes: Sequenc
     Parameters
     ----------
     run : callable
-        ``run(amplitude) -> (linear_traj, nonlinear_traj)``.
+        ``run(amplitude) -> (linear_traj, nonlinear_traj)``. A
+        :class:`SimulationError` (the nonlinear plant diverged) ends the sweep
+        there; the amplitude and the message are kept in ``extra["failures"]``.
     amplitudes : sequence of float
         Increasing positive scale factors.
     states : sequence of str, optional
@@ -224,12 +226,20 @@ def amplitude_sweep(run: Callable[[float], tuple[Any, Any]], amplitudes: Sequenc
     if progress:
         from tqdm.auto import tqdm
         iterator = tqdm(amplitudes, desc="amplitude sweep", unit="run")
-    comparisons, raw = [], []
+    comparisons, raw, failures = [], [], {}
     for a in iterator:
-        lin, nl = run(float(a))
+        try:
+            lin, nl = run(float(a))
+        except SimulationError as exc:
+            # where the nonlinear plant diverges is itself the answer; larger amplitudes would too
+            failures[float(a)] = str(exc).splitlines()[0]
+            break
         cmp = compare(lin, nl, states=states, inputs=[])
         comparisons.append(cmp)
         raw.append([s.max_abs for s in cmp.signals])
+    if len(comparisons) < 2:
+        raise SimulationError(f"amplitude sweep: fewer than two amplitudes ran ({failures})")
+    amplitudes = amplitudes[:len(comparisons)]
     raw = np.asarray(raw)
     # normalise each signal by its linear amplitude at the smallest scale, scaled linearly
     base = np.array([s.amplitude for s in comparisons[0].signals]) / amplitudes[0]
@@ -238,4 +248,5 @@ def amplitude_sweep(run: Callable[[float], tuple[Any, Any]], amplitudes: Sequenc
     lo, hi = fit_range if fit_range is not None else (amplitudes[0], amplitudes[-1])
     mask = (amplitudes >= lo * (1 - 1e-12)) & (amplitudes <= hi * (1 + 1e-12))
     slope = loglog_slope(amplitudes[mask], max_abs[mask]) if mask.sum() >= 2 else float("nan")
-    return AmplitudeSweep(amplitudes, tuple(comparisons), max_abs, slope, (float(lo), float(hi)))
+    return AmplitudeSweep(amplitudes, tuple(comparisons), max_abs, slope, (float(lo), float(hi)),
+                          {"failures": failures})

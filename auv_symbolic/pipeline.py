@@ -1,0 +1,288 @@
+"""The end-to-end job behind ``auv-symbolic demo``: one vehicle, one trim point,
+the paper's law designed on a named subsystem of the exact linearisation and
+checked on the linearised and on the nonlinear delayed plant.
+
+Every step is a public library call; this module only strings them together,
+times them and collects the numbers a report needs::
+
+    vehicle -> build_model(delay) -> trim -> linearise -> select -> delay_free
+            -> wave_exosystem -> design_law -> simulate (linear, nonlinear, open loop)
+            -> compare, amplitude_sweep
+
+``run_demo`` returns a :class:`DemoResult`; ``write_demo_outputs`` turns it into
+PNG figures, ``results.json``, ``matrices.npz`` and ``report.md``.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+
+from .errors import ShapeError
+
+#: heave-pitch subsystem driven by the stern plane (DESIGN.md's example)
+HEAVE_PITCH_STATES = ("w", "q", "z_d", "theta")
+FORCE_CHANNELS = ("X_ext", "Y_ext", "Z_ext", "K_ext", "M_ext", "N_ext")
+
+
+@dataclass(frozen=True)
+class DemoConfig:
+    """Settings of the end-to-end demo (defaults: NPS AUV II, heave-pitch, JONSWAP sea).
+
+    Attributes
+    ----------
+    vehicle : str
+        Vehicle name under ``models/`` or a TOML path.
+    speed : float
+        Straight-and-level trim speed (m/s).
+    depth : float
+        Trim and wave-force depth below the mean surface (m).
+    tau : float
+        State delay (s).
+    delay_terms : tuple of str
+        Model terms evaluated at ``x(t - tau)``. Default ``("hydrodynamics",)``:
+        the hull's lift and damping loads lag the motion (fluid memory), which
+        a pure delay of a chord length over the speed stands in for.
+    states, inputs : tuple of str
+        Subsystem the law is designed on (by name).
+    q_weights : tuple of float
+        Diagonal of Q, one per state of ``states`` (Bryson: 1 / acceptable^2).
+    r_weights : tuple of float
+        Diagonal of R, one per input of ``inputs``.
+    hs, tp : float
+        JONSWAP significant wave height (m) and peak period (s).
+    n_components : int
+        Harmonics of the wave exosystem.
+    seed : int
+        Seed of the wave phases.
+    t_end : float
+        Simulated time (s).
+    step : float
+        Collocation step h (s); must divide ``tau``.
+    amplitudes : tuple of float
+        Scale factors of the wave state for the linear-vs-nonlinear sweep.
+    saturation : bool
+        Saturate the nonlinear plant's actuators at the vehicle's limits.
+    """
+
+    vehicle: str = "nps_auv2"
+    speed: float = 1.5
+    depth: float = 10.0
+    tau: float = 0.2
+    delay_terms: tuple[str, ...] = ("hydrodynamics",)
+    states: tuple[str, ...] = HEAVE_PITCH_STATES
+    inputs: tuple[str, ...] = ("delta_s",)
+    q_weights: tuple[float, ...] = (25.0, 100.0, 4.0, 100.0)
+    r_weights: tuple[float, ...] = (8.0,)
+    hs: float = 2.0
+    tp: float = 8.0
+    n_components: int = 6
+    seed: int = 7
+    t_end: float = 40.0
+    step: float = 0.02
+    amplitudes: tuple[float, ...] = (0.03, 0.1, 0.3, 1.0, 3.0, 10.0)
+    saturation: bool = True
+
+    def __post_init__(self) -> None:
+        if len(self.q_weights) != len(self.states):
+            raise ShapeError(f"{len(self.q_weights)} Q weights for {len(self.states)} states {self.states}")
+        if len(self.r_weights) != len(self.inputs):
+            raise ShapeError(f"{len(self.r_weights)} R weights for {len(self.inputs)} inputs {self.inputs}")
+        for name in ("speed", "tau", "hs", "tp", "t_end"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                raise ShapeError(f"{name} must be a positive finite number, got {value!r}")
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+@dataclass(frozen=True, eq=False)
+class DemoResult:
+    """Everything ``run_demo`` computed (objects, not files)."""
+
+    config: DemoConfig
+    model: Any
+    op: Any
+    linear_full: Any
+    linear: Any
+    delay_free_model: Any
+    roots: Any
+    exosystem: Any
+    law: Any
+    trajectories: dict
+    comparison: Any
+    sweep: Any
+    costs: dict
+    timings: dict
+    decay: dict = field(default_factory=dict)
+
+
+class _Timer:
+    def __init__(self, timings: dict, key: str):
+        self.timings, self.key = timings, key
+
+    def __enter__(self):
+        self.start = time.perf_counter()
+        return self
+
+    def __exit__(self, *exc):
+        self.timings[self.key] = time.perf_counter() - self.start
+
+
+def default_config_for(vehicle: str, **changes: Any) -> DemoConfig:
+    """Demo settings suited to ``vehicle`` (REMUS 100 is 1.6 m long and slower)."""
+    base: dict[str, Any] = {"vehicle": vehicle}
+    if "remus" in Path(vehicle).stem.lower():
+        base.update(speed=1.5, depth=5.0, hs=1.0, tp=6.0, q_weights=(25.0, 100.0, 4.0, 100.0),
+                    r_weights=(8.0,))
+    base.update({k: v for k, v in changes.items() if v is not None})
+    return DemoConfig(**base)
+
+
+def run_demo(config: DemoConfig = DemoConfig(), progress: bool = True) -> DemoResult:
+    """Run the end-to-end check of the law on one vehicle.
+
+    Parameters
+    ----------
+    config : DemoConfig
+    progress : bool
+        Show tqdm progress over the steps and the amplitude sweep.
+
+    Returns
+    -------
+    DemoResult
+
+    Raises
+    ------
+    AuvSymbolicError
+        From whichever step fails (unknown vehicle, unreachable speed, bad
+        delay term, undesignable law, diverging simulation), with its cause.
+    """
+    from tqdm.auto import tqdm
+
+    import auv_symbolic as auv
+    from .compare import amplitude_sweep, compare
+    from .gains import average_cost
+
+    timings: dict[str, float] = {}
+    steps = tqdm(total=7, desc="demo", unit="step", disable=not progress)
+
+    def step(label):
+        steps.set_postfix_str(label)
+        return _Timer(timings, label)
+
+    with step("model"):
+        vehicle = auv.load_vehicle(config.vehicle)
+        model = auv.build_model(vehicle, delay=auv.StateDelay(tau=config.tau, terms=tuple(config.delay_terms)))
+    steps.update()
+    with step("trim"):
+        op = auv.trim(model, auv.StraightLevel(speed=config.speed, depth=config.depth))
+    steps.update()
+    with step("linearise"):
+        lin_full = auv.linearise(model, op)
+        lin = lin_full.select(states=config.states, inputs=config.inputs, disturbances=FORCE_CHANNELS)
+    steps.update()
+    with step("design"):
+        roots = auv.characteristic_roots(lin, count=12)
+        dfree = auv.delay_free(lin)
+        waves = auv.wave_exosystem(auv.Jonswap(hs=config.hs, tp=config.tp), n_components=config.n_components,
+                                   seed=config.seed, depth=config.depth, speed=config.speed)
+        law = auv.design_law(dfree, Q=np.diag(config.q_weights), R=np.diag(config.r_weights), exosystem=waves)
+    steps.update()
+
+    w0 = np.asarray(waves.w0, dtype=float)
+    nonlinear_plant = auv.NonlinearPlant(model, op, saturation=True if config.saturation else None)
+    linear_plant = auv.LinearPlant(lin)
+    with step("simulate"):
+        trajectories = {
+            "linear, closed loop": auv.simulate(linear_plant, law, waves, w0=w0, t_end=config.t_end, h=config.step),
+            "nonlinear, closed loop": auv.simulate(nonlinear_plant, law, waves, w0=w0, t_end=config.t_end, h=config.step),
+            "linear, open loop": auv.simulate(linear_plant, None, waves, w0=w0, t_end=config.t_end, h=config.step),
+            "nonlinear, open loop": auv.simulate(auv.NonlinearPlant(model, op), None, waves, w0=w0,
+                                                 t_end=config.t_end, h=config.step),
+        }
+    steps.update()
+    with step("compare"):
+        comparison = compare(trajectories["linear, closed loop"], trajectories["nonlinear, closed loop"])
+
+        saturation = []
+
+        def run(scale: float):
+            linear = auv.simulate(linear_plant, law, waves, w0=scale * w0, t_end=config.t_end, h=config.step)
+            nonlinear = auv.simulate(nonlinear_plant, law, waves, w0=scale * w0, t_end=config.t_end, h=config.step)
+            saturation.append(saturated_fraction(nonlinear, model, config.inputs))
+            return linear, nonlinear
+
+        small = [a for a in config.amplitudes if a <= 1.0]
+        sweep = amplitude_sweep(run, config.amplitudes, states=config.states,
+                                fit_range=(min(small), max(small)) if len(small) >= 2 else None,
+                                progress=progress)
+        sweep.extra["saturated_fraction"] = saturation
+    steps.update()
+    with step("decay"):
+        decay = disturbance_off_decay(model, op, law, config)
+    steps.update()
+    steps.close()
+
+    lin_cl = trajectories["linear, closed loop"]
+    settle = lin_cl.t >= 0.5 * config.t_end  # average over the second half, after the transient
+    Q, R = np.diag(config.q_weights), np.diag(config.r_weights)
+    costs = {
+        "average_index_eq22_analytic": float(law.average_cost(w0)),
+        "average_index_eq22_linear_simulated": float(average_cost(
+            lin_cl.t[settle], lin_cl.x_tilde[:, settle], lin_cl.u_dev[:, settle], Q, R)),
+    }
+    return DemoResult(config, model, op, lin_full, lin, dfree, roots, waves, law, trajectories,
+                      comparison, sweep, costs, timings, decay)
+
+
+def saturated_fraction(traj, model, inputs: Sequence[str], margin: float = 1e-9) -> dict[str, float]:
+    """Fraction of the run each named input spends at its actuator limit."""
+    out = {}
+    for name in inputs:
+        k = list(model.input_names).index(name)
+        j = list(traj.input_names).index(name)
+        u = np.asarray(traj.u[j])
+        lo, hi = float(model.input_lower[k]), float(model.input_upper[k])
+        out[name] = float(np.mean((u <= lo + margin * max(1.0, abs(lo))) | (u >= hi - margin * max(1.0, abs(hi)))))
+    return out
+
+
+def disturbance_off_decay(model, op, law, config: DemoConfig, t_end: float = 60.0) -> dict[str, Any]:
+    """Nonlinear closed loop with the disturbance off, from an initial offset.
+
+    Starts from the trim trajectory displaced in every state of the law's
+    subsystem (0.5 m depth, 2 deg pitch, 0.05 m/s heave, 0.5 deg/s pitch rate,
+    as history on ``[-tau, 0]``) and reports the peak and final deviation, so
+    "bounded and decaying" is a number.
+    """
+    import auv_symbolic as auv
+
+    offsets = {"z_d": 0.5, "theta": math.radians(2.0), "w": 0.05, "q": math.radians(0.5),
+               "phi": math.radians(2.0), "psi": math.radians(2.0), "v": 0.05, "r": math.radians(0.5)}
+    x_start = np.array(op.x, dtype=float)
+    for name in law.state_names:
+        if name in offsets:
+            x_start[list(model.state_names).index(name)] += offsets[name]
+    plant = auv.NonlinearPlant(model, op, saturation=True if config.saturation else None)
+    traj = auv.simulate(plant, law, None, t_end=t_end, h=config.step,
+                        history=lambda t: op.reference_state(t) + (x_start - op.x)[:, None])
+    idx = [list(traj.state_names).index(n) for n in law.state_names]
+    dev = np.abs(traj.x_dev[idx])
+    initial = dev[:, 0]
+    final = dev[:, -1]
+    peak = dev.max(axis=1)
+    return {
+        "t_end": t_end,
+        "initial": dict(zip(law.state_names, initial.tolist())),
+        "peak": dict(zip(law.state_names, peak.tolist())),
+        "final": dict(zip(law.state_names, final.tolist())),
+        "decay_ratio": float(np.max(final / np.where(initial > 0, initial, np.inf))),
+        "trajectory": traj,
+    }
