@@ -501,9 +501,14 @@ class Vehicle:
         return self.data[name]
 
     def fingerprint(self) -> str:
-        """Hex digest of the canonical parameter set (two equal vehicles share it)."""
-        text = json.dumps(_thaw(self.data), sort_keys=True, separators=(",", ":"), default=repr)
+        """Hex digest of the canonical parameter set (two equal vehicles share it;
+        ``rho=1025`` and ``rho=1025.0`` are the same)."""
+        text = json.dumps(_canonical(self.data), sort_keys=True, separators=(",", ":"), default=repr)
         return hashlib.sha256(text.encode()).hexdigest()
+
+    def __reduce__(self):
+        # MappingProxyType does not pickle: rebuild from plain data (process pools, caches)
+        return (_rebuild_vehicle, (self.to_dict(), self.path, dict(self.changes)))
 
     def with_parameters(self, **changes: Any) -> "Vehicle":
         """A validated copy with some parameters changed.
@@ -564,6 +569,20 @@ class Vehicle:
     def __repr__(self) -> str:
         changed = f", changes={dict(self.changes)!r}" if self.changes else ""
         return f"Vehicle(name={self.name!r}, path={self.path!r}{changed})"
+
+
+def _rebuild_vehicle(data: dict, path: str, changes: dict) -> Vehicle:
+    return Vehicle.from_dict(data, path=path, changes=changes)
+
+
+def _canonical(obj: Any) -> Any:
+    if isinstance(obj, Mapping):
+        return {k: _canonical(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_canonical(v) for v in obj]
+    if isinstance(obj, (int, float)) and not isinstance(obj, bool):
+        return float(obj)
+    return obj
 
 
 def _derived(data: Mapping[str, Any], where: str) -> Mapping[str, float]:

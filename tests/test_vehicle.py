@@ -263,3 +263,35 @@ def test_cli_model_command_and_its_errors():
     lines = err.getvalue().strip().splitlines()
     assert len(lines) == 3 and all(line.startswith("auv-symbolic: error:") for line in lines)
     assert "Traceback" not in err.getvalue()
+
+
+def test_vehicle_and_model_pickle_for_process_pools():
+    import pickle
+
+    vehicle = auv.load_vehicle("nps_auv2").with_parameters(rho=1025.0)
+    again = pickle.loads(pickle.dumps(vehicle))
+    assert again.fingerprint() == vehicle.fingerprint() and dict(again.changes) == {"rho": 1025.0}
+    model = auv.build_model(vehicle, auv.StateDelay(0.1, ("restoring",)))
+    clone = pickle.loads(pickle.dumps(model))
+    assert clone.model_id == model.model_id and clone.delay == model.delay
+    x = np.r_[np.zeros(6), 1.5, 0.1, 0, 0, 0.01, 0]
+    np.testing.assert_array_equal(clone.xdot(x, [0, 0, 0, 0, 1000]), model.xdot(x, [0, 0, 0, 0, 1000]))
+
+
+def test_fingerprint_ignores_int_versus_float():
+    v = auv.load_vehicle("nps_auv2")
+    assert v.with_parameters(rho=1000).fingerprint() == v.fingerprint()
+    assert auv.build_model(v.with_parameters(g=9.8)).model_id == auv.build_model(v).model_id
+
+
+def test_xdot_evaluates_columns_of_points():
+    model = auv.build_model("remus100")
+    rng = np.random.default_rng(0)
+    X = rng.uniform(-0.2, 0.2, (12, 6))
+    X[6] += 1.5
+    U = np.array([[0.1], [0.0], [900.0]]) * np.ones((1, 6))
+    out = model.xdot(X, U)
+    assert out.shape == (12, 6)
+    for k in range(6):
+        np.testing.assert_array_equal(out[:, k], model.xdot(X[:, k], U[:, k]))
+    np.testing.assert_array_equal(model.xdot(X, U[:, 0]), out)  # a vector input is broadcast

@@ -188,36 +188,55 @@ class VehicleModel:
 
         Parameters
         ----------
-        x : (12,) array_like
-            State (m, rad, m/s, rad/s).
-        u : (n_inputs,) array_like
+        x : (12,) or (12, N) array_like
+            State (m, rad, m/s, rad/s); N columns evaluate N points at once.
+        u : (n_inputs,) or (n_inputs, N) array_like
             Actuator positions (rad) and shaft speed (rpm).
-        w : (9,) array_like, optional
+        w : (9,) or (9, N) array_like, optional
             Disturbance (N, N m, m/s); zeros by default.
-        x_tau : (12,) array_like, optional
+        x_tau : (12,) or (12, N) array_like, optional
             Delayed state x(t - tau); defaults to ``x``.
 
         Returns
         -------
-        (12,) ndarray
+        (12,) or (12, N) ndarray
+
+        Examples
+        --------
+        >>> model = build_model("remus100")
+        >>> model.xdot([0, 0, 0, 0, 0, 0, 1.5, 0, 0, 0, 0, 0], [0, 0, 0]).shape
+        (12,)
         """
-        x = _vector(x, "x", self.n_states)
-        u = _vector(u, "u", self.n_inputs)
-        w = np.zeros(self.n_disturbances) if w is None else _vector(w, "w", self.n_disturbances)
-        x_tau = x if x_tau is None else _vector(x_tau, "x_tau", self.n_states)
-        return np.asarray(self.f(x, x_tau, u, w), dtype=float).reshape(-1)
+        columns = np.ndim(x) == 2
+        count = np.shape(x)[1] if columns else 1
+        x = _points(x, "x", self.n_states, count)
+        u = _points(u, "u", self.n_inputs, count)
+        w = np.zeros((self.n_disturbances, count)) if w is None else _points(w, "w", self.n_disturbances, count)
+        x_tau = x if x_tau is None else _points(x_tau, "x_tau", self.n_states, count)
+        f = self.f if count == 1 else self.f.map(count)
+        out = np.asarray(f(x, x_tau, u, w), dtype=float)
+        return out if columns else out.reshape(-1)
+
+    def __reduce__(self):
+        # rebuild from the vehicle and the delay (about 50 ms) instead of pickling SX graphs
+        return (build_model, (self.vehicle, self.delay))
 
     def __repr__(self) -> str:
         return f"VehicleModel(name={self.name!r}, model_id={self.model_id!r}, tau={self.tau})"
 
 
-def _vector(value, name: str, size: int) -> np.ndarray:
+def _points(value, name: str, size: int, count: int) -> np.ndarray:
+    """(size, count) float array: a vector is one column, or repeated for count > 1."""
     try:
-        arr = np.asarray(value, dtype=float).reshape(-1)
+        arr = np.asarray(value, dtype=float)
     except (TypeError, ValueError) as exc:
-        raise ShapeError(f"{name} must be a numeric vector of {size} entries, got {value!r} ({exc})") from None
-    if arr.size != size:
-        raise ShapeError(f"{name} has {arr.size} entries, expected {size}")
+        raise ShapeError(f"{name} must be numeric with {size} entries, got {value!r} ({exc})") from None
+    if arr.ndim <= 1:
+        if arr.size != size:
+            raise ShapeError(f"{name} has {arr.size} entries, expected {size}")
+        arr = np.repeat(arr.reshape(size, 1), count, axis=1)
+    if arr.ndim != 2 or arr.shape != (size, count):
+        raise ShapeError(f"{name} has shape {arr.shape}, expected ({size},) or ({size}, {count})")
     return arr
 
 
