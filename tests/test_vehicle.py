@@ -295,3 +295,17 @@ def test_xdot_evaluates_columns_of_points():
     for k in range(6):
         np.testing.assert_array_equal(out[:, k], model.xdot(X[:, k], U[:, k]))
     np.testing.assert_array_equal(model.xdot(X, U[:, 0]), out)  # a vector input is broadcast
+
+
+def test_xdot_rejects_non_finite_input():
+    model = auv.build_model("remus100")
+    x = np.zeros(12)
+    x[7] = np.nan
+    with pytest.raises(auv.ShapeError, match="non-finite"):
+        model.xdot(x, np.zeros(3))
+
+
+def test_vehicle_files_are_package_data():
+    """auv_symbolic/models/*.toml is what a wheel ships (pyproject package-data)."""
+    package_models = Path(auv.__file__).resolve().parent / "models"
+    assert sorted(p.name for p in package_models.glob("*.toml")) == ["nps_auv2.toml", "remus100.toml"]

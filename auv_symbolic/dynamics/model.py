@@ -237,6 +237,9 @@ def _points(value, name: str, size: int, count: int) -> np.ndarray:
         arr = np.repeat(arr.reshape(size, 1), count, axis=1)
     if arr.ndim != 2 or arr.shape != (size, count):
         raise ShapeError(f"{name} has shape {arr.shape}, expected ({size},) or ({size}, {count})")
+    if not np.all(np.isfinite(arr)):
+        bad = tuple(int(i) for i in np.argwhere(~np.isfinite(arr))[0])
+        raise ShapeError(f"{name} has a non-finite entry at {bad}: {arr[bad]}. Fix: pass finite values.")
     return arr
 
 
