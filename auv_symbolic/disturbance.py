@@ -556,6 +556,7 @@ def wave_exosystem(spectrum, n_components: int = 8, seed: int | None = None, *, 
     w0 = np.empty(2 * a.size)
     w0[0::2] = a * np.cos(eps)
     w0[1::2] = a * np.sin(eps)
+    w0[1::2][flip] *= -1.0  # (a cos th, a sin th) -> (a cos th, -a sin th) for a reversed block
     states = []
     for j in range(a.size):
         states += [f"wave{j + 1}_c", f"wave{j + 1}_s"]
@@ -565,7 +566,6 @@ def wave_exosystem(spectrum, n_components: int = 8, seed: int | None = None, *, 
             Hj = wave_force_map(float(comp["omega"][j]), float(depth), beta, body, g)
             if flip[j]:
                 Hj = Hj @ np.diag([1.0, -1.0])
-                w0[2 * j + 1] *= -1.0
             H[:, 2 * j:2 * j + 2] = np.where(np.abs(Hj) > 1e-12 * np.abs(Hj).max(), Hj, 0.0)
         names = FORCE_CHANNELS
     elif channels == "elevation":
