@@ -1,0 +1,187 @@
+"""``auv-symbolic design``: the suppression law for a saved linear model or the paper's example.
+
+Reads a model written by ``auv-symbolic linearise --out`` (``.json`` or
+``.npz`` holding ``LinearDelayModel.to_dict()``), optionally selects states
+and inputs by name, designs the law and writes, atomically,
+``design.json`` (everything, names included), ``design.npz`` (P, P1, K,
+K_w, A, the roots) and ``roots.png`` (the root map).
+
+Examples
+--------
+``auv-symbolic design --paper --out out/paper``
+``auv-symbolic design lin.json --states w q z_d theta --inputs delta_s --q 1 --r 10 --exosystem waves``
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..errors import ModelFileError, ShapeError
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("design", help="design the optimal disturbance-suppression law",
+                              description=__doc__.split("\n\n")[0])
+    p.add_argument("model", nargs="?", help="linear model file (.json or .npz from `linearise --out`)")
+    p.add_argument("--paper", action="store_true", help="use the example of Liu et al. (2022), Section V")
+    p.add_argument("--states", nargs="+", help="state names to keep (space or comma separated)")
+    p.add_argument("--inputs", nargs="+", help="input names to keep")
+    p.add_argument("--disturbances", nargs="+", help="disturbance channel names to keep")
+    p.add_argument("--q", default="1", help="state weight: a scalar (times I) or n comma-separated diagonal entries")
+    p.add_argument("--r", default="1", help="input weight: a scalar (times I) or p comma-separated diagonal entries")
+    p.add_argument("--tau", type=float, help="override the model's delay (s), > 0")
+    p.add_argument("--exosystem", choices=("paper", "waves", "none"), default=None,
+                   help="disturbance model: the paper's G (default with --paper), JONSWAP waves onto "
+                        "X_ext..N_ext (default for a vehicle model), or none")
+    p.add_argument("--channels", nargs="+", help="plant disturbance channels the 'paper' exosystem drives "
+                                                  "(default: the first two)")
+    p.add_argument("--hs", type=float, default=1.0, help="waves: significant height (m)")
+    p.add_argument("--tp", type=float, default=7.0, help="waves: peak period (s)")
+    p.add_argument("--components", type=int, default=2, help="waves: number of harmonics")
+    p.add_argument("--seed", type=int, default=0, help="waves: random seed")
+    p.add_argument("--heading", type=float, default=0.0, help="waves: vehicle heading (rad)")
+    p.add_argument("--depth", type=float, default=10.0, help="waves: vehicle depth (m)")
+    p.add_argument("--speed", type=float, default=0.0, help="waves: forward speed for the encounter frequency (m/s)")
+    p.add_argument("--roots", type=int, default=None,
+                   help="open-loop characteristic roots to compute (default 2 n + 6)")
+    p.add_argument("--out", default="auv_symbolic_out/design", help="output directory")
+    p.set_defaults(func=run)
+
+
+def _names(values) -> list[str] | None:
+    if not values:
+        return None
+    out = []
+    for v in values:
+        out += [s for s in str(v).split(",") if s]
+    return out
+
+
+def _weight(text: str, size: int, name: str) -> np.ndarray:
+    try:
+        vals = [float(s) for s in str(text).replace(" ", "").split(",") if s]
+    except ValueError:
+        raise ShapeError(f"--{name} must be a number or comma-separated numbers, got {text!r}") from None
+    if len(vals) == 1:
+        return vals[0] * np.eye(size)
+    if len(vals) != size:
+        raise ShapeError(f"--{name} has {len(vals)} entries; give 1 or {size} (one per "
+                         f"{'state' if name == 'q' else 'input'})")
+    return np.diag(vals)
+
+
+def load_linear_model(path: str | Path):
+    """A :class:`~auv_symbolic.LinearDelayModel` from a ``.json`` or ``.npz`` file of its ``to_dict()``.
+
+    Raises
+    ------
+    ModelFileError
+        Missing file, unknown suffix, unreadable content or missing keys.
+    """
+    from ..delay import LinearDelayModel
+
+    path = Path(path)
+    if not path.is_file():
+        raise ModelFileError(f"linear model file {str(path)!r} does not exist; write one with "
+                             "`auv-symbolic linearise --out DIR` or use --paper")
+    try:
+        if path.suffix == ".json":
+            data: Any = json.loads(path.read_text(encoding="utf-8"))
+        elif path.suffix == ".npz":
+            with np.load(path, allow_pickle=False) as z:
+                data = {}
+                for key in z.files:
+                    value = z[key]
+                    if value.dtype.kind in "US":
+                        value = value.tolist()
+                        if isinstance(value, str) and key == "info":
+                            value = json.loads(value) if value else {}
+                    data[key] = value
+        else:
+            raise ModelFileError(f"{str(path)!r}: unknown suffix {path.suffix!r}; expected .json or .npz")
+    except (OSError, ValueError) as exc:
+        raise ModelFileError(f"cannot read linear model {str(path)!r}: {exc}") from None
+    for wrapper in ("linear_model", "model", "lin"):
+        if isinstance(data, dict) and "A0" not in data and isinstance(data.get(wrapper), dict):
+            data = data[wrapper]
+    if not isinstance(data, dict) or "A0" not in data or "B" not in data:
+        raise ModelFileError(f"{str(path)!r} holds no linear model (keys A0, B, ... of LinearDelayModel.to_dict)")
+    data = dict(data)
+    data.setdefault("C", np.eye(len(data["A0"])).tolist())
+    data.setdefault("tau", 0.0)
+    for key in ("info",):
+        if not isinstance(data.get(key, {}), dict):
+            data[key] = {}
+    try:
+        return LinearDelayModel.from_dict(data)
+    except KeyError as exc:
+        raise ModelFileError(f"{str(path)!r} lacks the key {exc} of LinearDelayModel.to_dict()") from None
+
+
+def build(args):
+    """Model, weights and exosystem from the parsed arguments (no files written)."""
+    from ..disturbance import Exosystem, Jonswap, wave_exosystem
+    from ..examples import liu2022
+
+    if args.paper and args.model:
+        raise ModelFileError("give either a model file or --paper, not both")
+    if args.paper:
+        lin = liu2022.model()
+    elif args.model:
+        lin = load_linear_model(args.model)
+    else:
+        raise ModelFileError("no model: give a linear model file (from `linearise --out`) or --paper")
+    states, inputs, dist = _names(args.states), _names(args.inputs), _names(args.disturbances)
+    if states or inputs or dist:
+        lin = lin.select(states=states, inputs=inputs, disturbances=dist)
+    if args.tau is not None:
+        from ..delay import _resolve_tau
+        lin = lin.with_matrices(tau=_resolve_tau(lin, args.tau))
+    Q = _weight(args.q, lin.n_states, "q")
+    R = _weight(args.r, lin.n_inputs, "r")
+    kind = args.exosystem or ("paper" if args.paper else "waves")
+    if kind == "paper":
+        channels = _names(args.channels) or list(lin.disturbance_names[:2])
+        if len(channels) != 2:
+            raise ShapeError(f"the paper's exosystem drives 2 channels; the model has {lin.disturbance_names}")
+        exo = Exosystem(G=liu2022.G, disturbance_names=channels, state_names=("w1", "w2"), w0=np.ones(2))
+    elif kind == "waves":
+        exo = wave_exosystem(Jonswap(hs=args.hs, tp=args.tp), n_components=args.components, seed=args.seed,
+                             heading=args.heading, depth=args.depth, speed=args.speed)
+    else:
+        exo = None
+    return lin, Q, R, exo
+
+
+def run(args) -> int:
+    from .. import io
+    from ..delay import delay_free
+    from ..gains import design_law
+    from ..plotting.spectra import plot_law_spectrum
+
+    lin, Q, R, exo = build(args)
+    out = io.ensure_output_dir(args.out)
+    dfree = delay_free(lin)
+    count = args.roots if args.roots is not None else 2 * lin.n_states + 6
+    law = design_law(dfree, Q=Q, R=R, exosystem=exo, root_count=count)
+    summary = law.to_dict()
+    summary["model"] = lin.to_dict()
+    io.atomic_write_json(out / "design.json", summary)
+    io.atomic_save_npz(out / "design.npz", P=law.P, P1=law.P1, K=law.K, K_w=law.K_w, A=law.A, A1=law.A1,
+                       tau=np.array(law.tau), closed_loop_eigenvalues=law.closed_loop_eigenvalues,
+                       uncontrolled_roots=law.uncontrolled_roots, open_loop_roots=law.open_loop_roots.roots,
+                       state_names=np.array(law.state_names), input_names=np.array(law.input_names))
+    fig = plot_law_spectrum(law)
+    io.atomic_savefig(fig, out / "roots.png")
+    print(f"delay-free A: Newton {dfree.iterations} iterations ({dfree.method}), relative residual "
+          f"{dfree.residual:.2e}")
+    print(f"CARE residual {law.care_residual:.2e}, Sylvester residual {law.sylvester_residual:.2e}")
+    print(f"K =\n{np.array2string(law.K, precision=5)}\nK_w =\n{np.array2string(law.K_w, precision=5)}")
+    print("closed-loop eigenvalues:", np.array2string(law.closed_loop_eigenvalues, precision=4))
+    print("rightmost uncontrolled roots:", np.array2string(law.uncontrolled_roots[:4], precision=4))
+    print(f"wrote {out / 'design.json'}, {out / 'design.npz'}, {out / 'roots.png'}")
+    return 0
