@@ -391,3 +391,18 @@ def test_pade_option_matches_python_control_interconnection():
     assert np.allclose(np.squeeze(r1.complex[:, 0]), np.squeeze(r2.complex), rtol=1e-9, atol=1e-12)
     assert np.allclose(np.sort_complex(np.linalg.eigvals(approx.A)), np.sort_complex(np.linalg.eigvals(loop.A)),
                        rtol=1e-8)
+
+
+def test_vertical_plane_eigenvalues_match_reference():
+    # reference section 1.8 (MSS HEAD parameters rho = 1025, W = B = 53400 N, sign-corrected
+    # heave Coriolis): d w_dot / d q = -0.2368 and eig(w, q, theta) = -0.527 +- 0.169i, -0.058
+    vehicle = auv.load_vehicle("nps_auv2").with_parameters(rho=1025.0, g=9.81, mass=53400 / 9.81, buoyancy=53400.0)
+    model = auv.build_model(vehicle)
+    lin = linearise(model, trim(model, StraightLevel(1.5)))
+    names = list(lin.state_names)
+    assert lin.A0[names.index("w"), names.index("q")] == pytest.approx(-0.2368, abs=5e-5)
+    ev = np.linalg.eigvals(lin.select(states=["w", "q", "theta"]).A0)
+    ev = ev[np.argsort(ev.imag)]
+    assert ev[0] == pytest.approx(-0.527 - 0.169j, abs=1e-3)
+    assert ev[1] == pytest.approx(-0.058, abs=1e-3)
+    assert ev[2] == pytest.approx(-0.527 + 0.169j, abs=1e-3)

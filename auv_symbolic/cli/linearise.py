@@ -1,0 +1,153 @@
+"""``auv-symbolic trim`` and ``auv-symbolic linearise``.
+
+Examples
+--------
+::
+
+    auv-symbolic trim nps_auv2 --speed 1.5 --json
+    auv-symbolic trim remus100 --speed 1.5 --turn-rate 0.05
+    auv-symbolic linearise nps_auv2 --speed 1.5 --delay-terms restoring --tau 0.1 \\
+        --states w q z_d theta --inputs delta_s --out out/heave_pitch
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from ..errors import DelaySpecError
+
+_CONDITION_HELP = ("Trim condition: straight and level by default; --turn-rate gives a steady turn, "
+                   "--pitch a steady dive/climb (the two are exclusive).")
+
+
+def _names(values) -> list[str] | None:
+    """``--states w q`` or ``--states w,q`` -> ['w', 'q']."""
+    if values is None:
+        return None
+    out: list[str] = []
+    for v in values:
+        out.extend(s for s in str(v).replace(",", " ").split() if s)
+    return out
+
+
+def _common(parser) -> None:
+    parser.add_argument("vehicle", metavar="VEHICLE", help="vehicle name under models/ (nps_auv2, remus100) or a TOML path")
+    parser.add_argument("--speed", type=float, required=True, help="speed through the water (m/s), > 0")
+    group = parser.add_mutually_exclusive_group()
+    group.add_argument("--turn-rate", type=float, default=None, help="steady turn: yaw rate psi_dot (rad/s)")
+    group.add_argument("--pitch", type=float, default=None, help="steady dive: pitch angle theta (rad, < 0 dives)")
+    parser.add_argument("--depth", type=float, default=0.0, help="depth z_d (m, positive down; initial depth in a dive)")
+    parser.add_argument("--delay-terms", nargs="+", default=None, metavar="TERM",
+                        help="term groups evaluated at x(t - tau): kinematics rigid_body hydrodynamics crossflow "
+                             "restoring control_surfaces propulsion (needs --tau)")
+    parser.add_argument("--tau", type=float, default=None, help="state delay (s) of --delay-terms")
+
+
+def _model(args):
+    from ..dynamics.model import StateDelay, build_model
+    terms = _names(args.delay_terms)
+    if terms and args.tau is None:
+        raise DelaySpecError("--delay-terms needs --tau (the delay in seconds), e.g. --tau 0.1")
+    if args.tau is not None and not terms:
+        raise DelaySpecError("--tau needs --delay-terms (which term groups are delayed), e.g. --delay-terms restoring")
+    delay = StateDelay(args.tau, tuple(terms)) if terms else None
+    return build_model(args.vehicle, delay=delay)
+
+
+def _condition(args):
+    from ..trim import Dive, SteadyTurn, StraightLevel
+    if args.turn_rate is not None:
+        return SteadyTurn(speed=args.speed, yaw_rate=args.turn_rate, depth=args.depth)
+    if args.pitch is not None:
+        return Dive(speed=args.speed, pitch=args.pitch, depth=args.depth)
+    return StraightLevel(speed=args.speed, depth=args.depth)
+
+
+def _op_summary(op) -> dict:
+    data = op.to_dict()
+    data["solver"] = op.info.get("solver")
+    data["iterations"] = op.info.get("iterations")
+    for key in ("turn_radius", "flight_path_angle"):
+        if key in op.info:
+            data[key] = op.info[key]
+    return data
+
+
+def run_trim(args) -> int:
+    from ..io import to_jsonable
+    from ..trim import trim
+    model = _model(args)
+    op = trim(model, _condition(args))
+    if args.json:
+        print(json.dumps(to_jsonable(_op_summary(op)), indent=2))
+        return 0
+    print(f"{model.name}: {op.condition!r}")
+    print(f"  {op.status}, residual {op.residual:.3g}")
+    print("  states:")
+    for name, value, rate in zip(op.state_names, op.x, op.xdot):
+        grow = f"   (grows at {rate:.6g}/s)" if name in op.growing_states else ""
+        print(f"    {name:>8} = {value: .9g}{grow}")
+    print("  inputs:")
+    for name, value in zip(op.input_names, op.u):
+        print(f"    {name:>8} = {value: .9g}")
+    if "turn_radius" in op.info:
+        print(f"  turn radius {op.info['turn_radius']:.6g} m")
+    return 0
+
+
+def run_linearise(args) -> int:
+    from ..io import atomic_savefig, atomic_write_json, ensure_output_dir
+    from ..linearise import jacobian_sparsity, linearise, save_linear_model
+    from ..plotting.linear import open_loop_eigenvalues, plot_eigenvalues, plot_sparsity
+    from ..trim import trim
+    model = _model(args)
+    op = trim(model, _condition(args))
+    lin = linearise(model, op, position_frame=args.position_frame)
+    structure = jacobian_sparsity(model)["A0"]
+    states, inputs = _names(args.states), _names(args.inputs)
+    disturbances = _names(args.disturbances)
+    if states is not None or inputs is not None or disturbances is not None:
+        if states is not None:
+            from .._names import indices_of
+            keep = indices_of(states, lin.state_names, "state")
+            structure = structure[keep][:, keep]
+        lin = lin.select(states=states, inputs=inputs, disturbances=disturbances)
+    out = ensure_output_dir(args.out)  # only once there is something to write
+    written = []
+    for suffix in (".npz", ".json", ".mat"):
+        written.append(save_linear_model(lin, out / f"linear{suffix}"))
+    written.append(atomic_write_json(out / "operating_point.json", _op_summary(op)))
+    fig = plot_eigenvalues(lin)
+    written.append(atomic_savefig(fig, out / "eigenvalues.png"))
+    fig = plot_sparsity(lin, "A0", structure=structure)
+    written.append(atomic_savefig(fig, out / "sparsity_A0.png"))
+    print(f"{model.name}: {op.condition!r}, residual {op.residual:.3g}; "
+          f"{lin.n_states} states, {lin.n_inputs} inputs, {lin.n_disturbances} disturbances, tau = {lin.tau:g} s")
+    ev = open_loop_eigenvalues(lin)
+    print("  open-loop eigenvalues (delay-free limit): " + ", ".join(f"{e:.4g}" for e in ev))
+    for path in written:
+        print(f"  wrote {path}")
+    return 0
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("trim", help="trim a vehicle: straight-level, steady turn or dive",
+                              description="Solve for the states and inputs of a steady motion. " + _CONDITION_HELP)
+    _common(p)
+    p.add_argument("--json", action="store_true", help="print the operating point as JSON")
+    p.set_defaults(func=run_trim)
+
+    q = subparsers.add_parser("linearise", help="trim and linearise exactly; write matrices and plots",
+                              description="Trim, linearise exactly (A0, A1, B, D, C about the trim trajectory) "
+                                          "and write linear.{npz,json,mat}, operating_point.json, "
+                                          "eigenvalues.png and sparsity_A0.png into --out. " + _CONDITION_HELP)
+    _common(q)
+    q.add_argument("--states", nargs="+", default=None, metavar="NAME", help="keep only these states (by name)")
+    q.add_argument("--inputs", nargs="+", default=None, metavar="NAME", help="keep only these inputs (by name)")
+    q.add_argument("--disturbances", nargs="+", default=None, metavar="NAME",
+                   help="keep only these disturbance channels (by name)")
+    q.add_argument("--position-frame", choices=("ned", "path"), default="ned",
+                   help="horizontal position deviation in NED (default) or in the frame turning with the path")
+    q.add_argument("--out", required=True, type=Path, help="output directory (created if needed)")
+    q.set_defaults(func=run_linearise)
