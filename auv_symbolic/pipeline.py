@@ -286,3 +286,193 @@ def disturbance_off_decay(model, op, law, config: DemoConfig, t_end: float = 60.
         "decay_ratio": float(np.max(final / np.where(initial > 0, initial, np.inf))),
         "trajectory": traj,
     }
+
+
+# --------------------------------------------------------------------------
+# output files
+def _fmt_matrix(M, digits: int = 4) -> str:
+    M = np.atleast_2d(np.asarray(M))
+    rows = [" ".join(f"{v:.{digits}g}" for v in row) for row in M]
+    return "[" + ";\n ".join(rows) + "]"
+
+
+def _complex_list(values) -> str:
+    return ", ".join(f"{complex(v).real:.4g}{complex(v).imag:+.4g}j" for v in np.asarray(values).ravel())
+
+
+def demo_figures(result: DemoResult) -> dict[str, Any]:
+    """The demo's figures, by file name (``matplotlib.figure.Figure`` objects)."""
+    from .plotting.compare import plot_amplitude_sweep, plot_responses
+    from .plotting.spectra import plot_law_spectrum, plot_wave_spectrum
+
+    cfg = result.config
+    import auv_symbolic as auv
+    spectrum = auv.Jonswap(hs=cfg.hs, tp=cfg.tp)
+    figs = {
+        "responses.png": plot_responses(
+            result.trajectories, states=cfg.states, inputs=cfg.inputs,
+            title=f"{cfg.vehicle} at {cfg.speed:g} m/s, JONSWAP Hs={cfg.hs:g} m Tp={cfg.tp:g} s: "
+                  f"linear vs nonlinear delayed plant (tau={cfg.tau:g} s)"),
+        "roots.png": plot_law_spectrum(result.law, title=f"eigenvalues and characteristic roots "
+                                                         f"(tau={cfg.tau:g} s, {', '.join(cfg.delay_terms)})"),
+        "amplitude_sweep.png": plot_amplitude_sweep(result.sweep),
+        "waves.png": plot_wave_spectrum(spectrum, result.exosystem),
+    }
+    decay = result.decay.get("trajectory")
+    if decay is not None:
+        figs["decay.png"] = plot_responses({"nonlinear, disturbance off": decay}, states=cfg.states,
+                                           inputs=cfg.inputs, title="nonlinear closed loop, disturbance off: "
+                                                                    "decay from an initial offset")
+    return figs
+
+
+def demo_results(result: DemoResult) -> dict[str, Any]:
+    """Machine-readable summary (what ``results.json`` holds)."""
+    law, dfree, lin = result.law, result.delay_free_model, result.linear
+    decay = {k: v for k, v in result.decay.items() if k != "trajectory"}
+    return {
+        "config": result.config.to_dict(),
+        "model": {"name": result.model.name, "model_id": result.model.model_id, "tau": result.model.tau,
+                  "delay_terms": list(result.config.delay_terms)},
+        "trim": result.op.to_dict(),
+        "subsystem": {"states": list(lin.state_names), "inputs": list(lin.input_names),
+                      "disturbances": list(lin.disturbance_names)},
+        "open_loop": {
+            "eig_A0_plus_A1": np.linalg.eigvals(lin.A0 + lin.A1),
+            "characteristic_roots": np.asarray(result.roots.roots),
+        },
+        "delay_free": {"A": dfree.A, "eig_A": np.linalg.eigvals(dfree.A), "residual": dfree.residual,
+                       "iterations": dfree.iterations, "method": dfree.method},
+        "law": {"P": law.P, "P1": law.P1, "K": law.K, "K_w": law.K_w,
+                "closed_loop_eigenvalues": law.closed_loop_eigenvalues,
+                "uncontrolled_roots": law.uncontrolled_roots,
+                "rightmost_closed_loop_root": float(np.max(np.real(np.concatenate(
+                    [law.closed_loop_eigenvalues, np.asarray(law.uncontrolled_roots, dtype=complex)]))))},
+        "costs": result.costs,
+        "comparison": result.comparison.to_dict(),
+        "amplitude_sweep": result.sweep.to_dict(),
+        "disturbance_off": decay,
+        "simulation_counters": {k: dict(v.counters) for k, v in result.trajectories.items()},
+        "wall_times_s": result.timings,
+    }
+
+
+def demo_report(result: DemoResult, figures: Sequence[str]) -> str:
+    """``report.md``: the figures and the numbers."""
+    cfg, law, op, lin = result.config, result.law, result.op, result.linear
+    sweep, decay = result.sweep, result.decay
+    sat = sweep.extra.get("saturated_fraction", [])
+    lines = [
+        f"# auv_symbolic demo: {cfg.vehicle} at {cfg.speed:g} m/s",
+        "",
+        f"State delay tau = {cfg.tau:g} s on the terms: {', '.join(cfg.delay_terms)}. "
+        f"Law designed on the subsystem {', '.join(lin.state_names)} with input(s) {', '.join(lin.input_names)} "
+        f"against a JONSWAP sea (Hs = {cfg.hs:g} m, Tp = {cfg.tp:g} s, {cfg.n_components} harmonics, "
+        f"depth {cfg.depth:g} m).",
+        "",
+        "## Trim (straight and level)",
+        "",
+        "| quantity | value |", "| --- | ---: |",
+    ]
+    for name, value in zip(op.input_names, op.u):
+        lines.append(f"| {name} | {value:.6g} |")
+    lines += [f"| trim residual | {op.residual:.3g} |", f"| solver status | {op.status} |", ""]
+    lines += [
+        "## Spectrum",
+        "",
+        f"- eig(A0 + A1) (no delay): {_complex_list(np.linalg.eigvals(lin.A0 + lin.A1))}",
+        f"- rightmost characteristic roots of the delay system: {_complex_list(result.roots.roots[:8])}",
+        f"- eig(A), A = A0 + expm(-tau A) A1 (residual {result.delay_free_model.residual:.2g}, "
+        f"{result.delay_free_model.iterations} iterations, {result.delay_free_model.method}): "
+        f"{_complex_list(np.linalg.eigvals(result.delay_free_model.A))}",
+        f"- closed loop eig(A - BK): {_complex_list(law.closed_loop_eigenvalues)}",
+        f"- roots the law cannot move (uncontrolled): {_complex_list(law.uncontrolled_roots) or 'none'}",
+        "",
+        "![roots](roots.png)",
+        "",
+        "## Law",
+        "",
+        "```", f"P  = {_fmt_matrix(law.P)}", f"P1 = {_fmt_matrix(law.P1)}", f"K  = {_fmt_matrix(law.K)}",
+        f"K_w = {_fmt_matrix(law.K_w)}", "```", "",
+        "## Costs", "",
+        "| index | value |", "| --- | ---: |",
+    ]
+    lines += [f"| {k} | {v:.6g} |" for k, v in result.costs.items()]
+    lines += [
+        "",
+        "The simulated average is over the second half of the run; the analytic value is the limit of "
+        "eq. (22) (infinite window), so they differ by the finite-window error of a quasi-periodic signal.",
+        "",
+        "## Linear against nonlinear",
+        "",
+        "![responses](responses.png)",
+        "",
+        "Differences of the nonlinear closed loop from the linear one, at the nominal sea:",
+        "",
+        result.comparison.table(),
+        "",
+        f"Amplitude sweep (scale of the wave state): fitted log-log slope **{sweep.slope:.3f}** over "
+        f"{sweep.fit_range[0]:g}–{sweep.fit_range[1]:g} (2 expected for a smooth plant).",
+        "",
+        "| amplitude | max normalised diff | worst signal | max rel diff | time at fin limit |",
+        "| ---: | ---: | --- | ---: | ---: |",
+    ]
+    for k, a in enumerate(sweep.amplitudes):
+        fraction = ", ".join(f"{v:.0%}" for v in sat[k].values()) if k < len(sat) else "-"
+        lines.append(f"| {a:g} | {sweep.max_abs[k]:.3g} | {sweep.comparisons[k].worst.name} | "
+                     f"{sweep.comparisons[k].max_rel:.3g} | {fraction} |")
+    for a, message in sweep.extra.get("failures", {}).items():
+        lines.append(f"| {a:g} | diverged | - | - | {message} |")
+    lines += [
+        "",
+        "Where the slope leaves 2, the fins saturate (last column) or the quadratic terms "
+        "(cross-flow drag, the u·w and u·q hydrodynamic products) dominate the response.",
+        "",
+        "![amplitude sweep](amplitude_sweep.png)",
+        "",
+    ]
+    if decay:
+        lines += [
+            "## Disturbance off: does the law stabilise the nonlinear delayed plant?",
+            "",
+            f"From an initial offset, after {decay['t_end']:g} s the largest remaining deviation is "
+            f"{decay['decay_ratio']:.2e} of the initial one.",
+            "",
+            "| state | initial | peak | final |", "| --- | ---: | ---: | ---: |",
+        ]
+        for name in decay["initial"]:
+            lines.append(f"| {name} | {decay['initial'][name]:.3g} | {decay['peak'][name]:.3g} | "
+                         f"{decay['final'][name]:.3g} |")
+        lines += ["", "![decay](decay.png)", ""]
+    lines += ["## Wave spectrum", "", "![waves](waves.png)", "", "## Wall times (s)", "",
+              "| step | s |", "| --- | ---: |"]
+    lines += [f"| {k} | {v:.3f} |" for k, v in result.timings.items()]
+    lines += ["", "Files: " + ", ".join(sorted(figures) + ["results.json", "matrices.npz", "report.md"]), ""]
+    return "\n".join(lines)
+
+
+def write_demo_outputs(result: DemoResult, out_dir) -> list[Path]:
+    """Write figures, ``results.json``, ``matrices.npz`` and ``report.md`` into ``out_dir``.
+
+    Every file is written atomically (temporary file, then rename).
+
+    Returns
+    -------
+    list of Path
+        The files written.
+    """
+    from .io import atomic_save_npz, atomic_savefig, atomic_write_json, atomic_write_text, ensure_output_dir
+
+    out = ensure_output_dir(out_dir)
+    figures = demo_figures(result)
+    written = [atomic_savefig(fig, out / name) for name, fig in figures.items()]
+    written.append(atomic_write_json(out / "results.json", demo_results(result)))
+    lin, law = result.linear, result.law
+    written.append(atomic_save_npz(
+        out / "matrices.npz", A0=lin.A0, A1=lin.A1, B=lin.B, D=lin.D, C=lin.C, tau=lin.tau,
+        A=result.delay_free_model.A, P=law.P, P1=law.P1, K=law.K, K_w=law.K_w,
+        G=result.exosystem.G, H=result.exosystem.H, x_trim=result.op.x, u_trim=result.op.u,
+        state_names=np.array(lin.state_names), input_names=np.array(lin.input_names),
+        disturbance_names=np.array(lin.disturbance_names)))
+    written.append(atomic_write_text(out / "report.md", demo_report(result, list(figures))))
+    return written

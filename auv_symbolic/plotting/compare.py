@@ -54,8 +54,11 @@ def plot_responses(trajectories: dict, states: Sequence[str] | None = None, inpu
         ax.grid(True, alpha=0.3)
     for ax in axes.flat[len(panels):]:
         ax.set_visible(False)
-    for ax in axes[-1]:
-        ax.set_xlabel("t (s)")
+    for col in range(ncols):  # label the lowest panel in use of each column
+        used = [axes[r, col] for r in range(nrows) if r * ncols + col < len(panels)]
+        if used:
+            used[-1].set_xlabel("t (s)")
+            used[-1].tick_params(labelbottom=True)
     axes.flat[0].legend(loc="best", fontsize="small")
     if title:
         fig.suptitle(title)

@@ -1,0 +1,50 @@
+"""``auv-symbolic demo``: the end-to-end check of the law on a vehicle."""
+
+from __future__ import annotations
+
+import time
+
+from ..dynamics.model import DELAY_TERMS
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "demo", help="end to end: trim, linearise, design the law against waves, check it on the "
+                     "linear and on the nonlinear delayed plant, write figures and a report")
+    parser.add_argument("--vehicle", default="nps_auv2", help="vehicle name under models/ or a TOML path "
+                                                              "(default nps_auv2; also remus100)")
+    parser.add_argument("--speed", type=float, default=None, help="trim speed (m/s), default 1.5")
+    parser.add_argument("--tau", type=float, default=None, help="state delay (s), default 0.2")
+    parser.add_argument("--delay-terms", nargs="+", default=None, metavar="TERM",
+                        help=f"terms evaluated at x(t - tau), default hydrodynamics; any of {', '.join(DELAY_TERMS)}")
+    parser.add_argument("--hs", type=float, default=None, help="significant wave height (m)")
+    parser.add_argument("--tp", type=float, default=None, help="peak period (s)")
+    parser.add_argument("--t-end", type=float, default=None, help="simulated time (s), default 40")
+    parser.add_argument("--out", default="auv_symbolic_out", help="output directory (default ./auv_symbolic_out)")
+    parser.add_argument("--quiet", action="store_true", help="no progress bars")
+    parser.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from ..io import ensure_output_dir
+    from ..pipeline import default_config_for, run_demo, write_demo_outputs
+
+    config = default_config_for(args.vehicle, speed=args.speed, tau=args.tau,
+                                delay_terms=tuple(args.delay_terms) if args.delay_terms else None,
+                                hs=args.hs, tp=args.tp, t_end=args.t_end)
+    ensure_output_dir(args.out)  # fail before the work, not after
+    start = time.perf_counter()
+    result = run_demo(config, progress=not args.quiet)
+    written = write_demo_outputs(result, args.out)
+    law, sweep = result.law, result.sweep
+    print(f"{config.vehicle} at {config.speed:g} m/s, tau = {config.tau:g} s on {', '.join(config.delay_terms)}")
+    print(f"  trim: {', '.join(f'{n}={v:.4g}' for n, v in zip(result.op.input_names, result.op.u))} "
+          f"(residual {result.op.residual:.1e})")
+    print(f"  K = {law.K.round(4).tolist()}")
+    print(f"  linear vs nonlinear at nominal sea: max relative difference {result.comparison.max_rel:.3g} "
+          f"({result.comparison.worst.name}); amplitude slope {sweep.slope:.3f}")
+    print(f"  disturbance off: final/initial deviation {result.decay['decay_ratio']:.2e}")
+    print(f"  wrote {len(written)} files to {args.out} in {time.perf_counter() - start:.1f} s:")
+    for path in written:
+        print(f"    {path}")
+    return 0
