@@ -35,6 +35,35 @@ def ensure_output_dir(path: str | os.PathLike) -> Path:
     return out
 
 
+def check_output_dir(path: str | os.PathLike) -> Path:
+    """Check, without creating anything, that ``path`` could be created and written.
+
+    Lets a command fail on a bad ``--out`` before it does its work, and leave
+    nothing behind when it fails for another reason later.
+
+    Raises
+    ------
+    OutputError
+        If ``path`` is a file, or its nearest existing ancestor is not writable.
+    """
+    out = Path(path).absolute()
+    probe = out
+    while not probe.exists():
+        if probe.parent == probe:
+            break
+        probe = probe.parent
+    if probe.exists() and not probe.is_dir():
+        raise OutputError(f"output path {str(path)!r} is not a directory ({str(probe)!r} is a file). "
+                          "Choose another --out.")
+    try:  # a real write: permission bits alone say nothing for root, or on /proc
+        with tempfile.TemporaryFile(dir=probe):
+            pass
+    except OSError as exc:
+        raise OutputError(f"output directory {str(path)!r} cannot be written ({str(probe)!r}: "
+                          f"{exc.strerror or exc}). Choose a writable --out.") from None
+    return out
+
+
 def _umask() -> int:
     mask = os.umask(0)
     os.umask(mask)

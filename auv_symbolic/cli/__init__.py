@@ -20,8 +20,15 @@ from ..errors import AuvSymbolicError
 COMMAND_MODULES = ("demo", "model", "linearise", "design", "reproduce", "sweep", "bench")
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with a one-line error (no usage block), exit code 2."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="auv-symbolic",
         description="Symbolic 6-DOF AUV models with state delay: trim, exact linearisation, "
                     "optimal disturbance suppression, collocation simulation.",
@@ -56,7 +63,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         result = args.func(args)
     except AuvSymbolicError as exc:
-        print(f"auv-symbolic: error: {exc}", file=sys.stderr)
+        message = " ".join(str(exc).split())  # one line, whatever the library wrote
+        print(f"auv-symbolic: error: {message}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("auv-symbolic: interrupted", file=sys.stderr)

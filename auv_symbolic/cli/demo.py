@@ -26,13 +26,18 @@ def register(subparsers) -> None:
 
 
 def run(args) -> int:
-    from ..io import ensure_output_dir
+    from ..dynamics.model import StateDelay
+    from ..io import check_output_dir
     from ..pipeline import default_config_for, run_demo, write_demo_outputs
+    from ..vehicle import load_vehicle
 
     config = default_config_for(args.vehicle, speed=args.speed, tau=args.tau,
                                 delay_terms=tuple(args.delay_terms) if args.delay_terms else None,
                                 hs=args.hs, tp=args.tp, t_end=args.t_end)
-    ensure_output_dir(args.out)  # fail before the work, not after
+    # fail on a bad vehicle, delay or --out before the work, and before any file exists
+    load_vehicle(config.vehicle)
+    StateDelay(tau=config.tau, terms=tuple(config.delay_terms))
+    check_output_dir(args.out)
     start = time.perf_counter()
     result = run_demo(config, progress=not args.quiet)
     written = write_demo_outputs(result, args.out)

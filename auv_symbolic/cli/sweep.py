@@ -1,0 +1,95 @@
+"""``auv-symbolic sweep``: stability margin and linear-vs-nonlinear error over
+speeds x delays x amplitudes, serial, on a local process pool or on Dask."""
+
+from __future__ import annotations
+
+import contextlib
+
+from ..errors import AuvSymbolicError
+
+
+class ExecutorError(AuvSymbolicError):
+    """An executor that cannot be started (Dask missing, scheduler unreachable)."""
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser("sweep", help="margin and linear-vs-nonlinear error over speed x tau x amplitude")
+    parser.add_argument("--vehicle", default="nps_auv2")
+    parser.add_argument("--speeds", type=float, nargs="+", default=[1.0, 1.5], metavar="U")
+    parser.add_argument("--taus", type=float, nargs="+", default=[0.1, 0.2], metavar="TAU")
+    parser.add_argument("--amplitudes", type=float, nargs="+", default=[0.3, 1.0], metavar="A")
+    parser.add_argument("--delay-terms", nargs="+", default=None, metavar="TERM")
+    parser.add_argument("--t-end", type=float, default=20.0, help="simulated time per run (s), default 20")
+    parser.add_argument("--executor", choices=("serial", "process", "dask"), default="serial")
+    parser.add_argument("--workers", type=int, default=2, help="process-pool size (default 2)")
+    parser.add_argument("--scheduler", default=None,
+                        help="Dask scheduler address (tcp://host:port); a local cluster when omitted")
+    parser.add_argument("--out", default="auv_symbolic_out/sweep")
+    parser.add_argument("--quiet", action="store_true")
+    parser.set_defaults(func=run)
+
+
+@contextlib.contextmanager
+def open_executor(kind: str, workers: int = 2, scheduler: str | None = None):
+    """Yield a ``concurrent.futures.Executor`` (or None for serial) and shut it down after."""
+    if kind == "serial":
+        yield None
+        return
+    if kind == "process":
+        from concurrent.futures import ProcessPoolExecutor
+        with ProcessPoolExecutor(max_workers=workers) as pool:
+            yield pool
+        return
+    try:
+        from distributed import Client, LocalCluster
+    except ImportError:
+        raise ExecutorError("--executor dask needs dask.distributed: pip install 'dask[distributed]'") from None
+    try:
+        if scheduler:
+            client = Client(scheduler, timeout="10s")
+            cluster = None
+        else:
+            cluster = LocalCluster(n_workers=workers, threads_per_worker=1, dashboard_address=None)
+            client = Client(cluster)
+    except (OSError, TimeoutError) as exc:
+        raise ExecutorError(f"cannot reach the Dask scheduler {scheduler!r}: {exc}. "
+                            "Check --scheduler (tcp://host:port) or omit it for a local cluster.") from None
+    try:
+        yield client.get_executor()
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+
+
+def run(args) -> int:
+    from ..dynamics.model import StateDelay
+    from ..io import atomic_save_npz, atomic_savefig, atomic_write_json, check_output_dir, ensure_output_dir
+    from ..vehicle import load_vehicle
+    from ..pipeline import default_config_for
+    from ..sweep import plot_sweep, run_sweep
+
+    base = default_config_for(args.vehicle, t_end=args.t_end,
+                              delay_terms=tuple(args.delay_terms) if args.delay_terms else None)
+    load_vehicle(base.vehicle)
+    for tau in args.taus:
+        StateDelay(tau=tau, terms=tuple(base.delay_terms))
+    check_output_dir(args.out)
+    with open_executor(args.executor, args.workers, args.scheduler) as executor:
+        result = run_sweep(base, args.speeds, args.taus, args.amplitudes, executor=executor,
+                           progress=not args.quiet)
+    out = ensure_output_dir(args.out)
+    atomic_write_json(out / "sweep.json", {"config": base.to_dict(), **result.to_dict()})
+    atomic_save_npz(out / "sweep.npz", speeds=result.speeds, taus=result.taus, amplitudes=result.amplitudes,
+                    margin=result.margin, error=result.error)
+    atomic_savefig(plot_sweep(result), out / "sweep.png")
+    print(f"margin (rightmost closed-loop root, 1/s), rows speed {result.speeds.tolist()}, "
+          f"columns tau {result.taus.tolist()}:")
+    print(result.margin.round(4))
+    for k, a in enumerate(result.amplitudes):
+        print(f"max relative nonlinear-linear difference at amplitude {a:g}:")
+        print(result.error[:, :, k].round(4))
+    for key, message in result.messages.items():
+        print(f"  failed {key}: {message}")
+    print(f"wrote sweep.json, sweep.npz, sweep.png to {out}")
+    return 0
