@@ -198,13 +198,14 @@ def test_roll_and_pitch_restoring_stabilising_with_cg_below_cb(models, name):
     x = np.zeros(12)
     x[4] = 0.1
     assert model.xdot(x, u0)[10] < 0
-    # and CG above CB destabilises (the sign is really the physics, not a constant)
-    flipped = build_model(model.vehicle.with_parameters(z_b=2 * model.vehicle.derived["z_g"]) if name == "nps_auv2"
-                          else model.vehicle.with_parameters(z_b=0.01))
+    # and CB below CG destabilises (the sign is the physics, not a constant); REMUS's
+    # damping needs CG below CB (W (z_g - z_b) > 0), so only NPS can be flipped
     if name == "nps_auv2":
-        x = np.zeros(12)
-        x[3] = 0.1
-        assert forces(flipped, x, u0, np.zeros(9), "restoring")[3] > 0
+        flipped = build_model(model.vehicle.with_parameters(z_b=2 * model.vehicle.derived["z_g"]))
+        for k in (3, 4):
+            x = np.zeros(12)
+            x[k] = 0.1
+            assert forces(flipped, x, u0, np.zeros(9), "restoring")[k] > 0
 
 
 MIRROR_X = np.array([1, -1, 1, -1, 1, -1, 1, -1, 1, -1, 1, -1], dtype=float)  # y_e, phi, psi, v, p, r flip
@@ -342,6 +343,14 @@ def test_nps_max_speed_at_rpm_limit():
     x[6] = 1500 * 2 * np.pi / 60 * 0.012
     assert x[6] == pytest.approx(1.884956, abs=1e-6)
     assert abs(model.xdot(x, [0, 0, 0, 0, 1500])[6]) < 1e-8
+
+
+def test_remus_steady_speed_at_rpm_limit():
+    """2.553646 m/s at 1525 rpm (reference §3.3, PVS)."""
+    model = build_model("remus100")
+    x = np.zeros(12)
+    x[6] = 2.553646
+    assert abs(model.xdot(x, [0, 0, 1525])[6]) < 1e-6
 
 
 def test_remus_rpm_for_straight_level():
