@@ -448,8 +448,7 @@ class Vehicle:
     data : mapping
         The whole file as read-only nested mappings and tuples.
     path : str
-        The file it was read from ("" for a copy made by :meth:`with_parameters`
-        keeps the original path).
+        The file it was read from (a copy made by :meth:`with_parameters` keeps it).
     changes : mapping
         Parameters changed by :meth:`with_parameters` since loading.
 
@@ -471,14 +470,17 @@ class Vehicle:
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any], path: str = "<dict>",
-                  changes: Mapping[str, Any] | None = None) -> "Vehicle":
-        """Validate ``data`` (the parsed TOML) and return the vehicle."""
+                  changes: Mapping[str, Any] | None = None, where: str | None = None) -> "Vehicle":
+        """Validate ``data`` (the parsed TOML) and return the vehicle.
+
+        ``where`` names the origin in error messages (default: ``path``).
+        """
+        where = where or path
         if not isinstance(data, Mapping):
-            raise ModelFileError(f"{path}: expected a table of sections, got {type(data).__name__}")
-        _validate(data, path)
-        vehicle = cls(name=data["name"], data=data, path=path, changes=changes or {})
-        vehicle.derived  # noqa: B018 - evaluate derived quantities now, so errors surface at load
-        return vehicle
+            raise ModelFileError(f"{where}: expected a table of sections, got {type(data).__name__}")
+        _validate(data, where)
+        _derived(data, where)  # derived quantities now, so their errors surface at load
+        return cls(name=data["name"], data=data, path=path, changes=changes or {})
 
     # ----------------------------------------------------------------------------------
     @property
@@ -546,7 +548,7 @@ class Vehicle:
                 value = value.item()
             table[parts[-1]] = value
         merged = {**self.changes, **changes}
-        return Vehicle.from_dict(data, path=where if not self.path else self.path, changes=merged)
+        return Vehicle.from_dict(data, path=self.path, changes=merged, where=where)
 
     @staticmethod
     def _may_add(parts: list[str]) -> bool:

@@ -146,7 +146,8 @@ def test_remus_added_mass_coriolis_does_no_work_and_matches_reference_formula(mo
     model = models["remus100"]
     A = np.diag(model.added_mass())
     rng = np.random.default_rng(4)
-    hydro = model.info  # noqa: F841 - the formula below is reference §3.3, not the code
+    from auv_symbolic.dynamics.hydrodynamics import FossenMCD
+    fm = FossenMCD(model.vehicle, model.info["mass_rb"])
     for _ in range(20):
         x, u, w = random_point(model, rng, current=False)
         nu = x[6:12]
@@ -154,9 +155,7 @@ def test_remus_added_mass_coriolis_does_no_work_and_matches_reference_formula(mo
         c_a_nu = np.array([0, -A[2] * wr * p, A[1] * vr * p,
                            (A[2] - A[1]) * vr * wr + (A[5] - A[4]) * q * r,
                            (A[3] - A[5]) * p * r, (A[4] - A[3]) * p * q])
-        # hydrodynamics group = -C_A nu_r - D nu_r + lift/drag; remove D and lift/drag by hand
-        from auv_symbolic.dynamics.hydrodynamics import FossenMCD
-        fm = FossenMCD(model.vehicle, model.info["mass_rb"])
+        # the closed form of reference §3.3 against the m2c-with-zeroed-entries code
         got = np.asarray(ca.evalf(fm.added_mass_coriolis(ca.DM(nu)))).reshape(-1)
         np.testing.assert_allclose(got, -c_a_nu, rtol=1e-12, atol=1e-15)
         assert abs(nu @ got) < 1e-13
@@ -511,3 +510,22 @@ def test_jacobian_finite_at_rest(models, name):
             continue  # eta = k n / (u + 1e-10) is outside the envelope at u = 0, n != 0
         out = [np.asarray(m) for m in jac(x, x, u, np.zeros(9))]
         assert all(np.isfinite(m).all() for m in out)
+
+
+def test_nps_fin_moment_gains_match_mss_b_delta():
+    """MSS's 0-argument B_delta (reference §1.5), HEAD set: with u_r = 1 m/s and the propeller
+    off (eps = -1) the pitch moment per rad of stern plane is r3 (Mds - Mdsn) = -2731.52, per rad of
+    each bow plane r3 Mdb2 = 267.048, the yaw moment per rad of rudder r3 Ndr = -991.893."""
+    model = build_model(auv.load_vehicle("nps_auv2").with_parameters(**HEAD))
+    x = np.zeros(12)
+    x[6] = 1.0
+
+    def moment(u):
+        out = model.forces(x=x, u=u, w=np.zeros(9))
+        return (np.asarray(out["control_surfaces"]) + np.asarray(out["propulsion"])).reshape(-1)
+
+    base = moment(np.zeros(5))
+    for k, row, expected in ((1, 4, -2731.52), (2, 4, 267.048), (3, 4, 267.048), (0, 5, -991.893)):
+        u = np.zeros(5)
+        u[k] = 0.1
+        assert (moment(u)[row] - base[row]) / 0.1 == pytest.approx(expected, abs=6e-3)
