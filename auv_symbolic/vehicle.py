@@ -606,7 +606,7 @@ def _derived(data: Mapping[str, Any], where: str) -> Mapping[str, float]:
     m = out["mass"]
     out["W"] = m * float(p["g"])
     out["B"] = out["W"] if p["buoyancy"] == "neutral" else float(p["buoyancy"])
-    for key, factor in (("Ix", None), ("Iy", None), ("Iz", None)):
+    for key in ("Ix", "Iy", "Iz"):
         if p[key] == "solid_spheroid":
             a, b = out["a"], out["b"]
             out[key] = 0.4 * m * b ** 2 if key == "Ix" else 0.2 * m * (a ** 2 + b ** 2)

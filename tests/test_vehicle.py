@@ -4,11 +4,8 @@ that must end in a specific AuvSymbolicError naming the file, the key and the fi
 from __future__ import annotations
 
 import dataclasses
-import math
 import re
 import shutil
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np

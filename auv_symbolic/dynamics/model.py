@@ -23,14 +23,15 @@ import difflib
 import math
 import time
 from dataclasses import dataclass, field
-from typing import Any, Iterable, Mapping
+from types import MappingProxyType
+from typing import Any, Mapping
 
 import casadi as ca
 import numpy as np
 
 from .._arrays import readonly
 from .._names import DISTURBANCE_NAMES_6DOF, STATE_NAMES_6DOF
-from ..errors import DelaySpecError, ModelFileError, ShapeError
+from ..errors import DelaySpecError, ShapeError
 from ..vehicle import Vehicle, load_vehicle
 from . import kinematics as kin
 from .actuators import CONTROL_SURFACE_FORMS, PROPULSION_FORMS
@@ -370,5 +371,5 @@ def build_model(vehicle: "Vehicle | str", delay: StateDelay | None = None) -> Ve
         state_names=STATE_NAMES_6DOF, input_names=input_names, disturbance_names=DISTURBANCE_NAMES_6DOF,
         input_lower=readonly(-upper), input_upper=readonly(upper), model_id=model_id,
         _mass_matrix=readonly(physics.mass_matrix), _added_mass=readonly(physics.added_mass),
-        info=info, build_seconds=time.perf_counter() - start,
+        info=MappingProxyType(info), build_seconds=time.perf_counter() - start,
     )

@@ -8,7 +8,7 @@ from typing import Mapping
 import casadi as ca
 import numpy as np
 
-from .kinematics import cross, skew, transformation_h
+from .kinematics import cross, skew
 
 
 def inertia_tensor(Ix: float, Iy: float, Iz: float, Ixy: float, Iyz: float, Ixz: float) -> np.ndarray:
@@ -61,11 +61,3 @@ def coriolis_force(mass: float, r_g, inertia_o: np.ndarray, nu_r1, omega):
     angular = cross(omega, io @ omega) + mass * cross(rg, w_x_v)
     return -ca.vertcat(linear, angular)
 
-
-def transformation_check(mass: float, r_g, inertia_cg: np.ndarray) -> np.ndarray:
-    """H(r_g)^T diag(m I, I_CG) H(r_g) (Fossen eq. 3.42); used by tests and docs."""
-    h = transformation_h(r_g)
-    core = np.zeros((6, 6))
-    core[:3, :3] = mass * np.eye(3)
-    core[3:, 3:] = inertia_cg
-    return h.T @ core @ h
