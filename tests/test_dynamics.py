@@ -529,3 +529,21 @@ def test_nps_fin_moment_gains_match_mss_b_delta():
         u = np.zeros(5)
         u[k] = 0.1
         assert (moment(u)[row] - base[row]) / 0.1 == pytest.approx(expected, abs=6e-3)
+
+
+@pytest.mark.parametrize("name", VEHICLES)
+def test_jacobians_finite_over_the_envelope_with_zeroed_velocities_and_inputs(models, name):
+    """Every combination of v_r, w_r, p, q, r set to exactly 0, fins and shaft at 0 or not."""
+    model = models[name]
+    jac = _jacobian(model)
+    rng = np.random.default_rng(12)
+    for mask in itertools.product((0, 1), repeat=5):
+        x, u, w = random_point(model, rng)
+        nu_c = rzyx(*x[3:6]).T @ w[6:9]
+        for k, keep in zip((7, 8, 9, 10, 11), mask):
+            if not keep:
+                x[k] = nu_c[k - 6] if k < 9 else 0.0
+        if rng.random() < 0.5:
+            u[:] = 0.0
+        out = [np.asarray(m) for m in jac(x, x, u, w)]
+        assert all(np.isfinite(m).all() for m in out), (mask, x, u)
