@@ -146,7 +146,8 @@ def test_remus_added_mass_coriolis_does_no_work_and_matches_reference_formula(mo
     model = models["remus100"]
     A = np.diag(model.added_mass())
     rng = np.random.default_rng(4)
-    hydro = model.info  # noqa: F841 - the formula below is reference §3.3, not the code
+    from auv_symbolic.dynamics.hydrodynamics import FossenMCD
+    fm = FossenMCD(model.vehicle, model.info["mass_rb"])
     for _ in range(20):
         x, u, w = random_point(model, rng, current=False)
         nu = x[6:12]
@@ -154,9 +155,7 @@ def test_remus_added_mass_coriolis_does_no_work_and_matches_reference_formula(mo
         c_a_nu = np.array([0, -A[2] * wr * p, A[1] * vr * p,
                            (A[2] - A[1]) * vr * wr + (A[5] - A[4]) * q * r,
                            (A[3] - A[5]) * p * r, (A[4] - A[3]) * p * q])
-        # hydrodynamics group = -C_A nu_r - D nu_r + lift/drag; remove D and lift/drag by hand
-        from auv_symbolic.dynamics.hydrodynamics import FossenMCD
-        fm = FossenMCD(model.vehicle, model.info["mass_rb"])
+        # the closed form of reference §3.3 against the m2c-with-zeroed-entries code
         got = np.asarray(ca.evalf(fm.added_mass_coriolis(ca.DM(nu)))).reshape(-1)
         np.testing.assert_allclose(got, -c_a_nu, rtol=1e-12, atol=1e-15)
         assert abs(nu @ got) < 1e-13
@@ -198,13 +197,14 @@ def test_roll_and_pitch_restoring_stabilising_with_cg_below_cb(models, name):
     x = np.zeros(12)
     x[4] = 0.1
     assert model.xdot(x, u0)[10] < 0
-    # and CG above CB destabilises (the sign is really the physics, not a constant)
-    flipped = build_model(model.vehicle.with_parameters(z_b=2 * model.vehicle.derived["z_g"]) if name == "nps_auv2"
-                          else model.vehicle.with_parameters(z_b=0.01))
+    # and CB below CG destabilises (the sign is the physics, not a constant); REMUS's
+    # damping needs CG below CB (W (z_g - z_b) > 0), so only NPS can be flipped
     if name == "nps_auv2":
-        x = np.zeros(12)
-        x[3] = 0.1
-        assert forces(flipped, x, u0, np.zeros(9), "restoring")[3] > 0
+        flipped = build_model(model.vehicle.with_parameters(z_b=2 * model.vehicle.derived["z_g"]))
+        for k in (3, 4):
+            x = np.zeros(12)
+            x[k] = 0.1
+            assert forces(flipped, x, u0, np.zeros(9), "restoring")[k] > 0
 
 
 MIRROR_X = np.array([1, -1, 1, -1, 1, -1, 1, -1, 1, -1, 1, -1], dtype=float)  # y_e, phi, psi, v, p, r flip
@@ -342,6 +342,14 @@ def test_nps_max_speed_at_rpm_limit():
     x[6] = 1500 * 2 * np.pi / 60 * 0.012
     assert x[6] == pytest.approx(1.884956, abs=1e-6)
     assert abs(model.xdot(x, [0, 0, 0, 0, 1500])[6]) < 1e-8
+
+
+def test_remus_steady_speed_at_rpm_limit():
+    """2.553646 m/s at 1525 rpm (reference §3.3, PVS)."""
+    model = build_model("remus100")
+    x = np.zeros(12)
+    x[6] = 2.553646
+    assert abs(model.xdot(x, [0, 0, 1525])[6]) < 1e-6
 
 
 def test_remus_rpm_for_straight_level():
@@ -502,3 +510,40 @@ def test_jacobian_finite_at_rest(models, name):
             continue  # eta = k n / (u + 1e-10) is outside the envelope at u = 0, n != 0
         out = [np.asarray(m) for m in jac(x, x, u, np.zeros(9))]
         assert all(np.isfinite(m).all() for m in out)
+
+
+def test_nps_fin_moment_gains_match_mss_b_delta():
+    """MSS's 0-argument B_delta (reference §1.5), HEAD set: with u_r = 1 m/s and the propeller
+    off (eps = -1) the pitch moment per rad of stern plane is r3 (Mds - Mdsn) = -2731.52, per rad of
+    each bow plane r3 Mdb2 = 267.048, the yaw moment per rad of rudder r3 Ndr = -991.893."""
+    model = build_model(auv.load_vehicle("nps_auv2").with_parameters(**HEAD))
+    x = np.zeros(12)
+    x[6] = 1.0
+
+    def moment(u):
+        out = model.forces(x=x, u=u, w=np.zeros(9))
+        return (np.asarray(out["control_surfaces"]) + np.asarray(out["propulsion"])).reshape(-1)
+
+    base = moment(np.zeros(5))
+    for k, row, expected in ((1, 4, -2731.52), (2, 4, 267.048), (3, 4, 267.048), (0, 5, -991.893)):
+        u = np.zeros(5)
+        u[k] = 0.1
+        assert (moment(u)[row] - base[row]) / 0.1 == pytest.approx(expected, abs=6e-3)
+
+
+@pytest.mark.parametrize("name", VEHICLES)
+def test_jacobians_finite_over_the_envelope_with_zeroed_velocities_and_inputs(models, name):
+    """Every combination of v_r, w_r, p, q, r set to exactly 0, fins and shaft at 0 or not."""
+    model = models[name]
+    jac = _jacobian(model)
+    rng = np.random.default_rng(12)
+    for mask in itertools.product((0, 1), repeat=5):
+        x, u, w = random_point(model, rng)
+        nu_c = rzyx(*x[3:6]).T @ w[6:9]
+        for k, keep in zip((7, 8, 9, 10, 11), mask):
+            if not keep:
+                x[k] = nu_c[k - 6] if k < 9 else 0.0
+        if rng.random() < 0.5:
+            u[:] = 0.0
+        out = [np.asarray(m) for m in jac(x, x, u, w)]
+        assert all(np.isfinite(m).all() for m in out), (mask, x, u)
