@@ -121,6 +121,8 @@ class DemoResult:
     costs: dict
     timings: dict
     decay: dict = field(default_factory=dict)
+    vehicle_roots: Any = None
+    truncation: Any = None
 
 
 class _Timer:
@@ -135,12 +137,31 @@ class _Timer:
         self.timings[self.key] = time.perf_counter() - self.start
 
 
+def wave_body(vehicle):
+    """The :class:`~auv_symbolic.disturbance.SlenderBody` of a vehicle: its length,
+    its displaced volume ``B / (rho g)`` and its water density."""
+    from .disturbance import SlenderBody
+
+    d = vehicle.derived
+    return SlenderBody(length=float(d["length"]), volume=float(d["B"]) / (float(d["rho"]) * float(d["g"])),
+                       rho=float(d["rho"]))
+
+
+def demo_waves(vehicle, cfg: "DemoConfig"):
+    """The demo's JONSWAP wave exosystem for ``vehicle`` at the trim speed and depth."""
+    import auv_symbolic as auv
+
+    return auv.wave_exosystem(auv.Jonswap(hs=cfg.hs, tp=cfg.tp), n_components=cfg.n_components, seed=cfg.seed,
+                              depth=cfg.depth, speed=cfg.speed, body=wave_body(vehicle))
+
+
 def default_config_for(vehicle: str, **changes: Any) -> DemoConfig:
     """Demo settings suited to ``vehicle`` (REMUS 100 is 1.6 m long and slower)."""
     base: dict[str, Any] = {"vehicle": vehicle}
     if "remus" in Path(vehicle).stem.lower():
-        base.update(speed=1.5, depth=5.0, hs=1.0, tp=6.0, q_weights=(25.0, 100.0, 4.0, 100.0),
-                    r_weights=(8.0,))
+        # tau = 0.1 s, not 0.2: with the hydrodynamic loads 0.2 s late, REMUS's lightly damped
+        # roll mode (6 rad/s) goes unstable (roots 0.265 +- 8.42j), which a heave-pitch law cannot touch
+        base.update(speed=1.5, depth=5.0, tau=0.1, hs=1.0, tp=6.0)
     base.update({k: v for k, v in changes.items() if v is not None})
     return DemoConfig(**base)
 
@@ -190,34 +211,46 @@ def run_demo(config: DemoConfig = DemoConfig(), progress: bool = True) -> DemoRe
     steps.update()
     with step("design"):
         roots = auv.characteristic_roots(lin, count=12)
+        # the whole vehicle's delay system (positions and heading left out: they only integrate);
+        # the law acts on the subsystem only, so a root out here is one it cannot remove
+        vehicle_roots = auv.characteristic_roots(
+            lin_full.select(states=[n for n in lin_full.state_names if n not in ("x_n", "y_e", "psi")]), count=12)
         dfree = auv.delay_free(lin)
-        waves = auv.wave_exosystem(auv.Jonswap(hs=config.hs, tp=config.tp), n_components=config.n_components,
-                                   seed=config.seed, depth=config.depth, speed=config.speed)
+        waves = demo_waves(vehicle, config)
         law = auv.design_law(dfree, Q=np.diag(config.q_weights), R=np.diag(config.r_weights), exosystem=waves)
     steps.update()
 
     w0 = np.asarray(waves.w0, dtype=float)
     nonlinear_plant = auv.NonlinearPlant(model, op, saturation=True if config.saturation else None)
-    linear_plant = auv.LinearPlant(lin)
+    # the law is designed on the subsystem but checked on the whole linearised vehicle (it acts
+    # by name; the other inputs stay at trim): then linear and nonlinear differ only by the
+    # nonlinearity, to second order in the amplitude. The subsystem's own response is kept to
+    # show what leaving the other states out costs (a first-order difference).
+    linear_plant = auv.LinearPlant(lin_full)
+
+    def sim(plant, law_or_none, scale=1.0):
+        return auv.simulate(plant, law_or_none, waves, w0=scale * w0, t_end=config.t_end, h=config.step)
+
     with step("simulate"):
         trajectories = {
-            "linear, closed loop": auv.simulate(linear_plant, law, waves, w0=w0, t_end=config.t_end, h=config.step),
-            "nonlinear, closed loop": auv.simulate(nonlinear_plant, law, waves, w0=w0, t_end=config.t_end, h=config.step),
-            "linear, open loop": auv.simulate(linear_plant, None, waves, w0=w0, t_end=config.t_end, h=config.step),
-            "nonlinear, open loop": auv.simulate(auv.NonlinearPlant(model, op), None, waves, w0=w0,
-                                                 t_end=config.t_end, h=config.step),
+            "linear, closed loop": sim(linear_plant, law),
+            "nonlinear, closed loop": sim(nonlinear_plant, law),
+            "linear subsystem, closed loop": sim(auv.LinearPlant(lin), law),
+            "linear, open loop": sim(linear_plant, None),
+            "nonlinear, open loop": sim(auv.NonlinearPlant(model, op), None),
         }
     steps.update()
+    signals = dict(states=config.states, inputs=config.inputs)
     with step("compare"):
-        comparison = compare(trajectories["linear, closed loop"], trajectories["nonlinear, closed loop"])
-
+        comparison = compare(trajectories["linear, closed loop"], trajectories["nonlinear, closed loop"], **signals)
+        truncation = compare(trajectories["linear, closed loop"], trajectories["linear subsystem, closed loop"],
+                             **signals)
         saturation = []
 
         def run(scale: float):
-            linear = auv.simulate(linear_plant, law, waves, w0=scale * w0, t_end=config.t_end, h=config.step)
-            nonlinear = auv.simulate(nonlinear_plant, law, waves, w0=scale * w0, t_end=config.t_end, h=config.step)
+            nonlinear = sim(nonlinear_plant, law, scale)
             saturation.append(saturated_fraction(nonlinear, model, config.inputs))
-            return linear, nonlinear
+            return sim(linear_plant, law, scale), nonlinear
 
         small = [a for a in config.amplitudes if a <= 1.0]
         sweep = amplitude_sweep(run, config.amplitudes, states=config.states,
@@ -230,7 +263,7 @@ def run_demo(config: DemoConfig = DemoConfig(), progress: bool = True) -> DemoRe
     steps.update()
     steps.close()
 
-    lin_cl = trajectories["linear, closed loop"]
+    lin_cl = trajectories["linear subsystem, closed loop"]  # x_tilde and u of the design model
     settle = lin_cl.t >= 0.5 * config.t_end  # average over the second half, after the transient
     Q, R = np.diag(config.q_weights), np.diag(config.r_weights)
     costs = {
@@ -239,7 +272,7 @@ def run_demo(config: DemoConfig = DemoConfig(), progress: bool = True) -> DemoRe
             lin_cl.t[settle], lin_cl.x_tilde[:, settle], lin_cl.u_dev[:, settle], Q, R)),
     }
     return DemoResult(config, model, op, lin_full, lin, dfree, roots, waves, law, trajectories,
-                      comparison, sweep, costs, timings, decay)
+                      comparison, sweep, costs, timings, decay, vehicle_roots, truncation)
 
 
 def saturated_fraction(traj, model, inputs: Sequence[str], margin: float = 1e-9) -> dict[str, float]:
@@ -340,6 +373,7 @@ def demo_results(result: DemoResult) -> dict[str, Any]:
         "open_loop": {
             "eig_A0_plus_A1": np.linalg.eigvals(lin.A0 + lin.A1),
             "characteristic_roots": np.asarray(result.roots.roots),
+            "vehicle_characteristic_roots": np.asarray(result.vehicle_roots.roots),
         },
         "delay_free": {"A": dfree.A, "eig_A": np.linalg.eigvals(dfree.A), "residual": dfree.residual,
                        "iterations": dfree.iterations, "method": dfree.method},
@@ -350,6 +384,7 @@ def demo_results(result: DemoResult) -> dict[str, Any]:
                     [law.closed_loop_eigenvalues, np.asarray(law.uncontrolled_roots, dtype=complex)]))))},
         "costs": result.costs,
         "comparison": result.comparison.to_dict(),
+        "subsystem_truncation": result.truncation.to_dict(),
         "amplitude_sweep": result.sweep.to_dict(),
         "disturbance_off": decay,
         "simulation_counters": {k: dict(v.counters) for k, v in result.trajectories.items()},
@@ -387,6 +422,8 @@ def demo_report(result: DemoResult, figures: Sequence[str]) -> str:
         f"{_complex_list(np.linalg.eigvals(result.delay_free_model.A))}",
         f"- closed loop eig(A - BK): {_complex_list(law.closed_loop_eigenvalues)}",
         f"- roots the law cannot move (uncontrolled): {_complex_list(law.uncontrolled_roots) or 'none'}",
+        f"- rightmost roots of the whole vehicle's delay system (all states but x_n, y_e, psi; "
+        f"the law acts on the subsystem only): {_complex_list(result.vehicle_roots.roots[:6])}",
         "",
         "![roots](roots.png)",
         "",
@@ -407,9 +444,16 @@ def demo_report(result: DemoResult, figures: Sequence[str]) -> str:
         "",
         "![responses](responses.png)",
         "",
-        "Differences of the nonlinear closed loop from the linear one, at the nominal sea:",
+        "The law is designed on the subsystem and applied, by name, to the whole vehicle. "
+        "Differences of the nonlinear closed loop from the linearised whole vehicle, at the nominal sea:",
         "",
         result.comparison.table(),
+        "",
+        "What designing on the subsystem leaves out (the subsystem's own linear response against the "
+        "linearised whole vehicle, both under the law; a first-order effect of the couplings through "
+        "the other states):",
+        "",
+        result.truncation.table(),
         "",
         f"Amplitude sweep (scale of the wave state): fitted log-log slope **{sweep.slope:.3f}** over "
         f"{sweep.fit_range[0]:g}–{sweep.fit_range[1]:g} (2 expected for a smooth plant).",

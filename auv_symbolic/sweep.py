@@ -20,7 +20,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from .errors import AuvSymbolicError, ShapeError
-from .pipeline import FORCE_CHANNELS, DemoConfig
+from .pipeline import FORCE_CHANNELS, DemoConfig, demo_waves
 
 
 @dataclass(frozen=True)
@@ -84,12 +84,11 @@ def sweep_cell(config: dict, amplitudes: Sequence[float]) -> dict[str, Any]:
     cfg = DemoConfig(**config)
     out: dict[str, Any] = {"margin": float("nan"), "error": [float("nan")] * len(amplitudes), "messages": {}}
     try:
-        model = auv.build_model(auv.load_vehicle(cfg.vehicle),
-                                delay=auv.StateDelay(tau=cfg.tau, terms=tuple(cfg.delay_terms)))
+        vehicle = auv.load_vehicle(cfg.vehicle)
+        model = auv.build_model(vehicle, delay=auv.StateDelay(tau=cfg.tau, terms=tuple(cfg.delay_terms)))
         op = auv.trim(model, auv.StraightLevel(speed=cfg.speed, depth=cfg.depth))
         lin = auv.linearise(model, op).select(states=cfg.states, inputs=cfg.inputs, disturbances=FORCE_CHANNELS)
-        waves = auv.wave_exosystem(auv.Jonswap(hs=cfg.hs, tp=cfg.tp), n_components=cfg.n_components,
-                                   seed=cfg.seed, depth=cfg.depth, speed=cfg.speed)
+        waves = demo_waves(vehicle, cfg)
         import warnings
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # an uncontrolled root near the axis shows in the margin itself
