@@ -250,3 +250,62 @@ def amplitude_sweep(run: Callable[[float], tuple[Any, Any]], amplitudes: Sequenc
     slope = loglog_slope(amplitudes[mask], max_abs[mask]) if mask.sum() >= 2 else float("nan")
     return AmplitudeSweep(amplitudes, tuple(comparisons), max_abs, slope, (float(lo), float(hi)),
                           {"failures": failures})
+
+
+def nonlinear_remainder_by_term(model, op, traj) -> dict[str, float]:
+    """Which model terms make a nonlinear response differ from the linear one.
+
+    For every term group ``F_g`` of ``model.forces`` (rigid body, hydrodynamics,
+    cross-flow, restoring, control surfaces, propulsion, current rate) this
+    evaluates, along the nonlinear trajectory, the part of the term its
+    linearisation at the operating point misses::
+
+        r_g(t) = F_g(x, u, d) - F_g(x*, u*, d*) - J_g [x - x*(t); u - u*; d - d*]
+
+    and returns ``max_t |M^-1 r_g(t)|`` (m/s^2 or rad/s^2, largest over the six
+    degrees of freedom). The group with the largest value is what the linear
+    model gets most wrong; actuator saturation shows separately, in the inputs.
+    Delays are ignored here (every term at ``x(t)``): a diagnostic, not a model.
+
+    Parameters
+    ----------
+    model : VehicleModel
+        Must provide ``forces`` (casadi Function ``(x, u, w) -> groups``) and
+        ``mass_matrix()``.
+    op : OperatingPoint
+    traj : Trajectory
+        A nonlinear run (absolute ``x``, ``u``; ``d`` the deviation of the
+        disturbance channels from ``op.w``).
+
+    Returns
+    -------
+    dict
+        ``group name -> largest acceleration remainder``.
+    """
+    import casadi as ca
+
+    forces = model.forces
+    nx, nu, nw = (forces.size1_in(k) for k in range(3))
+    x, u, w = ca.SX.sym("x", nx), ca.SX.sym("u", nu), ca.SX.sym("w", nw)
+    z = ca.vertcat(x, u, w)
+    groups = [name for name in forces.name_out() if name not in ("external", "eta_dot")]
+    outs = forces(x=x, u=u, w=w)
+    remainder = {}
+    X = np.asarray(traj.x, dtype=float)
+    U = np.asarray(traj.u, dtype=float)
+    W = np.asarray(op.w, dtype=float)[:, None] + np.asarray(traj.d, dtype=float)
+    Z = np.vstack([X, U, W])
+    z_ref = np.vstack([op.reference_state(traj.t), np.repeat(np.asarray(op.u)[:, None], traj.t.size, axis=1),
+                       np.repeat(W[:, :1] * 0 + np.asarray(op.w)[:, None], traj.t.size, axis=1)])
+    m_inv = np.linalg.inv(model.mass_matrix())
+    for name in groups:
+        F = outs[name]
+        value_and_jacobian = ca.Function("term_and_jacobian", [z], [F, ca.jacobian(F, z)])
+        batch = value_and_jacobian.map(traj.t.size)
+        F_now = np.asarray(batch(Z)[0])
+        F_ref, J = value_and_jacobian(z_ref[:, 0])
+        F_ref, J = np.asarray(F_ref), np.asarray(J)
+        # the point moves along the trim trajectory (x_n, y_e grow) but no force depends on that
+        r = F_now - F_ref - J @ (Z - z_ref)
+        remainder[name] = float(np.max(np.abs(m_inv @ r)))
+    return remainder

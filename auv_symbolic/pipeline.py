@@ -188,7 +188,7 @@ def run_demo(config: DemoConfig = DemoConfig(), progress: bool = True) -> DemoRe
     from tqdm.auto import tqdm
 
     import auv_symbolic as auv
-    from .compare import amplitude_sweep, compare
+    from .compare import amplitude_sweep, compare, nonlinear_remainder_by_term
     from .gains import average_cost
 
     timings: dict[str, float] = {}
@@ -245,11 +245,12 @@ def run_demo(config: DemoConfig = DemoConfig(), progress: bool = True) -> DemoRe
         comparison = compare(trajectories["linear, closed loop"], trajectories["nonlinear, closed loop"], **signals)
         truncation = compare(trajectories["linear, closed loop"], trajectories["linear subsystem, closed loop"],
                              **signals)
-        saturation = []
+        saturation, remainders = [], []
 
         def run(scale: float):
             nonlinear = sim(nonlinear_plant, law, scale)
             saturation.append(saturated_fraction(nonlinear, model, config.inputs))
+            remainders.append(nonlinear_remainder_by_term(model, op, nonlinear))
             return sim(linear_plant, law, scale), nonlinear
 
         small = [a for a in config.amplitudes if a <= 1.0]
@@ -257,6 +258,7 @@ def run_demo(config: DemoConfig = DemoConfig(), progress: bool = True) -> DemoRe
                                 fit_range=(min(small), max(small)) if len(small) >= 2 else None,
                                 progress=progress)
         sweep.extra["saturated_fraction"] = saturation
+        sweep.extra["nonlinear_remainder_by_term"] = remainders
     steps.update()
     with step("decay"):
         decay = disturbance_off_decay(model, op, law, config)
@@ -397,6 +399,7 @@ def demo_report(result: DemoResult, figures: Sequence[str]) -> str:
     cfg, law, op, lin = result.config, result.law, result.op, result.linear
     sweep, decay = result.sweep, result.decay
     sat = sweep.extra.get("saturated_fraction", [])
+    remainders = sweep.extra.get("nonlinear_remainder_by_term", [])
     lines = [
         f"# auv_symbolic demo: {cfg.vehicle} at {cfg.speed:g} m/s",
         "",
@@ -458,19 +461,25 @@ def demo_report(result: DemoResult, figures: Sequence[str]) -> str:
         f"Amplitude sweep (scale of the wave state): fitted log-log slope **{sweep.slope:.3f}** over "
         f"{sweep.fit_range[0]:g}–{sweep.fit_range[1]:g} (2 expected for a smooth plant).",
         "",
-        "| amplitude | max normalised diff | worst signal | max rel diff | time at fin limit |",
-        "| ---: | ---: | --- | ---: | ---: |",
+        "| amplitude | max normalised diff | worst signal | max rel diff | time at fin limit | "
+        "largest nonlinear remainder (m/s² or rad/s²) |",
+        "| ---: | ---: | --- | ---: | ---: | --- |",
     ]
     for k, a in enumerate(sweep.amplitudes):
         fraction = ", ".join(f"{v:.0%}" for v in sat[k].values()) if k < len(sat) else "-"
+        top = ""
+        if k < len(remainders):
+            ranked = sorted(remainders[k].items(), key=lambda kv: -kv[1])[:2]
+            top = ", ".join(f"{name} {value:.2g}" for name, value in ranked)
         lines.append(f"| {a:g} | {sweep.max_abs[k]:.3g} | {sweep.comparisons[k].worst.name} | "
-                     f"{sweep.comparisons[k].max_rel:.3g} | {fraction} |")
+                     f"{sweep.comparisons[k].max_rel:.3g} | {fraction} | {top} |")
     for a, message in sweep.extra.get("failures", {}).items():
-        lines.append(f"| {a:g} | diverged | - | - | {message} |")
+        lines.append(f"| {a:g} | diverged | - | - | - | {message} |")
     lines += [
         "",
-        "Where the slope leaves 2, the fins saturate (last column) or the quadratic terms "
-        "(cross-flow drag, the u·w and u·q hydrodynamic products) dominate the response.",
+        "Where the slope leaves 2, the fins saturate (fifth column) or a term's nonlinear part "
+        "grows large (last column: the two term groups whose part beyond their linearisation is "
+        "largest along the nonlinear run, as an acceleration; see `compare.nonlinear_remainder_by_term`).",
         "",
         "![amplitude sweep](amplitude_sweep.png)",
         "",
