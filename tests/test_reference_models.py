@@ -528,3 +528,37 @@ def test_nps_reference_mirror_symmetry_broken_only_by_products_of_inertia():
     assert _mirror_defect(lambda x, u, w: rm.nps_xdot(x, u, w, sym), _nps_inp_mirror, 9) < 1e-13
     tabulated = _mirror_defect(lambda x, u, w: rm.nps_xdot(x, u, w, PAPER), _nps_inp_mirror, 9)
     assert 1e-6 < tabulated < 1e-2
+
+
+# ---------------------------------------------------------------------------
+# §2 comparison with the paper's eq. (4), as printed
+# ---------------------------------------------------------------------------
+
+_PAPER_EQ4 = {"uu": 6.021e3, "vv": 9.549e3, "ww": 2.332e4, "vr": -4.734e2, "rv": -4.735e2, "rr": 2.069e4}
+_IDX = {"u": 0, "v": 1, "w": 2, "r": 5}
+
+
+@pytest.mark.parametrize(
+    "params, percent",
+    [
+        (HEAD, {"uu": 0.038, "vv": 0.952, "ww": 1.867, "vr": 2.506, "rv": 2.485, "rr": 0.890}),
+        (PAPER, {"uu": -0.012, "vv": -0.004, "ww": -0.001, "vr": 0.006, "rv": -0.015, "rr": 0.031}),
+    ],
+    ids=["head", "pre2024"],
+)
+def test_nps_relative_differences_to_paper(params, percent):
+    """§2 'rel. diff' columns: (set - paper)/paper in %, printed to 3 decimals."""
+    M = rm.nps_mass_matrix(params)
+    for key, want in percent.items():
+        got = 100.0 * (M[_IDX[key[0]], _IDX[key[1]]] / _PAPER_EQ4[key] - 1.0)
+        assert got == pytest.approx(want, abs=printed(want, 3)), key
+
+
+def test_nps_paper_diagonal_implied_mass_and_iz():
+    """§2: with rho = 1000 the paper's diagonal implies m = 5455.3, 5454.9, 5454.8 kg
+    and I_z = 13 580.7 kg m^2 (subtracting the added mass of the pre-2024 set)."""
+    MA = rm.nps_added_mass(PAPER)
+    assert _PAPER_EQ4["uu"] - MA[0, 0] == pytest.approx(5455.3, abs=0.05)
+    assert _PAPER_EQ4["vv"] - MA[1, 1] == pytest.approx(5454.9, abs=0.05)
+    assert _PAPER_EQ4["ww"] - MA[2, 2] == pytest.approx(5454.8, abs=0.05)
+    assert _PAPER_EQ4["rr"] - MA[5, 5] == pytest.approx(13580.7, abs=0.05)
