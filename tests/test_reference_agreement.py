@@ -345,3 +345,17 @@ def test_every_remus_parameter_is_visible():
     assert _effect(lambda x, u, w: rm.remus_xdot(x, u, w, q), ref, X, U, W) > 1e-8
     low = {k: v for k, v in weak.items() if v < DETECTABLE}
     assert not low, low
+
+
+@pytest.mark.parametrize(
+    "name, lower, upper",
+    [
+        # §1.1: fins +-20 deg = 0.349066 rad, shaft +-1500 rpm
+        ("nps_auv2", [-20 * DEG] * 4 + [-1500.0], [20 * DEG] * 4 + [1500.0]),
+        # §3.2: PVS fins +-15 deg = 0.261799 rad, shaft +-1525 rpm
+        ("remus100", [-15 * DEG] * 2 + [-1525.0], [15 * DEG] * 2 + [1525.0]),
+    ],
+)
+def test_actuator_limits(models, name, lower, upper):
+    np.testing.assert_allclose(models[name].input_lower, lower, rtol=1e-12, atol=0)
+    np.testing.assert_allclose(models[name].input_upper, upper, rtol=1e-12, atol=0)
