@@ -155,6 +155,25 @@ def demo_waves(vehicle, cfg: "DemoConfig"):
                               depth=cfg.depth, speed=cfg.speed, body=wave_body(vehicle))
 
 
+def design_on_subsystem(config: "DemoConfig", vehicle, model, op):
+    """Linearise at ``op``, pick the subsystem by name and design the law against the demo's waves.
+
+    Returns
+    -------
+    lin_full, lin, waves, law
+        The whole vehicle's ``LinearDelayModel``, the subsystem's, the wave
+        ``Exosystem`` and the ``SuppressionLaw``.
+    """
+    import auv_symbolic as auv
+
+    lin_full = auv.linearise(model, op)
+    lin = lin_full.select(states=config.states, inputs=config.inputs, disturbances=FORCE_CHANNELS)
+    waves = demo_waves(vehicle, config)
+    law = auv.design_law(auv.delay_free(lin), Q=np.diag(config.q_weights), R=np.diag(config.r_weights),
+                         exosystem=waves)
+    return lin_full, lin, waves, law
+
+
 def default_config_for(vehicle: str, **changes: Any) -> DemoConfig:
     """Demo settings suited to ``vehicle`` (REMUS 100 is 1.6 m long and slower)."""
     base: dict[str, Any] = {"vehicle": vehicle}
@@ -205,19 +224,16 @@ def run_demo(config: DemoConfig = DemoConfig(), progress: bool = True) -> DemoRe
     with step("trim"):
         op = auv.trim(model, auv.StraightLevel(speed=config.speed, depth=config.depth))
     steps.update()
-    with step("linearise"):
-        lin_full = auv.linearise(model, op)
-        lin = lin_full.select(states=config.states, inputs=config.inputs, disturbances=FORCE_CHANNELS)
+    with step("linearise and design"):
+        lin_full, lin, waves, law = design_on_subsystem(config, vehicle, model, op)
+        dfree = law.delay_free_model
     steps.update()
-    with step("design"):
+    with step("characteristic roots"):
         roots = auv.characteristic_roots(lin, count=12)
         # the whole vehicle's delay system (positions and heading left out: they only integrate);
         # the law acts on the subsystem only, so a root out here is one it cannot remove
         vehicle_roots = auv.characteristic_roots(
             lin_full.select(states=[n for n in lin_full.state_names if n not in ("x_n", "y_e", "psi")]), count=12)
-        dfree = auv.delay_free(lin)
-        waves = demo_waves(vehicle, config)
-        law = auv.design_law(dfree, Q=np.diag(config.q_weights), R=np.diag(config.r_weights), exosystem=waves)
     steps.update()
 
     w0 = np.asarray(waves.w0, dtype=float)

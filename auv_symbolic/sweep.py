@@ -20,7 +20,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from .errors import AuvSymbolicError, ShapeError
-from .pipeline import FORCE_CHANNELS, DemoConfig, demo_waves
+from .pipeline import DemoConfig, design_on_subsystem
 
 
 @dataclass(frozen=True)
@@ -87,26 +87,23 @@ def sweep_cell(config: dict, amplitudes: Sequence[float]) -> dict[str, Any]:
         vehicle = auv.load_vehicle(cfg.vehicle)
         model = auv.build_model(vehicle, delay=auv.StateDelay(tau=cfg.tau, terms=tuple(cfg.delay_terms)))
         op = auv.trim(model, auv.StraightLevel(speed=cfg.speed, depth=cfg.depth))
-        lin = auv.linearise(model, op).select(states=cfg.states, inputs=cfg.inputs, disturbances=FORCE_CHANNELS)
-        waves = demo_waves(vehicle, cfg)
         import warnings
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # an uncontrolled root near the axis shows in the margin itself
-            law = auv.design_law(auv.delay_free(lin), Q=np.diag(cfg.q_weights), R=np.diag(cfg.r_weights),
-                                 exosystem=waves)
+            lin_full, _, waves, law = design_on_subsystem(cfg, vehicle, model, op)
     except AuvSymbolicError as exc:
         out["messages"]["design"] = f"{type(exc).__name__}: {str(exc).splitlines()[0]}"
         return out
     spectrum = np.concatenate([law.closed_loop_eigenvalues, np.asarray(law.uncontrolled_roots, dtype=complex)])
     out["margin"] = float(np.max(spectrum.real))
-    linear_plant = auv.LinearPlant(lin)
+    linear_plant = auv.LinearPlant(lin_full)  # the law acts by name on the whole linearised vehicle
     nonlinear_plant = auv.NonlinearPlant(model, op, saturation=True if cfg.saturation else None)
     w0 = np.asarray(waves.w0, dtype=float)
     for k, a in enumerate(amplitudes):
         try:
             lin_traj = auv.simulate(linear_plant, law, waves, w0=a * w0, t_end=cfg.t_end, h=cfg.step)
             nl_traj = auv.simulate(nonlinear_plant, law, waves, w0=a * w0, t_end=cfg.t_end, h=cfg.step)
-            out["error"][k] = compare(lin_traj, nl_traj, states=cfg.states, inputs=[]).max_rel
+            out["error"][k] = compare(lin_traj, nl_traj, states=cfg.states, inputs=cfg.inputs).max_rel
         except AuvSymbolicError as exc:
             out["messages"][f"{a:g}"] = f"{type(exc).__name__}: {str(exc).splitlines()[0]}"
     return out

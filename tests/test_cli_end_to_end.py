@@ -1,0 +1,66 @@
+"""The end-to-end commands: bad input is one line and exit 2 with nothing
+written; serial and Dask sweeps give the same numbers."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from auv_symbolic.cli import main
+from auv_symbolic.pipeline import DemoConfig
+from auv_symbolic.sweep import run_sweep
+
+
+@pytest.mark.parametrize("argv, expected", [
+    (["demo", "--vehicle", "no_such_auv"], "unknown vehicle 'no_such_auv'"),
+    (["demo", "--speed", "-1"], "speed must be a positive finite number"),
+    (["demo", "--speed", "fast"], "invalid float value"),
+    (["demo", "--delay-terms", "hydrodynamic"], "unknown delay term"),
+    (["demo", "--tau", "0"], "tau must be a positive"),
+    (["sweep", "--taus", "-0.1"], "tau must be positive"),
+    (["sweep", "--vehicle", "nope"], "unknown vehicle"),
+])
+def test_bad_input_is_one_line_and_writes_nothing(argv, expected, tmp_path, capsys):
+    out = tmp_path / "out"
+    assert _exit_code(argv + ["--out", str(out), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert expected in err
+    assert len(err.strip().splitlines()) == 1
+    assert "Traceback" not in err
+    assert not out.exists()
+
+
+def test_unwritable_out_is_rejected_before_any_work(tmp_path, capsys):
+    blocker = tmp_path / "file"
+    blocker.write_text("not a directory")
+    assert main(["demo", "--out", str(blocker / "sub"), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "not a directory" in err and len(err.strip().splitlines()) == 1
+
+
+def test_unreachable_speed_names_the_limit(tmp_path, capsys):
+    assert main(["demo", "--speed", "3", "--out", str(tmp_path / "o"), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "cannot be trimmed" in err and "1.88" in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "o").exists()
+
+
+def _exit_code(argv) -> int:
+    """main()'s return value, or the code argparse exits with."""
+    try:
+        return main(argv)
+    except SystemExit as exc:
+        return int(exc.code)
+
+
+@pytest.mark.slow
+def test_sweep_serial_and_dask_give_identical_results():
+    distributed = pytest.importorskip("distributed")
+    base = DemoConfig(t_end=10.0)
+    serial = run_sweep(base, [1.5], [0.1, 0.2], [0.3], progress=False)
+    with distributed.Client(processes=False, n_workers=1, threads_per_worker=2, dashboard_address=None) as client:
+        dask = run_sweep(base, [1.5], [0.1, 0.2], [0.3], executor=client.get_executor(), progress=False)
+    np.testing.assert_array_equal(serial.margin, dask.margin)
+    np.testing.assert_array_equal(serial.error, dask.error)
+    assert np.all(np.isfinite(serial.margin)) and np.all(serial.margin < 0)
+    assert np.all((serial.error > 0) & (serial.error < 0.1))
