@@ -380,31 +380,37 @@ def fixed_point_contraction(A0, A1, tau: float, ord: Any = 2) -> dict[str, float
     return {"contracts": q < 1.0, "q": q, "rho": a0 + q / tau, "x": x}
 
 
-def _expm_frechet_kron(Y: np.ndarray) -> tuple[np.ndarray, str]:
-    """Kronecker matrix K with ``vec(L(Y, E)) = K vec(E)`` (column-major vec).
+def _newton_step(X: np.ndarray, F: np.ndarray, A1: np.ndarray, tau: float) -> tuple[np.ndarray, str]:
+    """Solve the Newton equation ``E + tau L(-tau X, E) A1 = -F`` for the step ``E``.
 
-    Uses the eigendecomposition ``Y = V diag(l) V^-1`` and the divided
-    differences ``(e^li - e^lj) / (li - lj)`` when ``V`` is well conditioned
-    (cost O(n^4) flops, a fraction of a millisecond for n = 12); otherwise
-    builds K column by column from ``scipy.linalg.expm_frechet``.
+    With ``-tau X = V diag(l) V^-1`` the Frechet derivative is
+    ``L(-tau X, E) = V ((V^-1 E V) o Phi) V^-1`` with the divided
+    differences ``Phi_ij = (e^li - e^lj) / (li - lj)`` (Daleckii-Krein).
+    In the eigenbasis (``E~ = V^-1 E V``, ``A1~ = V^-1 A1 V``) the equation
+    reads ``E~ + tau (E~ o Phi) A1~ = -F~``, and row i of ``E~`` appears
+    only in row i: n separate n x n systems
+    ``e_i (I + tau diag(Phi_i) A1~) = -f_i``, O(n^4) flops in all instead
+    of the O(n^6) of the n^2 x n^2 Kronecker system. When V is badly
+    conditioned the Kronecker matrix is built column by column from
+    ``scipy.linalg.expm_frechet`` instead (robust, slower).
     """
-    n = Y.shape[0]
+    n = X.shape[0]
+    Y = -tau * X
     lam, V = np.linalg.eig(Y)
     condV = np.linalg.cond(V)
     if np.isfinite(condV) and condV < 1e6:
         Vi = np.linalg.inv(V)
         d = lam[:, None] - lam[None, :]
-        e = np.exp(lam)
         near = np.abs(d) < 1e-8 * np.maximum(1.0, np.abs(lam)[:, None])
         safe = np.where(near, 1.0, d)
         phi = np.where(near, np.exp(0.5 * (lam[:, None] + lam[None, :])),
                        np.exp(lam[None, :]) * np.expm1(safe) / safe)
-        del e
-        # vec(V M V^-1) = (V^-T kron V) vec(M); vec(V^-1 E V) = (V^T kron V^-1) vec(E)
-        left = np.kron(Vi.T, V)
-        right = np.kron(V.T, Vi)
-        K = (left * phi.reshape(-1, order="F")[None, :]) @ right
-        return K.real, "eig"
+        A1t = Vi @ A1 @ V
+        Ft = Vi @ F @ V
+        # row systems, transposed for a batched solve: (I + tau diag(phi_i) A1~)^T e_i^T = -f_i^T
+        M = np.eye(n)[None, :, :] + tau * phi[:, :, None] * A1t[None, :, :]
+        Et = np.linalg.solve(np.transpose(M, (0, 2, 1)), -Ft[:, :, None])[:, :, 0]
+        return (V @ Et @ Vi).real, "eig-rows"
     K = np.empty((n * n, n * n))
     E = np.zeros((n, n))
     for k in range(n * n):
@@ -412,7 +418,9 @@ def _expm_frechet_kron(Y: np.ndarray) -> tuple[np.ndarray, str]:
         E[i, j] = 1.0
         K[:, k] = _sla.expm_frechet(Y, E, compute_expm=False).reshape(-1, order="F")
         E[i, j] = 0.0
-    return K, "frechet-columns"
+    J = np.eye(n * n) + tau * (np.kron(A1.T, np.eye(n)) @ K)
+    step = np.linalg.solve(J, -F.reshape(-1, order="F")).reshape(n, n, order="F")
+    return step, "frechet-kron"
 
 
 @dataclass(frozen=True, eq=False)
@@ -581,12 +589,13 @@ def delay_free(
 
     Newton's method is applied to ``F(X) = X - A0 - expm(-tau X) A1`` with
     the exact derivative ``F'(X)[E] = E + tau L(-tau X, E) A1``, where
-    ``L`` is the Frechet derivative of the matrix exponential, in Kronecker
-    form: ``vec(F'(X)[E]) = (I + tau (A1^T kron I) K(-tau X)) vec(E)``.
-    ``K`` comes from the eigendecomposition of ``-tau X`` (divided
-    differences of ``exp``) or, for a badly conditioned eigenbasis, column
-    by column from ``scipy.linalg.expm_frechet``. The residual is always
-    evaluated exactly, so an inexact ``K`` can only slow convergence.
+    ``L`` is the Frechet derivative of the matrix exponential; in Kronecker
+    form ``vec(F'(X)[E]) = (I + tau (A1^T kron I) K(-tau X)) vec(E)``.
+    The Newton equation is solved in the eigenbasis of ``-tau X``, where it
+    splits into n systems of size n (see :func:`_newton_step`), or, for a
+    badly conditioned eigenbasis, with ``K`` built column by column from
+    ``scipy.linalg.expm_frechet``. The residual is always evaluated
+    exactly, so an inexact step can only slow convergence.
 
     Starts, in order (``start="auto"``): (1) ``fixed_point_iterations``
     steps of the fixed point ``X <- A0 + expm(-tau X) A1`` from ``A0 + A1``
@@ -662,8 +671,6 @@ def delay_free(
     else:
         starts = [as_matrix(start, "start", (n, n))]
 
-    eye = np.eye(n * n)
-    A1T_kron = np.kron(A1.T, np.eye(n))
     attempts: dict[str, list[float]] = {}
     for st in starts:
         label = "given" if not isinstance(st, str) else st
@@ -686,13 +693,11 @@ def delay_free(
         if not history or history[-1] != rel:
             history.append(rel)
         while rel > 0.1 * rtol and iterations < max_iterations and np.isfinite(rel):
-            K, kind = _expm_frechet_kron(-tau * X)
-            kinds.add(kind)
-            J = eye + tau * (A1T_kron @ K)
             try:
-                step = np.linalg.solve(J, -F.reshape(-1, order="F")).reshape(n, n, order="F")
+                step, kind = _newton_step(X, F, A1, tau)
             except np.linalg.LinAlgError:
                 break
+            kinds.add(kind)
             X_new = X + step
             E_new = _sla.expm(-tau * X_new)
             F_new = X_new - A0 - E_new @ A1
@@ -709,7 +714,7 @@ def delay_free(
         if np.isfinite(rel) and rel <= rtol:
             absr, rel = delay_free_residual(X, A0, A1, tau)
             lam = _sort_roots(np.linalg.eigvals(X))
-            method = f"newton({'+'.join(sorted(kinds)) or 'none'}-kron){prefix}"
+            method = f"newton({'+'.join(sorted(kinds)) or 'no step'}){prefix}"
             return DelayFreeModel(readonly(X), lin, rel, absr, iterations, method, tuple(history), label,
                                   readonly(_eig_check(lam, A0, A1, tau)), contraction)
     summary = "; ".join(f"start {k}: " + ", ".join(f"{r:.2e}" for r in v) for k, v in attempts.items())
@@ -897,9 +902,9 @@ def characteristic_roots(lin, count: int = 10, *, n_nodes: int | None = None,
         model (``tau = 0`` or ``A1 = 0``) has only ``n``.
     n_nodes : int, optional
         Chebyshev degree N. Default ``max(12, 4 ceil(count / n) + 8)``,
-        capped so that the generator stays below 1200 rows; it is doubled
-        while fewer than ``count`` eigenvalues converge under Newton's
-        refinement. Doubling it does not move the rightmost roots (they
+        capped so that the generator stays below 1200 rows; it grows by
+        half while fewer than ``count`` trusted roots are found (see
+        :func:`_refined_generator_roots`). Doubling it does not move the rightmost roots (they
         are refined on the exact equation).
     tau : float, optional
         Override of the model's delay (s), > 0.
@@ -947,9 +952,9 @@ def characteristic_roots(lin, count: int = 10, *, n_nodes: int | None = None,
         roots = _refined_generator_roots(A0, A1, tau, N, count)
         # too few converged roots: the rightmost part of the spectrum is not
         # resolved yet, so refine the discretisation (up to 2000 rows)
-        if len(roots) >= count or n * (2 * N + 1) > 2000:
+        if len(roots) >= count or n * (N + 1) > 2000:
             break
-        N *= 2
+        N = (3 * N) // 2
     cut = count
     # keep complex-conjugate pairs together
     if cut < len(roots) and roots[cut - 1].imag != 0.0 and abs(roots[cut] - np.conj(roots[cut - 1])) <= (

@@ -195,3 +195,18 @@ def test_initial_transformed_state(paper):
     from scipy.integrate import simpson
     expected = x0 + simpson(vals, x=h, axis=0)
     np.testing.assert_allclose(dfree.initial_transformed_state(x0), expected, atol=1e-12)
+
+
+@pytest.mark.parametrize("defective", [False, True])
+def test_newton_step_solves_the_newton_equation(defective):
+    from auv_symbolic.delay import _newton_step
+
+    rng = np.random.default_rng(4)
+    n, tau = 4, 0.3
+    X = np.diag([1.0] * n) + np.diag([1.0] * (n - 1), 1) if defective else rng.normal(size=(n, n))
+    A1 = rng.normal(size=(n, n))
+    F = rng.normal(size=(n, n))
+    step, kind = _newton_step(X, F, A1, tau)
+    assert kind == ("frechet-kron" if defective else "eig-rows")
+    L = sla.expm_frechet(-tau * X, step, compute_expm=False)
+    np.testing.assert_allclose(step + tau * L @ A1, -F, atol=1e-10)

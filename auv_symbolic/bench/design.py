@@ -1,0 +1,150 @@
+"""``auv-symbolic bench design``: the law's building blocks against scipy and python-control.
+
+Measured in one run on one random, seeded n = 12 delay model (p = 3
+inputs, a 4-state harmonic exosystem):
+
+* delay-free A: :func:`auv_symbolic.delay_free` (Newton, Kronecker Frechet
+  derivative) against the plain fixed point ``A <- A0 + expm(-tau A) A1``
+  with ``scipy.linalg.expm``, iterated to the same relative residual;
+  target < 5 ms;
+* the full design: :func:`auv_symbolic.design_law` (checks, CARE +
+  refinement, Sylvester, uncontrolled roots) against the bare
+  ``scipy.linalg.solve_continuous_are`` + ``solve_sylvester`` and
+  ``control.care`` + ``control.lyap``; target < 20 ms. The characteristic
+  roots (needed for ``uncontrolled_roots``; an eigenvalue problem of size
+  n (N + 1) with N of 16-24) are timed separately, and the rest is
+  printed as the difference of the two medians.
+
+BLAS is limited to one thread for the run (threaded BLAS on 12x12
+matrices costs more in synchronisation than it gains; on a 2-core machine
+shared with other jobs it is 5-10 times slower); the line ``blas threads``
+says whether that worked.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import statistics
+import time
+
+import numpy as np
+
+
+def register(sub) -> None:
+    p = sub.add_parser("design", help="delay-free A and the full law design for n = 12")
+    p.add_argument("--repeat", type=int, default=50, help="timed repetitions per case (median reported)")
+    p.add_argument("--n", type=int, default=12, help="state dimension")
+    p.set_defaults(func=run)
+
+
+def _single_thread_blas() -> str:
+    """Limit the OpenBLAS libraries loaded by numpy/scipy to one thread (best effort)."""
+    done = []
+    try:
+        with open("/proc/self/maps", encoding="utf-8") as fh:
+            libs = sorted({line.split()[-1] for line in fh if "openblas" in line.lower() and ".so" in line})
+    except OSError:
+        libs = []
+    for path in libs:
+        try:
+            lib = ctypes.CDLL(path)
+        except OSError:
+            continue
+        for sym in ("scipy_openblas_set_num_threads64_", "scipy_openblas_set_num_threads", "openblas_set_num_threads"):
+            fn = getattr(lib, sym, None)
+            if fn is not None:
+                fn(ctypes.c_int(1))
+                done.append(sym)
+                break
+    return f"1 ({', '.join(done)})" if done else "unchanged (no OpenBLAS found)"
+
+
+def _time(fn, repeat: int) -> float:
+    fn()  # warm up
+    samples = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn()
+        samples.append(time.perf_counter() - t0)
+    return statistics.median(samples)
+
+
+def bench_model(n: int = 12, seed: int = 12):
+    """The benchmark's delay model and exosystem (seeded, reproducible)."""
+    from ..delay import LinearDelayModel
+    from ..disturbance import Exosystem, harmonic_exosystem_matrix
+
+    rng = np.random.default_rng(seed)
+    lin = LinearDelayModel(A0=rng.normal(size=(n, n)) - 2.0 * np.eye(n), A1=0.3 * rng.normal(size=(n, n)),
+                           B=rng.normal(size=(n, 3)), D=rng.normal(size=(n, 4)), tau=0.1)
+    return lin, Exosystem(G=harmonic_exosystem_matrix([0.6, 1.1]))
+
+
+def run(args) -> int:
+    import control
+    import scipy.linalg as sla
+
+    from ..delay import characteristic_roots, delay_free, delay_free_residual
+    from ..gains import design_law
+
+    threads = _single_thread_blas()
+    lin, exo = bench_model(args.n)
+    n = lin.n_states
+    Q, R = np.eye(n), np.eye(lin.n_inputs)
+    rep = max(1, int(args.repeat))
+
+    dfree = delay_free(lin)
+    target_res = max(dfree.residual, 1e-14)
+
+    def fixed_point():
+        X = lin.A0 + lin.A1
+        for k in range(1, 500):
+            X = lin.A0 + sla.expm(-lin.tau * X) @ lin.A1
+            if delay_free_residual(X, lin.A0, lin.A1, lin.tau)[1] <= target_res:
+                return X, k
+        return X, 500
+
+    X_fp, k_fp = fixed_point()
+    t_ours_A = _time(lambda: delay_free(lin), rep)
+    t_fp = _time(fixed_point, rep)
+
+    law = design_law(dfree, Q, R, exo)
+    DH = exo.channel_matrix(lin.disturbance_names, lin.D)
+
+    def scipy_design():
+        P = sla.solve_continuous_are(dfree.A, lin.B, Q, R)
+        K = np.linalg.solve(R, lin.B.T @ P)
+        P1 = sla.solve_sylvester((dfree.A - lin.B @ K).T, exo.G, -P @ DH)
+        return P, P1
+
+    def control_design():
+        P, _, K = control.care(dfree.A, lin.B, Q, R)
+        P1 = control.lyap((dfree.A - lin.B @ K).T, exo.G, P @ DH)
+        return P, P1
+
+    t_ours_law = _time(lambda: design_law(dfree, Q, R, exo), rep)
+    t_roots = _time(lambda: characteristic_roots(lin, count=n + 1), rep)
+    t_scipy = _time(scipy_design, rep)
+    t_control = _time(control_design, rep)
+    P_s, P1_s = scipy_design()
+
+    ms = 1e3
+    print(f"auv-symbolic bench design: n = {n}, p = {lin.n_inputs}, exosystem k = {exo.n_states}, "
+          f"median of {rep} runs, blas threads: {threads}")
+    print(f"{'case':58s} {'time (ms)':>10s} {'target':>8s} {'ratio':>8s}")
+    def row(label, t, target=None, peer=None):
+        tgt = f"< {target:g}" if target else ""
+        ratio = f"{t / peer:.2f}x" if peer else ""
+        flag = "" if target is None else ("  ok" if t * ms < target else "  MISSED")
+        print(f"{label:58s} {t * ms:10.3f} {tgt:>8s} {ratio:>8s}{flag}")
+    row(f"delay_free (Newton, {dfree.iterations} it., res {dfree.residual:.1e})", t_ours_A, 5.0, t_fp)
+    row(f"  peer: fixed point + scipy expm ({k_fp} it.)", t_fp)
+    row("design_law (checks, CARE, Sylvester, roots)", t_ours_law, 20.0, t_scipy)
+    row("  of which characteristic_roots(count = n + 1)", t_roots)
+    row("  the rest (derived: difference of the two medians)", max(t_ours_law - t_roots, 0.0), None, t_scipy)
+    row("  peer: scipy solve_continuous_are + solve_sylvester", t_scipy)
+    row("  peer: control.care + control.lyap", t_control, None)
+    print(f"agreement: |A_newton - A_fixed_point| = {np.abs(dfree.A - X_fp).max():.1e}, "
+          f"|P - P_scipy| = {np.abs(law.P - P_s).max():.1e}, |P1 - P1_scipy| = {np.abs(law.P1 - P1_s).max():.1e}; "
+          f"residuals CARE {law.care_residual:.1e}, Sylvester {law.sylvester_residual:.1e}")
+    return 0
