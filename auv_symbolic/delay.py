@@ -366,7 +366,7 @@ def fixed_point_contraction(A0, A1, tau: float, ord: Any = 2) -> dict[str, float
     --------
     >>> c = fixed_point_contraction([[-0.594, 1.0597], [-3.9403, -0.396]], [[0, 2], [2, 0]], 0.1)
     >>> bool(c["contracts"]), round(c["q"], 3)
-    (True, 0.511)
+    (True, 0.483)
     """
     a0 = float(np.linalg.norm(np.asarray(A0, dtype=float), ord))
     a1 = float(np.linalg.norm(np.asarray(A1, dtype=float), ord))
@@ -833,6 +833,9 @@ class CharacteristicRoots:
         Degree N of the Chebyshev discretisation (0: no delay, exact eig).
     method : str
         ``"chebyshev-generator+newton"`` or ``"eig"`` (no delay).
+    requested : int
+        The ``count`` asked for. Fewer roots are returned when the
+        discretisation resolves no more (see :attr:`complete`).
 
     Examples
     --------
@@ -849,6 +852,12 @@ class CharacteristicRoots:
     tau: float
     n_nodes: int
     method: str
+    requested: int = 0
+
+    @property
+    def complete(self) -> bool:
+        """True when as many roots as requested were found (a delay-free model has only n)."""
+        return len(self.roots) >= self.requested or self.method == "eig"
 
     @property
     def spectral_abscissa(self) -> float:
@@ -876,6 +885,7 @@ class CharacteristicRoots:
         """Plain-Python dictionary (complex roots as ``{"re", "im"}`` after ``to_jsonable``)."""
         return {"roots": self.roots, "residuals": self.residuals.tolist(), "refined": self.refined.tolist(),
                 "tau": self.tau, "n_nodes": self.n_nodes, "method": self.method,
+                "requested": self.requested, "complete": self.complete,
                 "stable": self.stable, "spectral_abscissa": self.spectral_abscissa}
 
     def __repr__(self) -> str:
@@ -939,7 +949,7 @@ def characteristic_roots(lin, count: int = 10, *, n_nodes: int | None = None,
     if tau == 0.0 or not np.any(A1 != 0.0):
         r = _sort_roots(np.linalg.eigvals(A0 + A1))[:count]
         return CharacteristicRoots(readonly_c(r), readonly(_eig_check(r, A0, A1, tau)),
-                                   _ro(np.ones(len(r), bool)), tau, 0, "eig")
+                                   _ro(np.ones(len(r), bool)), tau, 0, "eig", count)
     if n_nodes is None:
         # about n roots per "layer" of the retarded spectrum; each layer
         # needs a few more collocation nodes (too few: the loop below doubles N)
@@ -948,12 +958,16 @@ def characteristic_roots(lin, count: int = 10, *, n_nodes: int | None = None,
     N = int(n_nodes)
     if N < 2:
         raise ShapeError(f"n_nodes must be >= 2, got {N}")
+    found = -1
     while True:
         roots = _refined_generator_roots(A0, A1, tau, N, count)
-        # too few converged roots: the rightmost part of the spectrum is not
-        # resolved yet, so refine the discretisation (up to 2000 rows)
-        if len(roots) >= count or n * (N + 1) > 2000:
+        # too few trusted roots: the rightmost part of the spectrum is not
+        # resolved yet, so refine the discretisation; stop when refining
+        # adds nothing (a low-rank A1 puts the deeper roots so far left,
+        # Re s ~ -(d / tau) ln|s|, that no practical N resolves them)
+        if len(roots) >= count or len(roots) <= found or n * (N + 1) > 1200:
             break
+        found = len(roots)
         N = (3 * N) // 2
     cut = count
     # keep complex-conjugate pairs together
@@ -963,7 +977,7 @@ def characteristic_roots(lin, count: int = 10, *, n_nodes: int | None = None,
     roots = roots[:cut]
     ok = np.ones(len(roots), dtype=bool)
     return CharacteristicRoots(readonly_c(roots), readonly(_eig_check(roots, A0, A1, tau)), _ro(ok),
-                               tau, N, "chebyshev-generator+newton")
+                               tau, N, "chebyshev-generator+newton", count)
 
 
 def _newton_roots(s0: np.ndarray, A0, A1, tau, tol=1e-14, max_iter=15) -> tuple[np.ndarray, np.ndarray]:
@@ -1051,7 +1065,7 @@ def scalar_roots_lambertw(a: float, b: float, tau: float, branches=range(-3, 4))
     Examples
     --------
     >>> scalar_roots_lambertw(-1.0, 0.5, 1.0, branches=[0]).real.round(6)
-    array([-0.680917])
+    array([-0.314923])
     """
     z = b * tau * math.exp(-a * tau)
     return _sort_roots(np.array([a + complex(_lambertw(z, k)) / tau for k in branches]))

@@ -211,7 +211,7 @@ class PiersonMoskowitz:
     Examples
     --------
     >>> round(PiersonMoskowitz(hs=2.0).peak_frequency, 4)
-    0.8868
+    0.8881
     """
 
     hs: float
@@ -379,7 +379,7 @@ def wave_force_map(omega: float, depth: float, relative_direction: float, body: 
     Examples
     --------
     >>> Hj = wave_force_map(0.8, depth=10.0, relative_direction=0.0)
-    >>> Hj.shape, abs(Hj[1]).max() < 1e-9   # following seas: no sway force
+    >>> Hj.shape, bool(abs(Hj[1]).max() < 1e-9)   # following seas: no sway force
     ((6, 2), True)
     """
     k = omega**2 / g

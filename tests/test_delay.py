@@ -190,7 +190,7 @@ def test_initial_transformed_state(paper):
     dfree = auv.delay_free(paper)
     x0 = np.array([1.0, -2.0])
     # quadrature of eq. (19) at t = 0 with a constant history
-    h = np.linspace(-paper.tau, 0.0, 2001)
+    h = np.linspace(-paper.tau, 0.0, 401)
     vals = np.stack([sla.expm(dfree.A * (-paper.tau - hk)) @ paper.A1 @ x0 for hk in h])
     from scipy.integrate import simpson
     expected = x0 + simpson(vals, x=h, axis=0)
@@ -210,3 +210,26 @@ def test_newton_step_solves_the_newton_equation(defective):
     assert kind == ("frechet-kron" if defective else "eig-rows")
     L = sla.expm_frechet(-tau * X, step, compute_expm=False)
     np.testing.assert_allclose(step + tau * L @ A1, -F, atol=1e-10)
+
+
+def test_low_rank_delay_returns_what_is_resolved():
+    """A rank-1, nilpotent A1: the roots beyond the first n lie far left; no endless refinement."""
+    A0 = np.array([[-1.0, 0.5, 0.0], [0.0, -2.0, 1.0], [0.3, 0.0, -0.5]])
+    A1 = np.zeros((3, 3))
+    A1[0, 2] = -0.4
+    lin = auv.LinearDelayModel(A0=A0, A1=A1, B=np.ones((3, 1)), tau=0.2)
+    r = auv.characteristic_roots(lin, count=12)
+    assert 3 <= len(r) <= 12 and r.n_nodes * 3 <= 1300
+    assert r.complete == (len(r) >= 12)
+    assert np.all(r.residuals <= 1e-12)
+    assert r.to_dict()["requested"] == 12
+
+
+@pytest.mark.parametrize("module", ["auv_symbolic.delay", "auv_symbolic.gains", "auv_symbolic.disturbance",
+                                    "auv_symbolic.examples.liu2022", "auv_symbolic.plotting.spectra"])
+def test_docstring_examples(module):
+    import doctest
+    import importlib
+
+    result = doctest.testmod(importlib.import_module(module), optionflags=doctest.NORMALIZE_WHITESPACE)
+    assert result.failed == 0
