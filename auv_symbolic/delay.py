@@ -343,8 +343,11 @@ def fixed_point_contraction(A0, A1, tau: float, ord: Any = 2) -> dict[str, float
     and ``q < 1`` exactly when ``tau a1 exp(tau a0 + 1) < 1``. Under that
     condition the equation has exactly one solution with ``||A|| <= rho*``,
     the iteration from any start in the ball converges to it linearly with
-    factor ``q``, and ``||A_k - A|| <= q^k / (1 - q) ||A_1 - A_0||``. Other
-    solutions (other choices of n characteristic roots) may lie outside it.
+    factor ``q``, and ``||A_k - A|| <= q^k / (1 - q) ||A_1 - A_0||``. The
+    start ``A0 + A1`` lies in the ball (``||A0 + A1|| <= a0 + a1 <= rho*``).
+    Other solutions (other choices of n characteristic roots) may lie
+    outside it. The condition is sufficient, not necessary: the iteration
+    often converges beyond it, and Newton's method does not need it.
 
     Parameters
     ----------
@@ -913,8 +916,9 @@ def characteristic_roots(lin, count: int = 10, *, n_nodes: int | None = None,
     n_nodes : int, optional
         Chebyshev degree N. Default ``max(12, 4 ceil(count / n) + 8)``,
         capped so that the generator stays below 1200 rows; it grows by
-        half while fewer than ``count`` trusted roots are found (see
-        :func:`_refined_generator_roots`). Doubling it does not move the rightmost roots (they
+        half while fewer than ``count`` certified roots are found (see
+        :func:`_refined_generator_roots`: only roots right of the line
+        beyond which no root can hide from the discretisation are kept). Doubling it does not move the rightmost roots (they
         are refined on the exact equation).
     tau : float, optional
         Override of the model's delay (s), > 0.
@@ -961,10 +965,10 @@ def characteristic_roots(lin, count: int = 10, *, n_nodes: int | None = None,
     found = -1
     while True:
         roots = _refined_generator_roots(A0, A1, tau, N, count)
-        # too few trusted roots: the rightmost part of the spectrum is not
-        # resolved yet, so refine the discretisation; stop when refining
-        # adds nothing (a low-rank A1 puts the deeper roots so far left,
-        # Re s ~ -(d / tau) ln|s|, that no practical N resolves them)
+        # too few certified roots: refine the discretisation (the certified
+        # line moves left like -ln(N) / tau); stop when refining adds
+        # nothing (a low-rank A1 puts the deeper roots so far left,
+        # Re s ~ -(d / tau) ln|s|, that no practical N reaches them)
         if len(roots) >= count or len(roots) <= found or n * (N + 1) > 1200:
             break
         found = len(roots)
@@ -1015,24 +1019,40 @@ def _trace_or_inf(Dl, Dp) -> complex:
         return complex(np.inf)  # Delta exactly singular: s is a root, step 0
 
 
-def _refined_generator_roots(A0, A1, tau, N, count) -> np.ndarray:
-    """Newton-refined rightmost eigenvalues of the generator that can be trusted.
+def _certified_line(A0, A1, tau, radius) -> float:
+    """Real part right of which every characteristic root lies in the disk ``|s| <= radius``.
 
-    An eigenvalue of the discretisation that approximates a root is already
-    accurate (spectral convergence), so Newton moves it little; one that
-    Newton moves far (or not to convergence) is spurious: it marks where the
-    degree N no longer resolves the spectrum. Only roots to the right of the
-    rightmost spurious eigenvalue are returned, because a true root to its
-    left could be hidden; the caller refines N when that leaves too few.
+    From ``Delta(s) v = 0``: ``|s| <= ||A0|| + ||A1|| e^{-tau Re s}``, so a
+    root with ``|s| > radius`` has
+    ``Re s < -ln((radius - ||A0||) / ||A1||) / tau``.
+    """
+    a0 = float(np.linalg.norm(A0, 2))
+    a1 = float(np.linalg.norm(A1, 2))
+    if radius <= a0:
+        return float("inf")
+    return -math.log((radius - a0) / a1) / tau
+
+
+def _refined_generator_roots(A0, A1, tau, N, count) -> np.ndarray:
+    """Newton-refined rightmost eigenvalues of the generator, those certified complete.
+
+    Resolution: the collocation polynomial of degree N on ``[-tau, 0]``
+    represents ``e^{s theta}`` accurately while ``|s| tau <= N / 2`` (the
+    interpolation error is about ``(|s| tau / 4)^{N+1} / (N+1)!``), and there
+    the generator's eigenvalues converge to every root (Breda, Maset and
+    Vermiglio 2005). Roots outside that disk lie left of
+    :func:`_certified_line`, so the refined roots right of that line are
+    all the roots there are right of it. Eigenvalues that Newton moves far
+    or does not converge from are spurious and dropped.
     """
     approx = _sort_roots(np.linalg.eigvals(generator_matrix(A0, A1, tau, N)))
-    cand = approx[: min(len(approx), 3 * count + 12)]
+    radius = 0.5 * N / tau
+    line = _certified_line(A0, A1, tau, radius)
+    cand = approx[np.abs(approx) <= 2.0 * radius]
+    cand = cand[: 3 * count + 12]
     refined, conv = _newton_roots(cand, A0, A1, tau)
     moved = np.abs(refined - cand) / np.maximum(1.0, np.abs(cand))
-    good = conv & (moved <= 1e-3)
-    if not np.all(good):
-        limit = float(cand[~good].real.max())
-        good &= refined.real > limit
+    good = conv & (moved <= 1e-3) & (refined.real >= line)
     roots: list[complex] = []
     for s in refined[good]:
         if abs(s.imag) <= 1e-12 * max(1.0, abs(s)):

@@ -410,14 +410,20 @@ def wave_force_map(omega: float, depth: float, relative_direction: float, body: 
 
 
 def wave_components(spectrum, n_components: int, seed: int | None = None,
-                    frequency_range: tuple[float, float] | None = None) -> dict[str, np.ndarray]:
+                    frequency_range: tuple[float, float] | None = None,
+                    spacing: str = "equal-energy") -> dict[str, np.ndarray]:
     """Frequencies, amplitudes and phases of the harmonics of eq. (15).
 
-    The band ``frequency_range`` (default: where ``S`` exceeds 0.5 % of its
-    peak) is split into ``n_components`` equal bins; each component sits at
-    a random point of its bin (avoiding the periodicity of equally spaced
-    frequencies), with amplitude ``L_j = sqrt(2 S(w_j) dw)`` and a phase
-    ``eps_j`` uniform in ``[0, 2 pi)`` (the paper's assumptions).
+    The band (``frequency_range``, default: from 0.1 % to 99.9 % of the
+    cumulative energy ``m0 = int S dw``) is split into ``n_components``
+    bins, of equal energy (default; a few components then still sit near
+    the peak) or of equal width (``spacing="equal-width"``). Each
+    component sits at a random point of its bin (equally spaced
+    frequencies would make the sea periodic), with amplitude
+    ``L_j = sqrt(2 int_bin S dw)``, the paper's ``sqrt(2 S(w_j) dw_j)`` with
+    the bin integral in place of the midpoint rule, so the sum of
+    ``L_j^2 / 2`` is the band's variance, and a phase ``eps_j`` uniform in
+    ``[0, 2 pi)`` (the paper's assumptions).
 
     Parameters
     ----------
@@ -429,6 +435,8 @@ def wave_components(spectrum, n_components: int, seed: int | None = None,
         Random seed (frequencies in their bins and phases).
     frequency_range : (float, float), optional
         Band (rad/s).
+    spacing : {"equal-energy", "equal-width"}
+        How the band is split.
 
     Returns
     -------
@@ -441,23 +449,31 @@ def wave_components(spectrum, n_components: int, seed: int | None = None,
     >>> comp["omega"].shape
     (5,)
     """
+    from scipy.integrate import cumulative_trapezoid
+
     n = int(n_components)
     if n < 1:
         raise ShapeError(f"n_components must be >= 1, got {n_components!r}")
+    grid = np.linspace(0.02, 8.0 * spectrum.peak_frequency, 20001)
+    dens = spectrum(grid)
+    cum = np.concatenate([[0.0], cumulative_trapezoid(dens, grid)])
     if frequency_range is None:
-        grid = np.linspace(0.05, 6.0, 6000)
-        dens = spectrum(grid)
-        above = grid[dens >= 0.005 * dens.max()]
-        lo, hi = float(above[0]), float(above[-1])
+        lo, hi = np.interp([1e-3 * cum[-1], (1 - 1e-3) * cum[-1]], cum, grid)
     else:
         lo, hi = (float(v) for v in frequency_range)
         if not (0.0 < lo < hi and math.isfinite(hi)):
             raise ShapeError(f"frequency_range must be 0 < low < high, got {frequency_range!r}")
+    if spacing == "equal-energy":
+        e_lo, e_hi = np.interp([lo, hi], grid, cum)
+        edges = np.interp(np.linspace(e_lo, e_hi, n + 1), cum, grid)
+    elif spacing == "equal-width":
+        edges = np.linspace(lo, hi, n + 1)
+    else:
+        raise ShapeError(f"spacing must be 'equal-energy' or 'equal-width', got {spacing!r}")
     rng = np.random.default_rng(seed)
-    edges = np.linspace(lo, hi, n + 1)
-    dw = edges[1] - edges[0]
-    omega = edges[:-1] + dw * rng.uniform(0.05, 0.95, size=n)
-    amplitude = np.sqrt(2.0 * spectrum(omega) * dw)
+    omega = edges[:-1] + np.diff(edges) * rng.uniform(0.05, 0.95, size=n)
+    energy = np.diff(np.interp(edges, grid, cum))
+    amplitude = np.sqrt(2.0 * np.maximum(energy, 0.0))
     phase = rng.uniform(0.0, 2.0 * math.pi, size=n)
     return {"omega": omega, "amplitude": amplitude, "phase": phase, "bin_edges": edges}
 
@@ -486,7 +502,7 @@ def harmonic_exosystem_matrix(omegas) -> np.ndarray:
 def wave_exosystem(spectrum, n_components: int = 8, seed: int | None = None, *, heading: float = 0.0,
                    wave_direction: float = math.pi, depth: float = 10.0, speed: float = 0.0,
                    body: SlenderBody = SlenderBody(), frequency_range: tuple[float, float] | None = None,
-                   channels: str = "forces") -> Exosystem:
+                   spacing: str = "equal-energy", channels: str = "forces") -> Exosystem:
     """Harmonic wave exosystem (paper eqs 15-17) with its force/moment map.
 
     Parameters
@@ -512,6 +528,8 @@ def wave_exosystem(spectrum, n_components: int = 8, seed: int | None = None, *, 
         Hull used by :func:`wave_force_map`.
     frequency_range : (float, float), optional
         Band of wave frequencies (rad/s), see :func:`wave_components`.
+    spacing : {"equal-energy", "equal-width"}
+        How the band is split into components (:func:`wave_components`).
     channels : {"forces", "elevation"}
         ``"forces"``: H maps onto ``X_ext..N_ext`` (N, N m);
         ``"elevation"``: one channel ``wave_elevation`` (m), for plots.
@@ -540,7 +558,7 @@ def wave_exosystem(spectrum, n_components: int = 8, seed: int | None = None, *, 
             raise ShapeError(f"{name} must be finite, got {value!r}")
     if not (math.isfinite(float(depth)) and depth >= 0.0):
         raise ShapeError(f"depth must be finite and >= 0 m, got {depth!r}")
-    comp = wave_components(spectrum, n_components, seed, frequency_range)
+    comp = wave_components(spectrum, n_components, seed, frequency_range, spacing)
     g = getattr(spectrum, "g", GRAVITY)
     beta = float(wave_direction) - float(heading)
     k = comp["omega"] ** 2 / g

@@ -103,6 +103,8 @@ def plot_wave_spectrum(spectrum, exosystem=None, ax=None, omega_max: float | Non
         fig = ax.figure
     wp = spectrum.peak_frequency
     top = omega_max or 4.0 * wp
+    if omega_max is None and exosystem is not None and exosystem.info.get("bin_edges"):
+        top = max(top, 1.05 * float(np.max(exosystem.info["bin_edges"])))
     w = np.linspace(0.02, top, 800)
     ax.plot(w, spectrum(w), color="C0", label=f"{type(spectrum).__name__} spectrum")
     if exosystem is not None and "omega" in exosystem.info:
