@@ -264,9 +264,7 @@ class LinearDelayModel:
 # The delay-free transformation (paper eqs 19-20) and characteristic roots.
 # ===========================================================================
 
-import warnings  # noqa: E402  (kept below LinearDelayModel, which this part extends)
-
-import scipy.linalg as _sla  # noqa: E402
+import scipy.linalg as _sla  # noqa: E402  (imports of the part below LinearDelayModel)
 from scipy.special import lambertw as _lambertw  # noqa: E402
 
 from .errors import DelaySpecError, DesignError  # noqa: E402

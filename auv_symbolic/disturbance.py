@@ -22,23 +22,13 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from ._arrays import as_matrix, as_vector, readonly
-from ._names import default_names, indices_of
+from ._arrays import as_matrix, as_vector
+from ._names import indices_of
+from .delay import _names
 from .errors import ShapeError
 
 #: the body-axis generalised force channels a wave exosystem drives
 FORCE_CHANNELS: tuple[str, ...] = ("X_ext", "Y_ext", "Z_ext", "K_ext", "M_ext", "N_ext")
-
-
-def _names(given, prefix, count, kind) -> tuple[str, ...]:
-    if given is None:
-        return default_names(prefix, count)
-    names = tuple(str(n) for n in given)
-    if len(names) != count:
-        raise ShapeError(f"{len(names)} {kind} names given for {count} {kind}s: {names}")
-    if len(set(names)) != len(names):
-        raise ShapeError(f"duplicate {kind} names: {names}")
-    return names
 
 
 @dataclass(frozen=True, eq=False)
