@@ -837,6 +837,11 @@ class CharacteristicRoots:
     requested : int
         The ``count`` asked for. Fewer roots are returned when the
         discretisation resolves no more (see :attr:`complete`).
+    certified_real_part : float
+        Every characteristic root with a larger real part is in
+        :attr:`roots` (1/s); ``-inf`` without delay. When fewer roots than
+        requested are returned, it is the line given by the disk the
+        discretisation resolves (see ``_certified_line``).
 
     Examples
     --------
@@ -854,6 +859,7 @@ class CharacteristicRoots:
     n_nodes: int
     method: str
     requested: int = 0
+    certified_real_part: float = float("nan")
 
     @property
     def complete(self) -> bool:
@@ -887,6 +893,7 @@ class CharacteristicRoots:
         return {"roots": self.roots, "residuals": self.residuals.tolist(), "refined": self.refined.tolist(),
                 "tau": self.tau, "n_nodes": self.n_nodes, "method": self.method,
                 "requested": self.requested, "complete": self.complete,
+                "certified_real_part": self.certified_real_part,
                 "stable": self.stable, "spectral_abscissa": self.spectral_abscissa}
 
     def __repr__(self) -> str:
@@ -951,7 +958,7 @@ def characteristic_roots(lin, count: int = 10, *, n_nodes: int | None = None,
     if tau == 0.0 or not np.any(A1 != 0.0):
         r = _sort_roots(np.linalg.eigvals(A0 + A1))[:count]
         return CharacteristicRoots(readonly_c(r), readonly(_eig_check(r, A0, A1, tau)),
-                                   _ro(np.ones(len(r), bool)), tau, 0, "eig", count)
+                                   _ro(np.ones(len(r), bool)), tau, 0, "eig", count, float("-inf"))
     if n_nodes is None:
         # about n roots per "layer" of the retarded spectrum; each layer
         # needs a few more collocation nodes (too few: the loop below doubles N)
@@ -962,7 +969,7 @@ def characteristic_roots(lin, count: int = 10, *, n_nodes: int | None = None,
         raise ShapeError(f"n_nodes must be >= 2, got {N}")
     found = -1
     while True:
-        roots = _refined_generator_roots(A0, A1, tau, N, count)
+        roots, line = _refined_generator_roots(A0, A1, tau, N, count)
         # too few certified roots: refine the discretisation (the certified
         # line moves left like -ln(N) / tau); stop when refining adds
         # nothing (a low-rank A1 puts the deeper roots so far left,
@@ -978,8 +985,10 @@ def characteristic_roots(lin, count: int = 10, *, n_nodes: int | None = None,
         cut += 1
     roots = roots[:cut]
     ok = np.ones(len(roots), dtype=bool)
+    if len(roots) >= count:
+        line = float(roots[-1].real)  # complete up to the last root returned
     return CharacteristicRoots(readonly_c(roots), readonly(_eig_check(roots, A0, A1, tau)), _ro(ok),
-                               tau, N, "chebyshev-generator+newton", count)
+                               tau, N, "chebyshev-generator+newton", count, line)
 
 
 def _newton_roots(s0: np.ndarray, A0, A1, tau, tol=1e-14, max_iter=15) -> tuple[np.ndarray, np.ndarray]:
@@ -1031,7 +1040,7 @@ def _certified_line(A0, A1, tau, radius) -> float:
     return -math.log((radius - a0) / a1) / tau
 
 
-def _refined_generator_roots(A0, A1, tau, N, count) -> np.ndarray:
+def _refined_generator_roots(A0, A1, tau, N, count) -> tuple[np.ndarray, float]:
     """Newton-refined rightmost eigenvalues of the generator, those certified complete.
 
     Resolution: the collocation polynomial of degree N on ``[-tau, 0]``
@@ -1057,7 +1066,7 @@ def _refined_generator_roots(A0, A1, tau, N, count) -> np.ndarray:
             s = complex(s.real, 0.0)
         if all(abs(s - r) > 1e-9 * max(1.0, abs(s)) for r in roots):
             roots.append(complex(s))
-    return _sort_roots(np.array(roots, dtype=complex))
+    return _sort_roots(np.array(roots, dtype=complex)), line
 
 
 def scalar_roots_lambertw(a: float, b: float, tau: float, branches=range(-3, 4)) -> np.ndarray:

@@ -468,6 +468,11 @@ def design_law(dfree: DelayFreeModel, Q, R, exosystem: Exosystem | None = None, 
     mask[idx[idx >= 0]] = False
     unc = np.asarray(roots.roots)[mask]
     near = unc[unc.real > -stability_margin]
+    if roots.certified_real_part > -stability_margin:
+        warnings.warn(
+            f"the characteristic roots are certified complete only right of Re s = "
+            f"{roots.certified_real_part:.4g}; an uncontrolled root near the right half-plane cannot be "
+            "excluded (raise root_count)", UncontrolledRootWarning, stacklevel=2)
     if near.size:
         warnings.warn(
             f"roots the law cannot move are in or near the right half-plane: {_fmt(near)}; the closed loop "

@@ -45,19 +45,26 @@ def test_paper_writes_json_npz_png(tmp_path, capsys):
     assert "Sylvester residual" in capsys.readouterr().out
 
 
-@pytest.mark.parametrize("suffix", [".json", ".npz"])
-def test_model_file_with_selection_and_weights(tmp_path, suffix):
+@pytest.mark.parametrize("layout", ["json", "npz", "npz-linearise"])
+def test_model_file_with_selection_and_weights(tmp_path, layout):
     lin = _vehicle_like_model()
-    path = tmp_path / f"lin{suffix}"
+    path = tmp_path / f"lin.{layout[:4].rstrip('-')}"
     d = lin.to_dict()
-    if suffix == ".json":
+    if layout == "json":
         path.write_text(json.dumps(d))
-    else:
+    elif layout == "npz":
         arrays = {k: np.asarray(v) for k, v in d.items() if k != "info"}
         arrays["info"] = np.asarray(json.dumps(d["info"]))
         np.savez(path, **arrays)
+    else:  # what linearise.save_linear_model writes: names as str arrays, info as JSON text
+        arrays = {k: getattr(lin, k) for k in ("A0", "A1", "B", "D", "C")}
+        arrays.update({k: np.array(list(getattr(lin, k)), dtype=str)
+                       for k in ("state_names", "input_names", "disturbance_names", "output_names")})
+        np.savez(path, tau=np.float64(lin.tau), info_json=np.array(json.dumps({"op": "trim"})), **arrays)
     back = load_linear_model(path)
     np.testing.assert_array_equal(back.A0, lin.A0)
+    if layout == "npz-linearise":
+        assert back.info == {"op": "trim"}
     assert back.state_names == lin.state_names and back.disturbance_names == lin.disturbance_names
     out = tmp_path / "out"
     rc = main(["design", str(path), "--states", "w,q", "z_d", "theta", "--inputs", "delta_s",

@@ -233,3 +233,16 @@ def test_docstring_examples(module):
 
     result = doctest.testmod(importlib.import_module(module), optionflags=doctest.NORMALIZE_WHITESPACE)
     assert result.failed == 0
+
+
+def test_certified_line_bounds_every_root_outside_the_disk(paper):
+    """Roots outside |s| <= radius have Re s below the certified line (checked on deep roots)."""
+    from auv_symbolic.delay import _certified_line
+
+    deep = auv.characteristic_roots(paper, count=40, n_nodes=120)
+    for radius in (50.0, 100.0, 200.0):
+        line = _certified_line(paper.A0, paper.A1, paper.tau, radius)
+        outside = deep.roots[np.abs(deep.roots) > radius]
+        assert outside.size and np.all(outside.real < line)
+    r = auv.characteristic_roots(paper, count=5)
+    assert r.complete and r.certified_real_part == pytest.approx(r.roots[-1].real)

@@ -26,7 +26,7 @@ from ..errors import ModelFileError, ShapeError
 def register(subparsers) -> None:
     p = subparsers.add_parser("design", help="design the optimal disturbance-suppression law",
                               description=__doc__.split("\n\n")[0])
-    p.add_argument("model", nargs="?", help="linear model file (.json or .npz from `linearise --out`)")
+    p.add_argument("model", nargs="?", help="linear model file (.json, .npz or .mat from `linearise --out`)")
     p.add_argument("--paper", action="store_true", help="use the example of Liu et al. (2022), Section V")
     p.add_argument("--states", nargs="+", help="state names to keep (space or comma separated)")
     p.add_argument("--inputs", nargs="+", help="input names to keep")
@@ -77,6 +77,10 @@ def _weight(text: str, size: int, name: str) -> np.ndarray:
 def load_linear_model(path: str | Path):
     """A :class:`~auv_symbolic.LinearDelayModel` from a ``.json`` or ``.npz`` file of its ``to_dict()``.
 
+    Both the plain ``to_dict()`` layout and that of
+    ``auv_symbolic.linearise.save_linear_model`` (``info`` as JSON text under
+    ``info_json``) are read; ``.mat`` files are passed to that module's reader.
+
     Raises
     ------
     ModelFileError
@@ -101,8 +105,17 @@ def load_linear_model(path: str | Path):
                         if isinstance(value, str) and key == "info":
                             value = json.loads(value) if value else {}
                     data[key] = value
+            if "info_json" in data:  # the layout of linearise.save_linear_model
+                text = data.pop("info_json")
+                data["info"] = json.loads(text) if text else {}
+        elif path.suffix == ".mat":
+            try:
+                from ..linearise import load_linear_model as _load_mat
+            except ModuleNotFoundError:
+                raise ModelFileError(f"{str(path)!r}: reading .mat needs auv_symbolic.linearise") from None
+            return _load_mat(path)
         else:
-            raise ModelFileError(f"{str(path)!r}: unknown suffix {path.suffix!r}; expected .json or .npz")
+            raise ModelFileError(f"{str(path)!r}: unknown suffix {path.suffix!r}; expected .json, .npz or .mat")
     except (OSError, ValueError) as exc:
         raise ModelFileError(f"cannot read linear model {str(path)!r}: {exc}") from None
     for wrapper in ("linear_model", "model", "lin"):
@@ -182,6 +195,9 @@ def run(args) -> int:
     print(f"CARE residual {law.care_residual:.2e}, Sylvester residual {law.sylvester_residual:.2e}")
     print(f"K =\n{np.array2string(law.K, precision=5)}\nK_w =\n{np.array2string(law.K_w, precision=5)}")
     print("closed-loop eigenvalues:", np.array2string(law.closed_loop_eigenvalues, precision=4))
-    print("rightmost uncontrolled roots:", np.array2string(law.uncontrolled_roots[:4], precision=4))
+    r = law.open_loop_roots
+    print("rightmost uncontrolled roots:", np.array2string(law.uncontrolled_roots[:4], precision=4),
+          f"({len(r)} of {r.requested} requested roots found; every root with Re s > "
+          f"{r.certified_real_part:.4g} is listed)")
     print(f"wrote {out / 'design.json'}, {out / 'design.npz'}, {out / 'roots.png'}")
     return 0
