@@ -515,6 +515,12 @@ class DelayFreeModel:
             For each entry of :attr:`eigenvalues`, its index in
             ``roots.roots`` (0 = rightmost), or -1 when it is not among them
             (it is then to the left of every listed root).
+
+        Examples
+        --------
+        >>> from auv_symbolic.examples import liu2022
+        >>> delay_free(liu2022.model()).match_roots().tolist()
+        [0, 1]
         """
         if roots is None:
             roots = characteristic_roots(self.model, count=self.n_states + 4)
@@ -535,6 +541,12 @@ class DelayFreeModel:
         Returns
         -------
         (n,) ndarray
+
+        Examples
+        --------
+        >>> from auv_symbolic.examples import liu2022
+        >>> delay_free(liu2022.model()).initial_transformed_state([1.0, 0.0]).round(4)
+        array([0.9662, 0.1975])
         """
         from ._arrays import as_vector
 

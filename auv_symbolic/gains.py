@@ -197,6 +197,12 @@ class SuppressionLaw:
         ------
         DesignError
             If ``G`` is not Hurwitz (the integral diverges; use :meth:`average_cost`).
+
+        Examples
+        --------
+        >>> from auv_symbolic.examples import liu2022
+        >>> round(liu2022.design().cost([0.0, 0.0], [1.0, 1.0]), 6)
+        0.897207
         """
         if not self.exosystem.asymptotically_stable:
             raise DesignError("the cost of eq. (21) is infinite unless every eigenvalue of G has Re < 0 "
@@ -239,6 +245,15 @@ class SuppressionLaw:
         DesignError
             If the exosystem is not marginally stable (the average diverges),
             or ``G`` is defective.
+
+        Examples
+        --------
+        >>> import auv_symbolic as auv
+        >>> from auv_symbolic.examples import liu2022
+        >>> exo = auv.Exosystem(G=[[0.0, 1.0], [-1.0, 0.0]], w0=[1.0, 0.0])
+        >>> law = auv.design_law(auv.delay_free(liu2022.model()), Q=1.0, R=1.0, exosystem=exo)
+        >>> law.average_cost() > 0
+        True
         """
         exo = self.exosystem
         if not exo.marginally_stable:
