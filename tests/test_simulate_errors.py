@@ -1,0 +1,123 @@
+"""Bad input raises a specific error; a diverging run raises SimulationError with the run so far."""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+import casadi as ca
+import numpy as np
+import pytest
+
+import auv_symbolic as auv
+from auv_symbolic.errors import NameSelectionError, ShapeError, SimulationError
+from auv_symbolic.examples import liu2022
+from auv_symbolic.operating_point import OperatingPoint
+from auv_symbolic.simulate import LinearPlant, NonlinearPlant, SimulationSetupError, simulate
+
+
+@pytest.fixture(scope="module")
+def law():
+    return liu2022.design()
+
+
+@pytest.fixture()
+def plant():
+    return LinearPlant(liu2022.model())
+
+
+def test_tau_not_a_multiple_of_h(plant, law):
+    with pytest.raises(SimulationSetupError, match=r"tau = 0.1 s is not a multiple of the step h = 0.03 s.*h = tau/N"):
+        simulate(plant, law, t_end=1.0, h=0.03)
+
+
+def test_law_tau_not_a_multiple_of_h(law):
+    lin = liu2022.model(tau=0.0)
+    with pytest.raises(SimulationSetupError, match="law delay tau = 0.1 s"):
+        simulate(LinearPlant(lin), law, t_end=1.0, h=0.03)
+
+
+@pytest.mark.parametrize("t_end", [0.0, -1.0, float("nan"), float("inf")])
+def test_t_end_not_positive(plant, law, t_end):
+    with pytest.raises(SimulationSetupError, match="t_end must be finite and > 0"):
+        simulate(plant, law, t_end=t_end)
+
+
+def test_setup_errors_are_simulation_errors_and_value_errors():
+    assert issubclass(SimulationSetupError, SimulationError) and issubclass(SimulationSetupError, ValueError)
+
+
+@pytest.mark.parametrize("history", [np.zeros(3), np.zeros((2, 2)), lambda t: np.zeros((3, t.size))])
+def test_history_of_the_wrong_shape(plant, law, history):
+    with pytest.raises(ShapeError, match="history"):
+        simulate(plant, law, t_end=1.0, history=history)
+
+
+@pytest.mark.parametrize("history", [np.array([0.0, np.nan]),
+                                     lambda t: np.where(t < -0.05, np.nan, 0.0)[None, :].repeat(2, 0)])
+def test_nan_in_the_history(plant, law, history):
+    with pytest.raises(ShapeError, match="non-finite"):
+        simulate(plant, law, t_end=1.0, history=history)
+
+
+def test_w0_of_the_wrong_shape(plant, law):
+    with pytest.raises(ShapeError, match="w0"):
+        simulate(plant, law, w0=[1.0, 2.0, 3.0], t_end=1.0)
+
+
+def test_law_state_name_not_in_plant(law):
+    lin = liu2022.model().with_matrices() if hasattr(liu2022.model(), "with_matrices") else liu2022.model()
+    renamed = auv.LinearDelayModel(A0=lin.A0, A1=lin.A1, B=lin.B, D=lin.D, C=lin.C, tau=lin.tau,
+                                   state_names=("a", "b"), input_names=lin.input_names,
+                                   disturbance_names=lin.disturbance_names)
+    with pytest.raises(NameSelectionError, match="law state not in the plant: unknown state name 'x1'"):
+        simulate(LinearPlant(renamed), law, t_end=1.0)
+
+
+def test_law_input_name_not_in_plant(law):
+    lin = liu2022.model()
+    renamed = auv.LinearDelayModel(A0=lin.A0, A1=lin.A1, B=lin.B, D=lin.D, C=lin.C, tau=lin.tau,
+                                   state_names=lin.state_names, input_names=("delta_s",),
+                                   disturbance_names=lin.disturbance_names)
+    with pytest.raises(NameSelectionError, match="law input not in the plant"):
+        simulate(LinearPlant(renamed), law, t_end=1.0)
+
+
+def test_exosystem_channel_not_in_plant(law):
+    exo = auv.Exosystem(G=liu2022.G, disturbance_names=("Z_ext", "M_ext"))
+    with pytest.raises(NameSelectionError, match="exosystem channel not in the plant"):
+        simulate(LinearPlant(liu2022.model()), law, exo, t_end=1.0)
+
+
+def test_bad_stages(plant, law):
+    with pytest.raises(SimulationError, match="stages"):
+        simulate(plant, law, t_end=1.0, stages=0)
+
+
+def test_diverging_linear_run_raises_with_the_trajectory_so_far():
+    lin = auv.LinearDelayModel(A0=[[60.0]], A1=[[1.0]], B=np.zeros((1, 0)), tau=0.1)
+    with pytest.raises(SimulationError, match="non-finite state") as info:
+        simulate(LinearPlant(lin), None, t_end=20.0, history=[1.0], h=0.05)
+    err = info.value
+    assert 10.0 < err.t < 13.0            # e^(60 t) overflows near t = 11.8 s
+    assert err.trajectory is not None and not err.trajectory.success
+    assert err.trajectory.t[-1] <= err.t and np.all(np.isfinite(err.trajectory.x))
+    assert err.x.shape == (1,) and np.isfinite(err.x).all()
+
+
+def _blowup_model():
+    """x' = x^2 (+ 0 x_tau): finite-time blow-up at t = 1/x0."""
+    x, xt, u, w = ca.SX.sym("x", 1), ca.SX.sym("x_tau", 1), ca.SX.sym("u", 1), ca.SX.sym("w", 1)
+    f = ca.Function("f", [x, xt, u, w], [x ** 2 + 0 * xt + u], ["x", "x_tau", "u", "w"], ["xdot"])
+    return SimpleNamespace(f=f, tau=0.1, state_names=("x",), input_names=("u",), disturbance_names=("w",),
+                           model_id="")
+
+
+def test_newton_failure_after_step_reductions_raises():
+    model = _blowup_model()
+    op = OperatingPoint(x=[0.0], u=[0.0], w=[0.0], xdot=[0.0], state_names=("x",), input_names=("u",),
+                        disturbance_names=("w",))
+    with pytest.raises(SimulationError, match="simulation failed at t") as info:
+        simulate(NonlinearPlant(model, op), None, t_end=2.0, x0=[1.0], history=[1.0])
+    err = info.value
+    assert err.t <= 1.0 and err.trajectory is not None
+    assert err.trajectory.counters["h"] == pytest.approx(0.01 / 4)  # two step reductions
