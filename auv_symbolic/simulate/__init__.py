@@ -173,7 +173,7 @@ class Simulator:
         plant = self.plant
         m = self.ew.G.shape[0]
         if w0 is None:
-            w0 = np.zeros(m)
+            w0 = self.ew.w0 if self.ew.w0 is not None else np.zeros(m)
         w0 = as_vector(w0, "w0 (exosystem initial state)", m)
         n = plant.n_states
         if x0 is not None:
@@ -338,7 +338,7 @@ def simulate(plant, law=None, exosystem=None, w0=None, t_end: float = 10.0, hist
         ``w' = G w``, ``d = H w`` into the plant channels ``disturbance_names``;
         None takes ``law.exosystem`` (no disturbance if neither).
     w0 : (m,) array_like, optional
-        Exosystem state at t = 0 (zeros).
+        Exosystem state at t = 0 (default ``exosystem.w0`` if it has one, else zeros).
     t_end : float
         Final time (s), > 0. The grid is ``k h``, k = 0..ceil(t_end / h).
     history : (n,) array_like, callable or Trajectory, optional

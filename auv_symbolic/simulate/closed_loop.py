@@ -284,6 +284,7 @@ class ExoWiring:
     H: np.ndarray
     channel_idx: np.ndarray
     channel_names: tuple
+    w0: np.ndarray | None = None
 
 
 def _names_or(obj, attr, fallback, size, kind):
@@ -361,7 +362,8 @@ def wire_exosystem(plant, law, exosystem) -> ExoWiring:
         if K_w is not None and np.asarray(K_w).reshape(np.atleast_2d(law.K).shape[0], -1).shape[1] != m:
             raise ShapeError(f"law K_w has {np.asarray(K_w).reshape(np.atleast_2d(law.K).shape[0], -1).shape[1]} "
                              f"columns, the exosystem has {m} states")
-    return ExoWiring(G, H, idx, names)
+    w0 = getattr(exo, "w0", None)
+    return ExoWiring(G, H, idx, names, None if w0 is None else np.asarray(w0, dtype=float))
 
 
 # --------------------------------------------------------------------------
