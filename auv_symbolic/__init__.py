@@ -62,6 +62,7 @@ _LAZY = {
     "NonlinearPlant": ".simulate",
     "Trajectory": ".simulate",
     "simulate": ".simulate",
+    "Simulator": ".simulate",
     "compare": ".compare",
     "Comparison": ".compare",
     "plot_trajectory": ".plotting.trajectory",

@@ -85,7 +85,7 @@ class Simulator:
 
     def __init__(self, plant, law=None, exosystem=None, *, t_end: float, h: float | None = None,
                  stages: int = 3, newton_iterations: int | None = None, jit: bool = False,
-                 max_step_reductions: int = 2, newton_tol: float = 1e-9, max_step: float = DEFAULT_MAX_STEP,
+                 max_step_reductions: int = 2, newton_tol: float = 1e-10, max_step: float = DEFAULT_MAX_STEP,
                  linear_fast_path: bool = True, newton: str = "exact"):
         try:
             t_end = float(t_end)
@@ -109,13 +109,13 @@ class Simulator:
         self.max_step_reductions = int(max_step_reductions)
         self.newton_tol = float(newton_tol)
         self.linear_fast_path = bool(linear_fast_path)
-        if newton not in ("exact", "simplified"):
-            raise SimulationSetupError(f"newton must be 'exact' or 'simplified', got {newton!r}")
+        if newton not in ("exact", "simplified", "frozen"):
+            raise SimulationSetupError(f"newton must be 'exact', 'simplified' or 'frozen', got {newton!r}")
         self.newton = newton
         law_tau = self.lw.tau if self.lw is not None else 0.0
         self.h0 = _choose_step(h, [plant.tau, law_tau], max_step)
         if newton_iterations is None:
-            newton_iterations = 1 if plant.is_linear else 3
+            newton_iterations = 1 if plant.is_linear else {"exact": 3, "simplified": 3, "frozen": 4}[newton]
         self.newton_iterations = int(newton_iterations)
         self._programs: dict[float, Any] = {}
         self.build_time = 0.0
@@ -132,14 +132,18 @@ class Simulator:
         N_l = _delay_steps(self.lw.tau, h, "law delay") if self.lw is not None else 0
         t0 = time.perf_counter()
         prog = build_step(self.plant, self.lw, self.ew, self.tab, h, N_p, N_l, self.newton_iterations,
-                          simplified_newton=self.newton == "simplified")
+                          newton=self.newton)
         K = max(1, math.ceil(self.t_end / h - 1e-9))
         entry: dict[str, Any] = {"prog": prog, "K": K}
         if prog.linear and self.linear_fast_path:
-            acc = ca.MX.sym("acc", prog.acc_size)
-            acc_next, small = prog.step(acc, 0.0)
-            Phi = ca.Function("phi", [acc], [ca.jacobian(acc_next, acc), ca.jacobian(small, acc)])
-            P, S = Phi(np.zeros(prog.acc_size))
+            # the step is linear in the accumulator: its matrix is the step applied to the identity
+            # (two Newton iterations: the second polishes the round-off of the first solve)
+            polish = build_step(self.plant, self.lw, self.ew, self.tab, h, N_p, N_l, 2)
+            D = prog.acc_size
+            acc_next, small = polish.step.map(D + 1)(np.hstack([np.eye(D), np.zeros((D, 1))]), np.zeros((1, D + 1)))
+            acc_next, small = np.array(acc_next), np.array(small)
+            P = acc_next[:, :D] - acc_next[:, D:]
+            S = small[:, :D] - small[:, D:]
             entry["PhiT"] = np.ascontiguousarray(np.array(P).T)
             entry["Psi"] = np.array(S)
             entry["mode"] = "linear"
@@ -304,7 +308,7 @@ class Simulator:
             "newton_iterations": nit, "newton": self.newton,
             # linear mode: the step is one precomputed matrix (one Jacobian at build, no rhs calls)
             "nfev": K * s * (nit + 1) if entry["mode"] != "linear" else 0,
-            "njev": (K * (1 if self.newton == "simplified" else nit)) if entry["mode"] != "linear" else 1,
+            "njev": ({"exact": K * nit, "simplified": K, "frozen": 1}[self.newton]) if entry["mode"] != "linear" else 1,
             "newton_residual_max": float(np.max(res[:K])) if K else 0.0,
             "build_time": self.build_time, "compile_time": self.compile_time, "run_time": run_time,
             "mode": entry["mode"],
@@ -354,7 +358,13 @@ def simulate(plant, law=None, exosystem=None, w0=None, t_end: float = 10.0, hist
         Radau IIA stages s (order 2s - 1); 3 by default.
     **options
         ``newton_iterations`` (fixed count per step; 1 for linear plants,
-        3 otherwise), ``newton_tol`` (1e-9, relative to 1 + |Z|),
+        3 otherwise, 4 for ``newton="frozen"``), ``newton_tol`` (1e-10, on
+        max |stage residual| relative to 1 + max |Z|), ``newton`` (``"exact"``:
+        the exact CasADi Jacobian at every iterate; ``"simplified"``: at the
+        predictor, reused; ``"frozen"``: at the reference trajectory, inverted
+        once at build time, so the compiled step has no linear solve -- the
+        fastest for loops that stay near their operating point; a step whose
+        residual does not converge is caught by the check below),
         ``jit`` (compile the run to C), ``max_step_reductions`` (2: on a failed
         Newton solve or a non-finite state the run is repeated with h/2),
         ``max_step``, ``linear_fast_path``.

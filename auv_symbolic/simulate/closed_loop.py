@@ -388,6 +388,7 @@ class StepProgram:
     exp_Gc: np.ndarray
     iterations: int
     linear: bool
+    newton: str = "exact"
     small_layout: dict = field(default_factory=dict)
 
     @property
@@ -397,8 +398,15 @@ class StepProgram:
 
 def build_step(plant, lw: LawWiring | None, ew: ExoWiring, tab: RadauTableau, h: float,
                n_plant_delay: int, n_law_delay: int, iterations: int,
-               simplified_newton: bool = False) -> StepProgram:
-    """Build the closed-loop collocation step as one ``casadi.Function``."""
+               newton: str = "exact") -> StepProgram:
+    """Build the closed-loop collocation step as one ``casadi.Function``.
+
+    ``newton``: ``"exact"`` (the exact Jacobian at every iterate), ``"simplified"``
+    (the exact Jacobian at the predictor, reused) or ``"frozen"`` (the exact
+    Jacobian at the reference trajectory, inverted once at build time: the
+    step is then pure SX, no linear solve at run time; linear convergence
+    whose rate is the distance from the reference).
+    """
     import casadi as ca
     import scipy.linalg
 
@@ -509,16 +517,27 @@ def build_step(plant, lw: LawWiring | None, ew: ExoWiring, tab: RadauTableau, h:
     acc_next = ca.vertcat(Z[:, s - 1], w_next, window[q * n_z:], new_block)
     post = ca.Function("post", [V, acc, t_k], [acc_next, ca.vertcat(V, w_next, U_expr, xt_last)])
 
-    acc_m = ca.MX.sym("acc", acc.numel())
-    t_m = ca.MX.sym("t_k")
-    V_sol, res = newton_stages(lambda v: R_only(v, acc_m, t_m), lambda v: RJ(v, acc_m, t_m)[1],
-                               predictor(acc_m), iterations, simplified_newton)
-    acc_next_m, small_m = post(V_sol, acc_m, t_m)
-    step = ca.Function("collocation_step", [acc_m, t_m], [acc_next_m, ca.vertcat(small_m, res)],
-                       ["acc", "t_k"], ["acc_next", "out"])
+    if newton == "frozen":
+        J0 = np.array(RJ(np.zeros(V.numel()), np.zeros(acc.numel()), 0.0)[1])
+        J0inv = ca.DM(np.linalg.inv(J0))
+        Vk = predictor(acc)
+        for _ in range(iterations):
+            Vk = Vk - ca.mtimes(J0inv, R_only(Vk, acc, t_k))
+        res = ca.mmax(ca.fabs(R_only(Vk, acc, t_k)))
+        acc_next_s, small_s = post(Vk, acc, t_k)
+        step = ca.Function("collocation_step", [acc, t_k], [acc_next_s, ca.vertcat(small_s, res)],
+                           ["acc", "t_k"], ["acc_next", "out"])
+    else:
+        acc_m = ca.MX.sym("acc", acc.numel())
+        t_m = ca.MX.sym("t_k")
+        V_sol, res = newton_stages(lambda v: R_only(v, acc_m, t_m), lambda v: RJ(v, acc_m, t_m)[1],
+                                   predictor(acc_m), iterations, newton == "simplified")
+        acc_next_m, small_m = post(V_sol, acc_m, t_m)
+        step = ca.Function("collocation_step", [acc_m, t_m], [acc_next_m, ca.vertcat(small_m, res)],
+                           ["acc", "t_k"], ["acc_next", "out"])
     layout = {"Z": (0, n_z * s), "w": (n_z * s, n_z * s + m), "U": (n_z * s + m, n_z * s + m + p_l * s),
               "xt": (n_z * s + m + p_l * s, n_z * s + m + p_l * s + n_l), "res": (n_z * s + m + p_l * s + n_l,)}
     return StepProgram(step=step, tab=tab, h=h, n_plant_delay=n_plant_delay, n_law_delay=n_law_delay,
                        n_window=n_window, n_z=n_z, n_x=n, m=m, p_law=p_l, n_law=n_l, quadrature=quad,
-                       exp_Gh=exp_Gh, exp_Gc=exp_Gc, iterations=iterations,
+                       exp_Gh=exp_Gh, exp_Gc=exp_Gc, iterations=iterations, newton=newton,
                        linear=bool(getattr(plant, "is_linear", False)), small_layout=layout)
