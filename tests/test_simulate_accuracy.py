@@ -146,3 +146,20 @@ def test_small_tau_approaches_the_undelayed_loop():
         traj = simulate(LinearPlant(lin), law, law.exosystem, w0=W0, t_end=5.0, h=1e-3)
         diffs.append(np.max(np.abs(traj.x - base.x)))
     assert diffs[0] > diffs[1] > diffs[2] and diffs[2] < 1e-2  # O(tau)
+
+
+# -- the law's memory quadrature, checked by adaptive quadrature of the dense output ---------
+@pytest.mark.parametrize("plant_tau", [0.1, 0.2])
+def test_x_tilde_equals_the_integral_of_the_dense_output(plant_tau):
+    from scipy.integrate import quad_vec
+
+    law = liu2022.design()  # designed for tau = 0.1
+    lin = liu2022.model(tau=plant_tau)
+    hist = lambda t: np.vstack([np.sin(3 * t), np.cos(t)])  # noqa: E731
+    traj = simulate(LinearPlant(lin), law, liu2022.exosystem(), w0=W0, t_end=1.0, h=0.01, history=hist)
+    assert traj.counters["n_delay"] == round(plant_tau / 0.01) and traj.counters["n_law_delay"] == 10
+    for k in (0, 3, 37, 100):
+        t = traj.t[k]
+        integrand = lambda s: sl.expm(law.A * (t - law.tau - s)) @ law.A1 @ traj(s)  # noqa: E731
+        I, _ = quad_vec(integrand, t - law.tau, t, epsabs=1e-13, points=[0.0] if t - law.tau < 0 < t else None)
+        assert np.max(np.abs(traj.x_tilde[:, k] - (traj.x[:, k] + I))) < 1e-9

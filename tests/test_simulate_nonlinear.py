@@ -156,3 +156,14 @@ def test_small_casadi_model_against_method_of_steps():
         y = sol.y[:, -1]
     ref = np.array([past(t) for t in traj.t]).T
     assert np.max(np.abs(traj.x - ref)) < 1e-10
+
+
+def test_continuing_a_nonlinear_run_from_its_trajectory(nps):
+    plant = NonlinearPlant(nps.model, nps.op)
+    whole = simulate(plant, nps.law, nps.exo, w0=[5.0, 0.0], t_end=20.0, h=0.05)
+    first = simulate(plant, nps.law, nps.exo, w0=[5.0, 0.0], t_end=10.0, h=0.05)
+    second = simulate(plant, nps.law, nps.exo, w0=first.w[:, -1], t_end=10.0, h=0.05, history=first)
+    k = first.t.size - 1
+    # deviation coordinates continue; positions restart at the operating point
+    assert np.max(np.abs(second.x_dev - whole.x_dev[:, k:])) < 1e-12
+    assert second.state("x_n")[0] == pytest.approx(first.x_dev[0, -1], abs=1e-15)

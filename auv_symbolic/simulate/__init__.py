@@ -12,6 +12,14 @@ iterated with ``mapaccum`` so a run is one call into compiled code (CasADi's
 virtual machine, or C with ``jit=True``). For a linear plant without
 saturation the step is linear and is applied as a precomputed matrix.
 
+The law's memory ``int_{t-tau}^t expm(A (t - tau - h)) A1 x(h) dh`` is a
+quadrature over the stored stage values (Radau weights on whole steps, the
+collocation polynomials on the two partial steps), NOT an extra ODE: the
+ODE form ``I' = A I + expm(-A tau) A1 x - A1 x(t - tau)`` (equivalently the
+paper's ``x_tilde' = A x_tilde + B u + D w``) is unstable whenever ``A`` has
+an eigenvalue with positive real part, even when the closed loop is stable;
+see :mod:`.history`.
+
 Layout (after scipy's ``_ivp``): :mod:`.radau` (the method), :mod:`.history`
 (past values and the law's memory quadrature), :mod:`.closed_loop` (plants,
 law wiring, the step), :mod:`.trajectory` (the result).
@@ -164,7 +172,13 @@ class Simulator:
             if self.jit:
                 opts = {"jit": True, "compiler": "shell", "jit_cleanup": True,
                         "jit_options": {"flags": ["-O2"], "verbose": False}}
-            run = ca.Function("run", [a2, tr2], [res[0], res[1]], opts)
+            try:
+                run = ca.Function("run", [a2, tr2], [res[0], res[1]], opts)
+            except RuntimeError as exc:
+                if not self.jit:
+                    raise
+                raise SimulationSetupError(f"CasADi JIT compilation failed ({str(exc).strip().splitlines()[-1]}); "
+                                           "it needs a C compiler on the PATH (cc/gcc), or run with jit=False") from None
             self.compile_time += time.perf_counter() - t1
             entry.update(run=run, K_pad=L * M, mode="jit" if self.jit else "casadi")
         self.build_time += time.perf_counter() - t0
@@ -183,7 +197,8 @@ class Simulator:
         if x0 is not None:
             x0 = as_vector(x0, "x0", n)
         default = x0 if x0 is not None else (plant.reference(0.0) if plant.kind == "nonlinear" else np.zeros(n))
-        hist = History(history, n, np.asarray(default, dtype=float))
+        hist = History(history, n, np.asarray(default, dtype=float),
+                       reference=plant.reference if plant.kind == "nonlinear" else None)
         h = self.h0
         reductions = 0
         while True:

@@ -61,15 +61,18 @@ class History:
         * callable ``phi(t)``: ``t`` a (M,) array of times <= 0, returning an
           (n, M) array (an (n,) result for a scalar call is accepted too);
         * a :class:`Trajectory`: its dense output over its last ``tau``
-          seconds, its end time mapped to t = 0 (absolute states for a
-          nonlinear plant).
+          seconds, its end time mapped to t = 0. For a nonlinear plant the
+          past run's deviation from its reference is continued (positions that
+          grow along the path restart at the operating point).
     n : int
         Number of states expected.
     default : (n,) ndarray
         Used when ``value`` is None.
+    reference : callable, optional
+        The plant's reference trajectory (nonlinear plants), used for a Trajectory history.
     """
 
-    def __init__(self, value, n: int, default: np.ndarray):
+    def __init__(self, value, n: int, default: np.ndarray, reference=None):
         self.n = int(n)
         self.kind = "default"
         self._const = None
@@ -83,7 +86,12 @@ class History:
             if traj.x.shape[0] != self.n:
                 raise ShapeError(f"history trajectory has {traj.x.shape[0]} states, the plant has {self.n}")
             t_end = float(traj.t[-1])
-            self._fun = lambda t: traj(np.asarray(t) + t_end)
+            if reference is not None and getattr(traj, "reference", None) is not None:
+                # nonlinear plant: continue the past run's DEVIATION from its reference, so the new
+                # run's growing positions restart at the operating point (x_n = op.x_n at t = 0)
+                self._fun = lambda t: traj.dense_dev(np.asarray(t) + t_end) + reference(np.asarray(t))
+            else:
+                self._fun = lambda t: traj(np.asarray(t) + t_end)
             self._t_min = float(traj.t[0]) - t_end - float(getattr(traj, "tau", 0.0))
         elif callable(value):
             self.kind = "function"
