@@ -12,6 +12,14 @@ iterated with ``mapaccum`` so a run is one call into compiled code (CasADi's
 virtual machine, or C with ``jit=True``). For a linear plant without
 saturation the step is linear and is applied as a precomputed matrix.
 
+The law's memory ``int_{t-tau}^t expm(A (t - tau - h)) A1 x(h) dh`` is a
+quadrature over the stored stage values (Radau weights on whole steps, the
+collocation polynomials on the two partial steps), NOT an extra ODE: the
+ODE form ``I' = A I + expm(-A tau) A1 x - A1 x(t - tau)`` (equivalently the
+paper's ``x_tilde' = A x_tilde + B u + D w``) is unstable whenever ``A`` has
+an eigenvalue with positive real part, even when the closed loop is stable;
+see :mod:`.history`.
+
 Layout (after scipy's ``_ivp``): :mod:`.radau` (the method), :mod:`.history`
 (past values and the law's memory quadrature), :mod:`.closed_loop` (plants,
 law wiring, the step), :mod:`.trajectory` (the result).
@@ -85,7 +93,7 @@ class Simulator:
 
     def __init__(self, plant, law=None, exosystem=None, *, t_end: float, h: float | None = None,
                  stages: int = 3, newton_iterations: int | None = None, jit: bool = False,
-                 max_step_reductions: int = 2, newton_tol: float = 1e-9, max_step: float = DEFAULT_MAX_STEP,
+                 max_step_reductions: int = 2, newton_tol: float = 1e-10, max_step: float = DEFAULT_MAX_STEP,
                  linear_fast_path: bool = True, newton: str = "exact"):
         try:
             t_end = float(t_end)
@@ -109,13 +117,13 @@ class Simulator:
         self.max_step_reductions = int(max_step_reductions)
         self.newton_tol = float(newton_tol)
         self.linear_fast_path = bool(linear_fast_path)
-        if newton not in ("exact", "simplified"):
-            raise SimulationSetupError(f"newton must be 'exact' or 'simplified', got {newton!r}")
+        if newton not in ("exact", "simplified", "frozen"):
+            raise SimulationSetupError(f"newton must be 'exact', 'simplified' or 'frozen', got {newton!r}")
         self.newton = newton
         law_tau = self.lw.tau if self.lw is not None else 0.0
         self.h0 = _choose_step(h, [plant.tau, law_tau], max_step)
         if newton_iterations is None:
-            newton_iterations = 1 if plant.is_linear else 3
+            newton_iterations = 1 if plant.is_linear else {"exact": 3, "simplified": 3, "frozen": 4}[newton]
         self.newton_iterations = int(newton_iterations)
         self._programs: dict[float, Any] = {}
         self.build_time = 0.0
@@ -132,14 +140,18 @@ class Simulator:
         N_l = _delay_steps(self.lw.tau, h, "law delay") if self.lw is not None else 0
         t0 = time.perf_counter()
         prog = build_step(self.plant, self.lw, self.ew, self.tab, h, N_p, N_l, self.newton_iterations,
-                          simplified_newton=self.newton == "simplified")
+                          newton=self.newton)
         K = max(1, math.ceil(self.t_end / h - 1e-9))
         entry: dict[str, Any] = {"prog": prog, "K": K}
         if prog.linear and self.linear_fast_path:
-            acc = ca.MX.sym("acc", prog.acc_size)
-            acc_next, small = prog.step(acc, 0.0)
-            Phi = ca.Function("phi", [acc], [ca.jacobian(acc_next, acc), ca.jacobian(small, acc)])
-            P, S = Phi(np.zeros(prog.acc_size))
+            # the step is linear in the accumulator: its matrix is the step applied to the identity
+            # (two Newton iterations: the second polishes the round-off of the first solve)
+            polish = build_step(self.plant, self.lw, self.ew, self.tab, h, N_p, N_l, 2)
+            D = prog.acc_size
+            acc_next, small = polish.step.map(D + 1)(np.hstack([np.eye(D), np.zeros((D, 1))]), np.zeros((1, D + 1)))
+            acc_next, small = np.array(acc_next), np.array(small)
+            P = acc_next[:, :D] - acc_next[:, D:]
+            S = small[:, :D] - small[:, D:]
             entry["PhiT"] = np.ascontiguousarray(np.array(P).T)
             entry["Psi"] = np.array(S)
             entry["mode"] = "linear"
@@ -160,7 +172,13 @@ class Simulator:
             if self.jit:
                 opts = {"jit": True, "compiler": "shell", "jit_cleanup": True,
                         "jit_options": {"flags": ["-O2"], "verbose": False}}
-            run = ca.Function("run", [a2, tr2], [res[0], res[1]], opts)
+            try:
+                run = ca.Function("run", [a2, tr2], [res[0], res[1]], opts)
+            except RuntimeError as exc:
+                if not self.jit:
+                    raise
+                raise SimulationSetupError(f"CasADi JIT compilation failed ({str(exc).strip().splitlines()[-1]}); "
+                                           "it needs a C compiler on the PATH (cc/gcc), or run with jit=False") from None
             self.compile_time += time.perf_counter() - t1
             entry.update(run=run, K_pad=L * M, mode="jit" if self.jit else "casadi")
         self.build_time += time.perf_counter() - t0
@@ -173,13 +191,14 @@ class Simulator:
         plant = self.plant
         m = self.ew.G.shape[0]
         if w0 is None:
-            w0 = np.zeros(m)
+            w0 = self.ew.w0 if self.ew.w0 is not None else np.zeros(m)
         w0 = as_vector(w0, "w0 (exosystem initial state)", m)
         n = plant.n_states
         if x0 is not None:
             x0 = as_vector(x0, "x0", n)
         default = x0 if x0 is not None else (plant.reference(0.0) if plant.kind == "nonlinear" else np.zeros(n))
-        hist = History(history, n, np.asarray(default, dtype=float))
+        hist = History(history, n, np.asarray(default, dtype=float),
+                       reference=plant.reference if plant.kind == "nonlinear" else None)
         h = self.h0
         reductions = 0
         while True:
@@ -304,7 +323,7 @@ class Simulator:
             "newton_iterations": nit, "newton": self.newton,
             # linear mode: the step is one precomputed matrix (one Jacobian at build, no rhs calls)
             "nfev": K * s * (nit + 1) if entry["mode"] != "linear" else 0,
-            "njev": (K * (1 if self.newton == "simplified" else nit)) if entry["mode"] != "linear" else 1,
+            "njev": ({"exact": K * nit, "simplified": K, "frozen": 1}[self.newton]) if entry["mode"] != "linear" else 1,
             "newton_residual_max": float(np.max(res[:K])) if K else 0.0,
             "build_time": self.build_time, "compile_time": self.compile_time, "run_time": run_time,
             "mode": entry["mode"],
@@ -338,7 +357,7 @@ def simulate(plant, law=None, exosystem=None, w0=None, t_end: float = 10.0, hist
         ``w' = G w``, ``d = H w`` into the plant channels ``disturbance_names``;
         None takes ``law.exosystem`` (no disturbance if neither).
     w0 : (m,) array_like, optional
-        Exosystem state at t = 0 (zeros).
+        Exosystem state at t = 0 (default ``exosystem.w0`` if it has one, else zeros).
     t_end : float
         Final time (s), > 0. The grid is ``k h``, k = 0..ceil(t_end / h).
     history : (n,) array_like, callable or Trajectory, optional
@@ -354,7 +373,13 @@ def simulate(plant, law=None, exosystem=None, w0=None, t_end: float = 10.0, hist
         Radau IIA stages s (order 2s - 1); 3 by default.
     **options
         ``newton_iterations`` (fixed count per step; 1 for linear plants,
-        3 otherwise), ``newton_tol`` (1e-9, relative to 1 + |Z|),
+        3 otherwise, 4 for ``newton="frozen"``), ``newton_tol`` (1e-10, on
+        max |stage residual| relative to 1 + max |Z|), ``newton`` (``"exact"``:
+        the exact CasADi Jacobian at every iterate; ``"simplified"``: at the
+        predictor, reused; ``"frozen"``: at the reference trajectory, inverted
+        once at build time, so the compiled step has no linear solve -- the
+        fastest for loops that stay near their operating point; a step whose
+        residual does not converge is caught by the check below),
         ``jit`` (compile the run to C), ``max_step_reductions`` (2: on a failed
         Newton solve or a non-finite state the run is repeated with h/2),
         ``max_step``, ``linear_fast_path``.
