@@ -51,7 +51,7 @@ from .errors import LinearisationError, ModelFileError, NameSelectionError, Shap
 from .operating_point import OperatingPoint
 
 __all__ = [
-    "linearise", "linearise_many", "linearise_arrays", "jacobian_sparsity", "JacobianBatch",
+    "linearise", "linearise_many", "linearise_arrays", "jacobian_sparsity", "JacobianBatch", "c_compiler",
     "save_linear_model", "load_linear_model",
 ]
 
@@ -62,11 +62,59 @@ DEFAULT_MAP_CHUNK = 1024
 # --------------------------------------------------------------------------
 # the Jacobian Function (built once per model)
 # --------------------------------------------------------------------------
+#: below this many points a batch is evaluated by CasADi's SX virtual machine;
+#: from here on the Jacobian Function is compiled once (JIT, ~1 s) if a C compiler exists
+JIT_MIN_POINTS = 2000
+#: no fast-math and no FMA contraction: the compiled code performs the same IEEE
+#: operations in the same order as the SX virtual machine, so results are bit-identical
+JIT_FLAGS = ("-O2", "-fno-fast-math", "-ffp-contract=off")
+_JIT_LOCK = threading.Lock()
+
+
+def c_compiler() -> str | None:
+    """The C compiler the JIT uses (``$CC``, gcc or cc), or None; ``AUV_SYMBOLIC_JIT=0`` disables it."""
+    import shutil
+    if os.environ.get("AUV_SYMBOLIC_JIT", "1").strip().lower() in ("0", "false", "no", "off"):
+        return None
+    for cand in (os.environ.get("CC"), "gcc", "cc"):
+        if cand and shutil.which(cand):
+            return shutil.which(cand)
+    return None
+
+
+def _jit(fn: ca.Function) -> ca.Function | None:
+    """``fn`` compiled to C and loaded (None when there is no compiler or it fails)."""
+    import atexit
+    import shutil
+    import tempfile
+
+    cc = c_compiler()
+    if cc is None:
+        return None
+    folder = tempfile.mkdtemp(prefix="auv_symbolic_jit_")
+    atexit.register(shutil.rmtree, folder, True)
+    args = [ca.SX.sym(fn.name_in(i), fn.sparsity_in(i)) for i in range(fn.n_in())]
+    # the folder is removed at exit by us, not by CasADi (whose cleanup would run after
+    # atexit and warn about files already gone); a loaded .so may be unlinked on POSIX
+    opts = {"jit": True, "compiler": "shell", "jit_cleanup": False, "jit_temp_suffix": True,
+            "jit_name": "linearisation_nz",  # placed in jit_options["directory"]
+            "jit_options": {"compiler": cc, "flags": list(JIT_FLAGS), "directory": folder + os.sep,
+                            "verbose": False, "cleanup": False}}
+    try:
+        res = fn(*args)
+        res = list(res) if isinstance(res, (list, tuple)) else [res]
+        out = ca.Function(f"{fn.name()}_jit", args, res, fn.name_in(), fn.name_out(), opts)
+        out(*[np.zeros(fn.size1_in(i)) for i in range(fn.n_in())])
+    except Exception:  # no working toolchain: the SX virtual machine is always there
+        return None
+    return out
+
+
 @dataclass(frozen=True)
 class _JacobianKernel:
     """The nonzeros of ``[A0 A1 B D]`` as a CasADi Function, and where they go."""
 
-    fn: ca.Function            # (x, x_tau, u, w) -> nz (nnz,)
+    fn: ca.Function            # (x, x_tau, u, w) -> nz (nnz,), SX virtual machine
     rows: np.ndarray           # row of each nonzero in [A0 A1 B D]
     cols: np.ndarray           # column of each nonzero
     n_x: int
@@ -75,21 +123,57 @@ class _JacobianKernel:
     serialized: str = field(repr=False)
     maps: dict = field(default_factory=dict, repr=False, compare=False)
 
-    def mapped(self, chunk: int) -> tuple[ca.Function, Any, Any]:
+    def compiled(self, build: bool = True) -> ca.Function | None:
+        """The JIT-compiled ``fn`` (built on first request), or None without a compiler."""
+        if "jit" not in self.maps and build:
+            with _JIT_LOCK:
+                if "jit" not in self.maps:
+                    self.maps["jit"] = _jit(self.fn)
+        return self.maps.get("jit")
+
+    def _function(self, jit: bool) -> tuple[ca.Function, bool]:
+        if jit:
+            fj = self.compiled()
+            if fj is not None:
+                return fj, True
+        return self.fn, False
+
+    def single(self, x, x_tau, u, w) -> np.ndarray:
+        """Nonzeros at one point through a per-thread FunctionBuffer (no DM conversion).
+
+        Uses the compiled Function if a batch already built it (same bits either way).
+        """
+        jit = self.maps.get("jit") is not None
+        key = ("single", jit, threading.get_ident())
+        entry = self.maps.get(key)
+        if entry is None:
+            buf, trigger = self._function(jit)[0].buffer()
+            entry = (buf, trigger, np.empty(self.rows.size))
+            self.maps[key] = entry
+        buf, trigger, res = entry
+        args = [np.ascontiguousarray(a, dtype=float) for a in (x, x_tau, u, w)]
+        for i, a in enumerate(args):
+            buf.set_arg(i, memoryview(a))
+        buf.set_res(0, memoryview(res))
+        trigger()
+        return res.copy()
+
+    def mapped(self, chunk: int, jit: bool = False) -> tuple[ca.Function, Any, Any, bool]:
         """``fn.map(chunk, "thread")`` and its buffer, built once per chunk size and thread.
 
         A FunctionBuffer holds its own work memory, so each Python thread (a
         Dask worker thread, say) gets its own; the map itself is shared.
         """
-        key = (chunk, threading.get_ident())
+        fn, jit = self._function(jit)
+        key = (chunk, jit, threading.get_ident())
         entry = self.maps.get(key)
         if entry is None:
             threads = max(1, min(os.cpu_count() or 1, 8))
-            fmap = self.maps.get(chunk)
+            fmap = self.maps.get((chunk, jit))
             if fmap is None:
-                fmap = self.maps.setdefault(chunk, self.fn.map(chunk, "thread", threads))
+                fmap = self.maps.setdefault((chunk, jit), fn.map(chunk, "thread", threads))
             buf, trigger = fmap.buffer()
-            entry = (fmap, buf, trigger)
+            entry = (fmap, buf, trigger, jit)
             self.maps[key] = entry
         return entry
 
@@ -142,16 +226,19 @@ def jacobian_sparsity(model) -> dict[str, np.ndarray]:
 # --------------------------------------------------------------------------
 # batch evaluation (serial, threaded map, or across an Executor)
 # --------------------------------------------------------------------------
-def _eval_block(kernel: _JacobianKernel, X, XT, U, W, chunk: int, progress=None) -> np.ndarray:
-    """Nonzeros for N points, (N, nnz), via the mapped Function and its buffer."""
+def _eval_block(kernel: _JacobianKernel, X, XT, U, W, chunk: int, progress=None, jit: bool = False):
+    """Nonzeros for N points, (N, nnz), via the mapped Function and its buffer.
+
+    Returns the array and whether the compiled Function was used.
+    """
     N = X.shape[0]
     nnz = kernel.rows.size
     out = np.empty((N, nnz))
     if N == 0 or nnz == 0:
-        return out
+        return out, False
     if N < chunk:  # a power of two >= N keeps the number of distinct maps small
         chunk = max(16, 1 << (N - 1).bit_length())
-    fmap, buf, trigger = kernel.mapped(chunk)
+    fmap, buf, trigger, used_jit = kernel.mapped(chunk, jit)
     full = (N // chunk) * chunk
     pads = []
     if full < N:  # last partial chunk: pad by repeating the final point
@@ -172,14 +259,15 @@ def _eval_block(kernel: _JacobianKernel, X, XT, U, W, chunk: int, progress=None)
         out[start:stop] = res[:stop - start]
         if progress is not None:
             progress.update(stop - start)
-    return out
+    return out, used_jit
 
 
 _WORKER_KERNELS: dict[int, _JacobianKernel] = {}
 
 
-def _worker_eval(serialized: str, rows, cols, sizes, X, XT, U, W, chunk: int) -> np.ndarray:
-    """Executed in a worker: deserialize the Function once per process, evaluate a chunk."""
+def _worker_eval(serialized: str, rows, cols, sizes, X, XT, U, W, chunk: int, jit: bool = False):
+    """Executed in a worker: deserialize the Function once per process (and compile it
+    there when ``jit``), evaluate a chunk."""
     key = hash(serialized)
     kernel = _WORKER_KERNELS.get(key)
     if kernel is None:
@@ -189,7 +277,7 @@ def _worker_eval(serialized: str, rows, cols, sizes, X, XT, U, W, chunk: int) ->
         if len(_WORKER_KERNELS) > 4:
             _WORKER_KERNELS.clear()
         _WORKER_KERNELS[key] = kernel
-    return _eval_block(kernel, X, XT, U, W, chunk)
+    return _eval_block(kernel, X, XT, U, W, chunk, jit=jit)
 
 
 def _as_points(values, name: str, N: int, size: int) -> np.ndarray:
@@ -223,13 +311,15 @@ class JacobianBatch:
     state_names: tuple[str, ...]
     input_names: tuple[str, ...]
     disturbance_names: tuple[str, ...]
+    method: str = "casadi-sx-vm"
 
     def __len__(self) -> int:
         return self.A0.shape[0]
 
 
 def linearise_arrays(model, x, u, w=None, x_tau=None, *, executor: Executor | None = None,
-                     chunk_size: int | None = None, progress: bool | None = None) -> JacobianBatch:
+                     chunk_size: int | None = None, progress: bool | None = None,
+                     jit: bool | None = None) -> JacobianBatch:
     """Exact Jacobians at N points given as arrays, in one vectorised call.
 
     Parameters
@@ -251,11 +341,17 @@ def linearise_arrays(model, x, u, w=None, x_tau=None, *, executor: Executor | No
         Points per executor task (default: N / (2 * workers)).
     progress : bool, optional
         tqdm progress bar; by default shown for N >= 20000.
+    jit : bool, optional
+        Compile the Jacobian Function to C once per model (and once per worker
+        process) before evaluating. Default: for N >= ``JIT_MIN_POINTS`` when a
+        C compiler exists. The compiled code is built without fast-math or FMA
+        contraction, so it gives the same bits as CasADi's virtual machine.
 
     Returns
     -------
     JacobianBatch
-        Bit-identical with or without an executor.
+        Bit-identical with or without an executor; ``method`` says which
+        evaluator ran ("casadi-sx-vm" or "casadi-jit-c").
     """
     kernel = _kernel(model)
     X = np.asarray(x, dtype=float)
@@ -266,6 +362,7 @@ def linearise_arrays(model, x, u, w=None, x_tau=None, *, executor: Executor | No
     U = _as_points(u, "u", N, kernel.n_u)
     W = _as_points(np.zeros(kernel.n_w) if w is None else w, "w", N, kernel.n_w)
     XT = X if x_tau is None else _as_points(x_tau, "x_tau", N, kernel.n_x)
+    use_jit = (N >= JIT_MIN_POINTS and c_compiler() is not None) if jit is None else bool(jit)
     show = (N >= 20000) if progress is None else bool(progress)
     bar = None
     if show:
@@ -273,7 +370,7 @@ def linearise_arrays(model, x, u, w=None, x_tau=None, *, executor: Executor | No
         bar = tqdm(total=N, desc="linearise", unit="pt")
     try:
         if executor is None:
-            nzs = _eval_block(kernel, X, XT, U, W, DEFAULT_MAP_CHUNK, bar)
+            nzs, used = _eval_block(kernel, X, XT, U, W, DEFAULT_MAP_CHUNK, bar, jit=use_jit)
         else:
             workers = int(getattr(executor, "_max_workers", 0) or 2)
             size = int(chunk_size) if chunk_size else max(1, math.ceil(N / (2 * workers)))
@@ -282,10 +379,14 @@ def linearise_arrays(model, x, u, w=None, x_tau=None, *, executor: Executor | No
                 sl = slice(start, min(start + size, N))
                 futures.append((sl, executor.submit(
                     _worker_eval, kernel.serialized, kernel.rows, kernel.cols,
-                    (kernel.n_x, kernel.n_u, kernel.n_w), X[sl], XT[sl], U[sl], W[sl], DEFAULT_MAP_CHUNK)))
+                    (kernel.n_x, kernel.n_u, kernel.n_w), X[sl], XT[sl], U[sl], W[sl], DEFAULT_MAP_CHUNK,
+                    use_jit)))
             nzs = np.empty((N, kernel.rows.size))
+            used = bool(futures)
             for sl, fut in futures:
-                nzs[sl] = fut.result()
+                part, part_jit = fut.result()
+                nzs[sl] = part
+                used = used and part_jit
                 if bar is not None:
                     bar.update(sl.stop - sl.start)
     finally:
@@ -296,13 +397,15 @@ def linearise_arrays(model, x, u, w=None, x_tau=None, *, executor: Executor | No
     full = np.zeros((N, nx * ncol))
     full[:, kernel.rows * ncol + kernel.cols] = nzs  # flat scatter: 10x faster than 3-D fancy indexing
     full = full.reshape(N, nx, ncol)
+    full.setflags(write=False)  # a result object: its arrays are read-only views
     A0 = full[:, :, :nx]
     A1 = full[:, :, nx:2 * nx]
     B = full[:, :, 2 * nx:2 * nx + nu]
     D = full[:, :, 2 * nx + nu:]
     return JacobianBatch(A0=A0, A1=A1, B=B, D=D, state_names=tuple(model.state_names),
                          input_names=tuple(model.input_names),
-                         disturbance_names=tuple(model.disturbance_names))
+                         disturbance_names=tuple(model.disturbance_names),
+                         method="casadi-jit-c" if used else "casadi-sx-vm")
 
 
 # --------------------------------------------------------------------------
@@ -327,10 +430,12 @@ def _check_op(model, op) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray
         arr = np.asarray(value, dtype=float).reshape(-1)
         if arr.size != size:
             raise LinearisationError(f"operating point {attr} has {arr.size} entries, the model needs {size}")
-        if not np.all(np.isfinite(arr)):
-            raise LinearisationError(f"operating point {attr} holds NaN or inf: {arr}; "
-                                     "trim again (trim never returns such a point).")
         parts.append(arr)
+    if not np.isfinite(np.concatenate(parts)).all():
+        for attr, arr in zip(("x", "u", "w", "xdot"), parts):
+            if not np.isfinite(arr).all():
+                raise LinearisationError(f"operating point {attr} holds NaN or inf: {arr}; "
+                                         "trim again (trim never returns such a point).")
     return tuple(parts)
 
 
@@ -347,18 +452,23 @@ def _output_matrix(model, outputs) -> tuple[np.ndarray | None, list[str] | None]
     return C, [names[k] for k in idx]
 
 
-def _path_frame(A0: np.ndarray, names: Sequence[str], psi_rate: float) -> np.ndarray:
-    if psi_rate == 0.0:
-        return A0
-    A0 = np.array(A0)
-    ix, iy = names.index("x_n"), names.index("y_e")
-    A0[..., ix, iy] += psi_rate
-    A0[..., iy, ix] -= psi_rate
-    return A0
+def _op_dict(op) -> dict[str, Any]:
+    """``op.to_dict()`` without ``dataclasses.asdict`` (the condition is flat)."""
+    if not isinstance(op, OperatingPoint):
+        return op.to_dict() if hasattr(op, "to_dict") else {}
+    cond = op.condition
+    if hasattr(cond, "__dataclass_fields__"):
+        cond = {"type": type(cond).__name__, **{k: getattr(cond, k) for k in cond.__dataclass_fields__}}
+    return {
+        "x": dict(zip(op.state_names, op.x.tolist())), "u": dict(zip(op.input_names, op.u.tolist())),
+        "w": dict(zip(op.disturbance_names, op.w.tolist())), "xdot": dict(zip(op.state_names, op.xdot.tolist())),
+        "condition": cond, "residual": op.residual, "status": op.status, "model_id": op.model_id,
+        "growing_states": list(op.growing_states),
+    }
 
 
 def _model_info(model, op, position_frame: str) -> dict[str, Any]:
-    op_dict = op.to_dict() if hasattr(op, "to_dict") else {}
+    op_dict = _op_dict(op)
     return {
         "vehicle": str(getattr(model, "name", "")),
         "model_id": str(getattr(model, "model_id", "")),
@@ -371,20 +481,55 @@ def _model_info(model, op, position_frame: str) -> dict[str, Any]:
 
 
 def _to_models(model, batch: JacobianBatch, ops, outputs, position_frame) -> list[LinearDelayModel]:
+    """One LinearDelayModel per point.
+
+    The first is built (and validated) by the ``LinearDelayModel`` constructor;
+    the rest are copies of it with their own matrices and info. Their arrays
+    are read-only views of one read-only block that was checked finite as a
+    whole, and the names, C and tau are those the constructor validated, so
+    each copy equals what the constructor would build (tested) at a few
+    microseconds instead of ~40 per point.
+    """
     C, out_names = _output_matrix(model, outputs)
     names = list(model.state_names)
     tau = float(getattr(model, "tau", 0.0) or 0.0)
-    result = []
     ipsi = names.index("psi") if "psi" in names else None
+    A0 = batch.A0
+    if position_frame == "path" and ipsi is not None:
+        rates = np.array([float(np.asarray(op.xdot)[ipsi]) for op in ops])
+        if np.any(rates != 0.0):
+            A0 = np.array(A0)
+            ix, iy = names.index("x_n"), names.index("y_e")
+            A0[:, ix, iy] += rates
+            A0[:, iy, ix] -= rates
+    blocks = {"A0": A0, "A1": batch.A1, "B": batch.B, "D": batch.D}
+    for key, arr in blocks.items():
+        if not np.isfinite(arr).all():
+            k = int(np.argwhere(~np.isfinite(arr))[0][0])
+            raise LinearisationError(f"the Jacobian {key} is not finite at point {k} (the model is not "
+                                     "differentiable there, e.g. at zero speed); choose another point.")
+        if arr.flags.writeable:
+            arr = arr.view()
+            arr.setflags(write=False)
+        blocks[key] = arr
+    result = []
+    proto_key = ("proto", None if outputs is None else tuple(out_names))
+    proto = _kernel(model).maps.get(proto_key)
     for k, op in enumerate(ops):
-        A0 = batch.A0[k]
-        if position_frame == "path" and ipsi is not None:
-            A0 = _path_frame(A0, names, float(np.asarray(op.xdot)[ipsi]))
-        result.append(LinearDelayModel(
-            A0=A0, A1=batch.A1[k], B=batch.B[k], D=batch.D[k], C=C, tau=tau,
-            state_names=batch.state_names, input_names=batch.input_names,
-            disturbance_names=batch.disturbance_names, output_names=out_names,
-            info=_model_info(model, op, position_frame)))
+        info = _model_info(model, op, position_frame)
+        if proto is None:
+            proto = LinearDelayModel(
+                A0=blocks["A0"][k], A1=blocks["A1"][k], B=blocks["B"][k], D=blocks["D"][k], C=C, tau=tau,
+                state_names=batch.state_names, input_names=batch.input_names,
+                disturbance_names=batch.disturbance_names, output_names=out_names, info=info)
+            result.append(proto)
+            _kernel(model).maps[proto_key] = proto
+            continue
+        obj = object.__new__(LinearDelayModel)
+        obj.__dict__.update(proto.__dict__)
+        obj.__dict__.update(A0=blocks["A0"][k], A1=blocks["A1"][k], B=blocks["B"][k], D=blocks["D"][k],
+                            info=info)
+        result.append(obj)
     return result
 
 
@@ -434,10 +579,12 @@ def linearise(model, op: OperatingPoint, outputs: Sequence[str] | None = None, *
     kernel = _kernel(model)
     tau = float(getattr(model, "tau", 0.0) or 0.0)
     x_tau = x - tau * xdot if tau > 0.0 else x
-    nz = np.asarray(kernel.fn(x, x_tau, u, w), dtype=float).reshape(-1)
+    nz = kernel.single(x, x_tau, u, w)
     nx, nu, nw = kernel.n_x, kernel.n_u, kernel.n_w
-    full = np.zeros((nx, 2 * nx + nu + nw))
-    full[kernel.rows, kernel.cols] = nz
+    ncol = 2 * nx + nu + nw
+    full = np.zeros(nx * ncol)
+    full[kernel.rows * ncol + kernel.cols] = nz
+    full = full.reshape(nx, ncol)
     batch = JacobianBatch(A0=full[None, :, :nx], A1=full[None, :, nx:2 * nx],
                           B=full[None, :, 2 * nx:2 * nx + nu], D=full[None, :, 2 * nx + nu:],
                           state_names=tuple(model.state_names), input_names=tuple(model.input_names),
@@ -447,7 +594,8 @@ def linearise(model, op: OperatingPoint, outputs: Sequence[str] | None = None, *
 
 def linearise_many(model, ops: Sequence[OperatingPoint], executor: Executor | None = None, *,
                    outputs: Sequence[str] | None = None, position_frame: str = "ned",
-                   chunk_size: int | None = None, progress: bool | None = None) -> list[LinearDelayModel]:
+                   chunk_size: int | None = None, progress: bool | None = None,
+                   jit: bool | None = None) -> list[LinearDelayModel]:
     """``linearise`` at many operating points in one vectorised CasADi call.
 
     Parameters
@@ -466,6 +614,8 @@ def linearise_many(model, ops: Sequence[OperatingPoint], executor: Executor | No
         Points per executor task.
     progress : bool, optional
         tqdm progress bar (default: only for >= 20000 points).
+    jit : bool, optional
+        As in :func:`linearise_arrays`.
 
     Returns
     -------
@@ -488,7 +638,7 @@ def linearise_many(model, ops: Sequence[OperatingPoint], executor: Executor | No
     tau = float(getattr(model, "tau", 0.0) or 0.0)
     XT = X - tau * np.array([c[3] for c in checked]) if tau > 0.0 else X
     batch = linearise_arrays(model, X.reshape(-1, nx), U, W, XT, executor=executor,
-                             chunk_size=chunk_size, progress=progress)
+                             chunk_size=chunk_size, progress=progress, jit=jit)
     return _to_models(model, batch, ops, outputs, position_frame)
 
 

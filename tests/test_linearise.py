@@ -275,9 +275,9 @@ def _assert_batches_identical(a, b):
 
 def test_process_pool_sweep_bit_identical(nps_delayed):
     x, u, w, x_tau = _sweep_arrays(nps_delayed)
-    serial = linearise_arrays(nps_delayed, x, u, w, x_tau)
+    serial = linearise_arrays(nps_delayed, x, u, w, x_tau, jit=False)
     with ProcessPoolExecutor(max_workers=2) as pool:
-        par = linearise_arrays(nps_delayed, x, u, w, x_tau, executor=pool, chunk_size=700)
+        par = linearise_arrays(nps_delayed, x, u, w, x_tau, executor=pool, chunk_size=700, jit=False)
     _assert_batches_identical(serial, par)
 
 
@@ -294,16 +294,19 @@ def test_process_pool_linearise_many(nps):
 def test_dask_sweep_bit_identical(nps_delayed):
     distributed = pytest.importorskip("distributed")
     x, u, w, x_tau = _sweep_arrays(nps_delayed)
-    serial = linearise_arrays(nps_delayed, x, u, w, x_tau)
+    serial = linearise_arrays(nps_delayed, x, u, w, x_tau, jit=False)
     with distributed.Client(processes=False, n_workers=1, threads_per_worker=2,
                             dashboard_address=None) as client:
+        # the workers compile the Jacobian (JIT) themselves: still the same bits as the serial VM
         par = linearise_arrays(nps_delayed, x, u, w, x_tau, executor=client.get_executor(), chunk_size=500)
+    from auv_symbolic.linearise import c_compiler
+    assert par.method == ("casadi-jit-c" if c_compiler() else "casadi-sx-vm")
     _assert_batches_identical(serial, par)
 
 
 def test_large_batch_progress_and_chunks(nps, capsys):
     x, u, w, x_tau = _sweep_arrays(nps, 2500)
-    a = linearise_arrays(nps, x, u, w, x_tau, progress=True)
+    a = linearise_arrays(nps, x, u, w, x_tau, progress=True, jit=False)
     assert "linearise" in capsys.readouterr().err  # tqdm bar on stderr
     b = linearise_arrays(nps, x[:1300], u[:1300], w[:1300], x_tau[:1300])
     _assert_batches_identical(types.SimpleNamespace(**{k: getattr(a, k)[:1300] for k in ("A0", "A1", "B", "D")}), b)
@@ -406,3 +409,33 @@ def test_vertical_plane_eigenvalues_match_reference():
     assert ev[0] == pytest.approx(-0.527 - 0.169j, abs=1e-3)
     assert ev[1] == pytest.approx(-0.058, abs=1e-3)
     assert ev[2] == pytest.approx(-0.527 + 0.169j, abs=1e-3)
+
+
+def test_jit_gives_the_same_bits_as_the_sx_virtual_machine(nps_delayed):
+    from auv_symbolic.linearise import c_compiler
+    if c_compiler() is None:
+        pytest.skip("no C compiler")
+    x, x_tau, u, w = _random_points(nps_delayed, 600, seed=5)
+    vm = linearise_arrays(nps_delayed, x, u, w, x_tau, jit=False)
+    jit = linearise_arrays(nps_delayed, x, u, w, x_tau, jit=True)
+    assert vm.method == "casadi-sx-vm" and jit.method == "casadi-jit-c"
+    _assert_batches_identical(vm, jit)
+    assert not jit.A0.flags.writeable
+
+
+def test_batch_models_equal_constructor_built_models(nps):
+    ops = [trim(nps, StraightLevel(s)) for s in (0.7, 1.1, 1.6)]
+    lins = linearise_many(nps, ops, outputs=["z_d", "theta"])
+    for lin in lins:
+        ref = auv.LinearDelayModel(A0=lin.A0, A1=lin.A1, B=lin.B, D=lin.D, C=lin.C, tau=lin.tau,
+                                   state_names=lin.state_names, input_names=lin.input_names,
+                                   disturbance_names=lin.disturbance_names, output_names=lin.output_names,
+                                   info=lin.info)
+        assert set(vars(ref)) == set(vars(lin))
+        for k, v in vars(ref).items():
+            got = getattr(lin, k)
+            if isinstance(v, np.ndarray):
+                assert np.array_equal(v, got) and got.dtype == v.dtype and not got.flags.writeable
+            else:
+                assert got == v, k
+    assert lins[0].info is not lins[1].info
