@@ -9,9 +9,12 @@ with ``A0 = df/dx``, ``A1 = df/dx_tau``, ``B = df/du``, ``D = df/dw`` evaluated
 on the trim trajectory at t = 0: ``x = op.x``, ``x_tau = op.x - tau op.xdot``
 (the delayed state lies on the trajectory too), ``u = op.u``, ``w = op.w``.
 The Jacobians are CasADi's exact (algorithmic) derivatives, built once per
-model as one Function returning only the structural nonzeros of
-``[A0 A1 B D]``; a batch of points is one ``Function.map`` call (threaded)
-evaluated through a CasADi ``FunctionBuffer`` straight into numpy memory.
+model as one Function returning the dense ``[A0 A1 B D]`` (zeros written by
+CasADi, in numpy's row-major layout); a batch of points is one
+``Function.map`` call (threaded) evaluated through a CasADi
+``FunctionBuffer`` straight into numpy memory. For large batches the Function
+is compiled to C once (JIT; built without fast-math or FMA contraction, so
+the bits equal those of CasADi's virtual machine).
 
 Deviation coordinates: ``dx(t) = x(t) - x*(t)`` with ``x*(t)`` the trim
 trajectory (``op.reference_state(t)``; for x_n, y_e in a turn the circle of
@@ -97,7 +100,7 @@ def _jit(fn: ca.Function) -> ca.Function | None:
     # the folder is removed at exit by us, not by CasADi (whose cleanup would run after
     # atexit and warn about files already gone); a loaded .so may be unlinked on POSIX
     opts = {"jit": True, "compiler": "shell", "jit_cleanup": False, "jit_temp_suffix": True,
-            "jit_name": "linearisation_nz",  # placed in jit_options["directory"]
+            "jit_name": "linearisation",  # placed in jit_options["directory"]
             "jit_options": {"compiler": cc, "flags": list(JIT_FLAGS), "directory": folder + os.sep,
                             "verbose": False, "cleanup": False}}
     try:
@@ -112,16 +115,21 @@ def _jit(fn: ca.Function) -> ca.Function | None:
 
 @dataclass(frozen=True)
 class _JacobianKernel:
-    """The nonzeros of ``[A0 A1 B D]`` as a CasADi Function, and where they go."""
+    """``[A0 A1 B D]`` as one CasADi Function and the structure of its nonzeros."""
 
-    fn: ca.Function            # (x, x_tau, u, w) -> nz (nnz,), SX virtual machine
-    rows: np.ndarray           # row of each nonzero in [A0 A1 B D]
-    cols: np.ndarray           # column of each nonzero
+    fn: ca.Function            # (x, x_tau, u, w) -> dense J^T (row-major J), SX virtual machine
+    rows: np.ndarray           # row of each structural nonzero in [A0 A1 B D]
+    cols: np.ndarray           # column of each structural nonzero
     n_x: int
     n_u: int
     n_w: int
     serialized: str = field(repr=False)
     maps: dict = field(default_factory=dict, repr=False, compare=False)
+
+    @property
+    def size(self) -> int:
+        """Entries of the dense ``[A0 A1 B D]`` of one point."""
+        return self.n_x * (2 * self.n_x + self.n_u + self.n_w)
 
     def compiled(self, build: bool = True) -> ca.Function | None:
         """The JIT-compiled ``fn`` (built on first request), or None without a compiler."""
@@ -139,7 +147,7 @@ class _JacobianKernel:
         return self.fn, False
 
     def single(self, x, x_tau, u, w) -> np.ndarray:
-        """Nonzeros at one point through a per-thread FunctionBuffer (no DM conversion).
+        """``[A0 A1 B D]`` (flat) at one point through a per-thread FunctionBuffer (no DM conversion).
 
         Uses the compiled Function if a batch already built it (same bits either way).
         """
@@ -148,7 +156,7 @@ class _JacobianKernel:
         entry = self.maps.get(key)
         if entry is None:
             buf, trigger = self._function(jit)[0].buffer()
-            entry = (buf, trigger, np.empty(self.rows.size))
+            entry = (buf, trigger, np.empty(self.size))
             self.maps[key] = entry
         buf, trigger, res = entry
         args = [np.ascontiguousarray(a, dtype=float) for a in (x, x_tau, u, w)]
@@ -189,8 +197,10 @@ def _build_kernel(model) -> _JacobianKernel:
     J = ca.jacobian(xdot, ca.vertcat(x, xt, u, w))
     sp = J.sparsity()
     rows, cols = (np.asarray(v, dtype=np.intp) for v in sp.get_triplet())
-    nz = ca.vertcat(*J.nonzeros()) if sp.nnz() else ca.SX(0, 1)
-    fn = ca.Function("linearisation_nz", [x, xt, u, w], [nz], ["x", "x_tau", "u", "w"], ["nz"])
+    # dense J^T in CasADi's column-major storage is J in numpy's row-major order: the buffer
+    # of one point is [A0 A1 B D] as a C-ordered (n, 2n + p + m) array, zeros written by CasADi
+    dense = ca.densify(J.T)
+    fn = ca.Function("linearisation", [x, xt, u, w], [dense], ["x", "x_tau", "u", "w"], ["J"])
     return _JacobianKernel(fn=fn, rows=rows, cols=cols, n_x=nx, n_u=nu, n_w=nw, serialized=fn.serialize())
 
 
@@ -227,12 +237,12 @@ def jacobian_sparsity(model) -> dict[str, np.ndarray]:
 # batch evaluation (serial, threaded map, or across an Executor)
 # --------------------------------------------------------------------------
 def _eval_block(kernel: _JacobianKernel, X, XT, U, W, chunk: int, progress=None, jit: bool = False):
-    """Nonzeros for N points, (N, nnz), via the mapped Function and its buffer.
+    """``[A0 A1 B D]`` for N points, (N, n (2n + p + m)), via the mapped Function and its buffer.
 
     Returns the array and whether the compiled Function was used.
     """
     N = X.shape[0]
-    nnz = kernel.rows.size
+    nnz = kernel.size
     out = np.empty((N, nnz))
     if N == 0 or nnz == 0:
         return out, False
@@ -381,7 +391,7 @@ def linearise_arrays(model, x, u, w=None, x_tau=None, *, executor: Executor | No
                     _worker_eval, kernel.serialized, kernel.rows, kernel.cols,
                     (kernel.n_x, kernel.n_u, kernel.n_w), X[sl], XT[sl], U[sl], W[sl], DEFAULT_MAP_CHUNK,
                     use_jit)))
-            nzs = np.empty((N, kernel.rows.size))
+            nzs = np.empty((N, kernel.size))
             used = bool(futures)
             for sl, fut in futures:
                 part, part_jit = fut.result()
@@ -394,9 +404,7 @@ def linearise_arrays(model, x, u, w=None, x_tau=None, *, executor: Executor | No
             bar.close()
     nx, nu, nw = kernel.n_x, kernel.n_u, kernel.n_w
     ncol = 2 * nx + nu + nw
-    full = np.zeros((N, nx * ncol))
-    full[:, kernel.rows * ncol + kernel.cols] = nzs  # flat scatter: 10x faster than 3-D fancy indexing
-    full = full.reshape(N, nx, ncol)
+    full = nzs.reshape(N, nx, ncol)
     full.setflags(write=False)  # a result object: its arrays are read-only views
     A0 = full[:, :, :nx]
     A1 = full[:, :, nx:2 * nx]
@@ -422,6 +430,9 @@ def _check_op(model, op) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray
             f"the operating point belongs to model {op_id!r}, not to {model_id!r}; trim this model "
             "(same vehicle parameters and delay) and linearise at that point.")
     nx, nu, nw = len(model.state_names), int(model.n_inputs), int(model.n_disturbances)
+    if type(op) is OperatingPoint and op.x.size == nx and op.u.size == nu and op.w.size == nw:
+        # finite, read-only and of the right shapes since construction (OperatingPoint validates)
+        return op.x, op.u, op.w, op.xdot
     parts = []
     for attr, size in (("x", nx), ("u", nu), ("w", nw), ("xdot", nx)):
         value = getattr(op, attr, None)
@@ -579,12 +590,8 @@ def linearise(model, op: OperatingPoint, outputs: Sequence[str] | None = None, *
     kernel = _kernel(model)
     tau = float(getattr(model, "tau", 0.0) or 0.0)
     x_tau = x - tau * xdot if tau > 0.0 else x
-    nz = kernel.single(x, x_tau, u, w)
     nx, nu, nw = kernel.n_x, kernel.n_u, kernel.n_w
-    ncol = 2 * nx + nu + nw
-    full = np.zeros(nx * ncol)
-    full[kernel.rows * ncol + kernel.cols] = nz
-    full = full.reshape(nx, ncol)
+    full = kernel.single(x, x_tau, u, w).reshape(nx, 2 * nx + nu + nw)
     batch = JacobianBatch(A0=full[None, :, :nx], A1=full[None, :, nx:2 * nx],
                           B=full[None, :, 2 * nx:2 * nx + nu], D=full[None, :, 2 * nx + nu:],
                           state_names=tuple(model.state_names), input_names=tuple(model.input_names),

@@ -1,0 +1,260 @@
+"""``auv-symbolic bench linearise``: python-control's finite-difference
+``control.linearize`` against ``linearise`` (one point) and against the batch
+(``linearise_many`` / ``linearise_arrays``, 1000 and 10 000 points), in one run
+on the same model, with the largest error of each method against a
+complex-step reference (an independent complex replay of the model's SX
+graph, no cancellation, exact to round-off).
+
+Timings are the best of ``--repeat`` runs after a warm-up (the cold costs,
+building the Jacobian Function and compiling it, are reported separately).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from typing import Any, Callable
+
+import numpy as np
+
+TARGETS = {
+    "one_point_ratio": 30.0,        # linearise vs control.linearize
+    "thousand_ratio": 300.0,        # batch of 1000 vs a control.linearize loop
+    "ten_thousand_seconds": 0.050,  # batch of 10 000 points on 2 cores
+    "relative_error": 1e-12,        # ours against the complex-step reference
+}
+
+
+def _best(fn: Callable[[], Any], repeat: int, min_time: float = 0.0) -> float:
+    fn()  # warm-up
+    best = float("inf")
+    runs = 0
+    start = time.perf_counter()
+    while runs < repeat or (time.perf_counter() - start) < min_time:
+        t = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - t)
+        runs += 1
+    return best
+
+
+def _random_points(model, count: int, seed: int):
+    rng = np.random.default_rng(seed)
+    x = np.zeros((count, 12))
+    x[:, 3:6] = rng.uniform(-0.3, 0.3, (count, 3))
+    x[:, 6] = rng.uniform(0.5, 1.8, count)
+    x[:, 7:9] = rng.uniform(-0.2, 0.2, (count, 2))
+    x[:, 9:12] = rng.uniform(-0.1, 0.1, (count, 3))
+    lo, hi = np.asarray(model.input_lower), np.asarray(model.input_upper)
+    u = rng.uniform(0.5 * lo, 0.5 * hi, (count, model.n_inputs))
+    names = list(model.input_names)
+    if "n_rpm" in names:
+        u[:, names.index("n_rpm")] = rng.uniform(300.0, 0.95 * hi[names.index("n_rpm")], count)
+    w = np.zeros((count, model.n_disturbances))
+    return x, u, w
+
+
+def _reference(model, x, x_tau, u, w) -> np.ndarray:
+    """Complex-step [A0 A1 B D] at each point, (N, n, 2n + p + m)."""
+    from .._complex_step import evaluate_complex
+    from .._model_cache import sx_function
+
+    f = sx_function(model)
+    pts = [x, x_tau, u, w]
+    sizes = [a.shape[1] for a in pts]
+    total, N = sum(sizes), x.shape[0]
+    args, col = [], 0
+    for a, n in zip(pts, sizes):
+        big = np.repeat(a.T[:, :, None], total, axis=2).astype(complex)
+        big[np.arange(n), :, col + np.arange(n)] += 1e-20j
+        args.append(big.reshape(n, N * total))
+        col += n
+    out = evaluate_complex(f, args)[0].reshape(x.shape[1], N, total)
+    return np.transpose(np.imag(out) / 1e-20, (1, 0, 2))
+
+
+def _rel_error(J: np.ndarray, ref: np.ndarray) -> float:
+    """max over points of max|J - ref| / max|ref| (norm-wise relative error)."""
+    J = J.reshape(ref.shape[0], -1)
+    ref = ref.reshape(ref.shape[0], -1)
+    scale = np.max(np.abs(ref), axis=1)
+    scale = np.where(scale == 0.0, 1.0, scale)
+    return float(np.max(np.max(np.abs(J - ref), axis=1) / scale))
+
+
+def _control_jacobian(ss, nx, nu) -> np.ndarray:
+    """python-control's [A, B_u, B_w] in the layout of [A0 + A1, B, D]."""
+    return np.hstack([np.asarray(ss.A), np.asarray(ss.B)[:, :nu], np.asarray(ss.B)[:, nu:]])
+
+
+def run_bench(vehicle: str = "nps_auv2", points=(1000, 10000), repeat: int = 5, control_loop: int = 1000,
+              error_points: int = 200, seed: int = 0, delay_tau: float | None = None,
+              echo: Callable[[str], None] = print) -> dict[str, Any]:
+    """Run the benchmark and return its figures (also printed through ``echo``)."""
+    import control
+
+    from .. import build_model
+    from ..dynamics.model import DELAY_TERMS, StateDelay
+    from ..linearise import _kernel, c_compiler, linearise, linearise_arrays, linearise_many
+    from ..operating_point import OperatingPoint
+    from ..trim import StraightLevel, trim
+
+    results: dict[str, Any] = {"vehicle": vehicle, "cores": os.cpu_count(), "repeat": repeat}
+    delay = StateDelay(delay_tau, DELAY_TERMS) if delay_tau else None
+    t = time.perf_counter()
+    model = build_model(vehicle, delay=delay)
+    results["build_model_s"] = time.perf_counter() - t
+    t = time.perf_counter()
+    op = trim(model, StraightLevel(1.5))
+    results["trim_s"] = time.perf_counter() - t
+    t = time.perf_counter()
+    kernel = _kernel(model)
+    results["kernel_build_s"] = time.perf_counter() - t
+    nx, nu, nw = model.n_states, model.n_inputs, model.n_disturbances
+    echo(f"model {model.name} ({model.model_id}), tau = {model.tau:g} s; f has {model.f.n_instructions()} SX "
+         f"instructions, the Jacobian kernel {kernel.fn.n_instructions()} ({kernel.rows.size} structural "
+         f"nonzeros of {nx * (2 * nx + nu + nw)}); {os.cpu_count()} cores")
+    echo(f"trim StraightLevel(1.5): n_rpm = {op.u[-1]:.6f}, residual {op.residual:.2g} "
+         f"({op.info['solver']}, {results['trim_s'] * 1e3:.0f} ms)")
+
+    # ---- python-control system on the same model -------------------------------------------------
+    def rhs(t, x, uw, params):
+        return model.xdot(x, uw[:nu], uw[nu:])
+
+    sys = control.nlsys(rhs, None, states=nx, inputs=nu + nw, outputs=nx, name=model.name)
+    uw = np.concatenate([op.u, op.w])
+
+    # ---- one point ---------------------------------------------------------------------------------
+    x_tau = op.x - model.tau * op.xdot
+    ref1 = _reference(model, op.x[None], x_tau[None], op.u[None], op.w[None])
+    ref1_sum = np.concatenate([ref1[:, :, :nx] + ref1[:, :, nx:2 * nx], ref1[:, :, 2 * nx:]], axis=2)
+    t_ctrl = _best(lambda: control.linearize(sys, op.x, uw), repeat, min_time=0.2)
+    err_ctrl1 = _rel_error(_control_jacobian(control.linearize(sys, op.x, uw), nx, nu)[None], ref1_sum)
+    # cold: a fresh model object has no cached Jacobian Function
+    fresh = build_model(vehicle, delay=delay)
+    op_fresh = trim(fresh, StraightLevel(1.5))
+    t = time.perf_counter()
+    linearise(fresh, op_fresh)
+    t_cold = time.perf_counter() - t
+    t_vm = _best(lambda: linearise(model, op), max(repeat, 50), min_time=0.2)
+    lin = linearise(model, op)
+    ours1 = np.concatenate([lin.A0, lin.A1, lin.B, lin.D], axis=1)[None]
+    err_ours1 = _rel_error(ours1, ref1)
+    results["one_point"] = {"control_linearize_s": t_ctrl, "linearise_s": t_vm, "linearise_cold_s": t_cold,
+                            "ratio": t_ctrl / t_vm, "error_control": err_ctrl1, "error_linearise": err_ours1}
+    echo("")
+    echo("one point (straight-level trim, 1.5 m/s):")
+    echo(f"  control.linearize (forward differences, eps 1e-6) {t_ctrl * 1e6:9.1f} us   max rel error {err_ctrl1:.2e}")
+    echo(f"  linearise (SX virtual machine)                    {t_vm * 1e6:9.1f} us   max rel error {err_ours1:.2e}"
+         f"   {t_ctrl / t_vm:6.1f}x faster")
+    echo(f"  linearise, first call on a new model (builds the Jacobian Function) {t_cold * 1e3:.1f} ms")
+
+    # ---- batches ----------------------------------------------------------------------------------
+    has_cc = c_compiler() is not None
+    if has_cc:
+        t = time.perf_counter()
+        kernel.compiled()
+        results["jit_compile_s"] = time.perf_counter() - t
+        echo(f"  JIT compile of the Jacobian Function (once per model and process): "
+             f"{results['jit_compile_s']:.2f} s")
+        t_jit1 = _best(lambda: linearise(model, op), max(repeat, 50), min_time=0.2)
+        results["one_point"]["linearise_jit_s"] = t_jit1
+        results["one_point"]["ratio_jit"] = t_ctrl / t_jit1
+        echo(f"  linearise (compiled)                              {t_jit1 * 1e6:9.1f} us"
+             f"                          {t_ctrl / t_jit1:6.1f}x faster")
+    else:
+        echo("  (no C compiler: batches use the SX virtual machine)")
+
+    loop_n = int(control_loop)
+    xs, us, ws = _random_points(model, max(max(points), loop_n), seed)
+    # control.linearize loop on the first loop_n points (timed once: it is long)
+    t = time.perf_counter()
+    ctrl_jacs = [control.linearize(sys, xs[k], np.concatenate([us[k], ws[k]])) for k in range(loop_n)]
+    t_loop = time.perf_counter() - t
+    per_point = t_loop / loop_n
+    results["control_loop"] = {"points": loop_n, "seconds": t_loop, "per_point_s": per_point}
+    echo("")
+    echo(f"control.linearize loop over {loop_n} points: {t_loop:.3f} s ({per_point * 1e6:.0f} us per point)")
+    err_idx = np.random.default_rng(seed + 1).choice(loop_n, size=min(error_points, loop_n), replace=False)
+    ref_sub = _reference(model, xs[err_idx], xs[err_idx], us[err_idx], ws[err_idx])
+    ref_sub_sum = np.concatenate([ref_sub[:, :, :nx] + ref_sub[:, :, nx:2 * nx], ref_sub[:, :, 2 * nx:]], axis=2)
+    err_ctrl = _rel_error(np.array([_control_jacobian(ctrl_jacs[k], nx, nu) for k in err_idx]), ref_sub_sum)
+    results["control_loop"]["error"] = err_ctrl
+    echo(f"  its max rel error over {err_idx.size} of the points: {err_ctrl:.2e}")
+    results["batches"] = []
+    for n in points:
+        X, U, W = xs[:n], us[:n], ws[:n]
+        jit = has_cc
+        t_arr = _best(lambda: linearise_arrays(model, X, U, W, jit=jit), repeat)
+        batch = linearise_arrays(model, X, U, W, jit=jit)
+        ops = [OperatingPoint(x=X[k], u=U[k], w=W[k], xdot=np.zeros(nx), model_id=model.model_id,
+                              state_names=model.state_names, input_names=model.input_names,
+                              disturbance_names=model.disturbance_names) for k in range(n)]
+        t_many = _best(lambda: linearise_many(model, ops, jit=jit), max(1, repeat // 2))
+        sub = err_idx[err_idx < n]
+        ours = np.concatenate([batch.A0[sub], batch.A1[sub], batch.B[sub], batch.D[sub]], axis=2)
+        err = _rel_error(ours, ref_sub[np.isin(err_idx, sub)])
+        t_ctrl_n = per_point * n
+        entry = {"points": n, "linearise_arrays_s": t_arr, "linearise_many_s": t_many, "method": batch.method,
+                 "control_loop_s": t_ctrl_n, "control_loop_measured": n <= loop_n,
+                 "ratio_arrays": t_ctrl_n / t_arr, "ratio_many": t_ctrl_n / t_many, "error": err}
+        results["batches"].append(entry)
+        how = "measured" if n <= loop_n else f"extrapolated from {loop_n}"
+        echo(f"{n} points ({batch.method}, 'thread' map over {os.cpu_count()} cores):")
+        echo(f"  linearise_arrays -> JacobianBatch       {t_arr * 1e3:9.2f} ms   {t_ctrl_n / t_arr:8.0f}x "
+             f"faster than the control.linearize loop ({t_ctrl_n:.2f} s, {how})")
+        echo(f"  linearise_many -> {n} LinearDelayModel {t_many * 1e3:9.2f} ms   {t_ctrl_n / t_many:8.0f}x")
+        echo(f"  max rel error vs complex step over {sub.size} points: {err:.2e}")
+
+    # ---- targets ----------------------------------------------------------------------------------
+    echo("")
+    echo("targets:")
+    checks = []
+    one = results["one_point"]
+    ratio1 = one.get("ratio_jit", one["ratio"])
+    checks.append(("one point >= 30x faster than control.linearize", ratio1 >= TARGETS["one_point_ratio"],
+                   f"{one['ratio']:.1f}x (VM), {one.get('ratio_jit', float('nan')):.1f}x (compiled)"))
+    for entry in results["batches"]:
+        if entry["points"] == 1000:
+            checks.append(("1000 points >= 300x faster than a control.linearize loop",
+                           entry["ratio_arrays"] >= TARGETS["thousand_ratio"],
+                           f"{entry['ratio_arrays']:.0f}x (JacobianBatch), {entry['ratio_many']:.0f}x "
+                           "(list of LinearDelayModel)"))
+        if entry["points"] == 10000:
+            checks.append(("10000 points < 50 ms", entry["linearise_arrays_s"] < TARGETS["ten_thousand_seconds"],
+                           f"{entry['linearise_arrays_s'] * 1e3:.1f} ms (JacobianBatch), "
+                           f"{entry['linearise_many_s'] * 1e3:.1f} ms (list of LinearDelayModel)"))
+    worst = max([one["error_linearise"]] + [e["error"] for e in results["batches"]])
+    checks.append(("error <= 1e-12 relative", worst <= TARGETS["relative_error"],
+                   f"ours {worst:.1e}, python-control {max(err_ctrl, err_ctrl1):.1e}"))
+    for text, ok, detail in checks:
+        echo(f"  [{'PASS' if ok else 'MISS'}] {text}: {detail}")
+    results["targets"] = [{"target": t, "met": bool(ok), "measured": d} for t, ok, d in checks]
+    return results
+
+
+def run(args) -> int:
+    from ..io import atomic_write_json
+    results = run_bench(vehicle=args.vehicle, points=tuple(args.points), repeat=args.repeat,
+                        control_loop=args.control_loop, error_points=args.error_points, seed=args.seed,
+                        delay_tau=args.tau)
+    if args.json:
+        atomic_write_json(args.json, results)
+        print(f"wrote {args.json}")
+    return 0
+
+
+def register(sub) -> None:
+    p = sub.add_parser("linearise", help="exact linearisation vs python-control's control.linearize",
+                       description=__doc__.split("\n\n")[0])
+    p.add_argument("--vehicle", default="nps_auv2", help="vehicle (default nps_auv2)")
+    p.add_argument("--points", type=int, nargs="+", default=[1000, 10000], help="batch sizes (default 1000 10000)")
+    p.add_argument("--repeat", type=int, default=5, help="timed repetitions; the best is reported")
+    p.add_argument("--control-loop", type=int, default=1000,
+                   help="points in the control.linearize loop (larger batches are extrapolated from it)")
+    p.add_argument("--error-points", type=int, default=200, help="points checked against the complex step")
+    p.add_argument("--tau", type=float, default=None, help="bench a model with every term delayed by tau (s)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--json", default=None, help="also write the figures to this JSON file")
+    p.set_defaults(func=run)
