@@ -439,3 +439,35 @@ def test_batch_models_equal_constructor_built_models(nps):
             else:
                 assert got == v, k
     assert lins[0].info is not lins[1].info
+
+
+@pytest.mark.parametrize("name", ["nps_auv2", "remus100"])
+def test_jacobians_match_differences_of_the_independent_numpy_model(name):
+    # tests/reference_models.py (branch refnp) is written from the reference facts without the
+    # package's physics; it is real-valued only (math.*), so this uses 6th-order central
+    # differences, step 1e-3 of each variable's scale: truncation ~1e-15, round-off ~1e-13.
+    rm = pytest.importorskip("tests.reference_models")
+    model = auv.build_model(name)
+    x, _, u, w = _random_points(model, 12, seed=21)
+    batch = linearise_arrays(model, x, u, w)
+    coeffs = ((1, 45.0), (2, -9.0), (3, 1.0))
+    worst = 0.0
+    for k in range(x.shape[0]):
+        point = np.concatenate([x[k], u[k], w[k]])
+        nx, nu = 12, model.n_inputs
+
+        def g(z):
+            return rm.reference_xdot(name, z[:nx], z[nx:nx + nu], z[nx + nu:])
+
+        J = np.zeros((12, point.size))
+        for j in range(point.size):
+            h = 1e-3 * max(1.0, abs(point[j]))
+            acc = np.zeros(12)
+            for m, c in coeffs:
+                e = np.zeros(point.size)
+                e[j] = m * h
+                acc += c * (g(point + e) - g(point - e))
+            J[:, j] = acc / (60.0 * h)
+        exact = np.hstack([batch.A0[k] + batch.A1[k], batch.B[k], batch.D[k]])
+        worst = max(worst, float(np.max(np.abs(J - exact)) / np.max(np.abs(exact))))
+    assert worst <= 1e-10, worst
