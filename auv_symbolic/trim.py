@@ -300,15 +300,26 @@ def _build_problem(model, cond: TrimCondition) -> _Problem:
             xs.append(z[free_states.index(k)])
     x = ca.vertcat(*xs)
     u = z[len(free_states):]
-    # growing-state rates on the trajectory: psi by the condition, positions by f itself
-    # (kinematics never read positions, so f(x, x, ...) gives their rate exactly)
-    xdot0 = f(x, x, u, w)
+    # x_tau = x*(-tau) on the trajectory. Growing-state rates: psi by the condition; the
+    # positions by f itself, evaluated with the lagged heading (f never reads positions, so
+    # the positions of x_tau used in that first evaluation do not matter)
+    tau = float(getattr(model, "tau", 0.0) or 0.0)
+    x_tau = x
+    if tau > 0.0:
+        lag = ca.SX.zeros(nx)
+        for k in growing:
+            if k in targets:
+                lag[k] = P[targets[k]]
+        x_tau1 = x - tau * lag
+        xdot1 = f(x, x_tau1, u, w)
+        for k in growing:
+            if k not in targets:
+                lag[k] = xdot1[k]
+        x_tau = x - tau * lag
+    xdot = f(x, x_tau, u, w)
     grow_rate = ca.SX.zeros(nx)
     for k in growing:
-        grow_rate[k] = P[targets[k]] if k in targets else xdot0[k]
-    tau = float(getattr(model, "tau", 0.0) or 0.0)
-    x_tau = x - tau * grow_rate if tau > 0.0 else x
-    xdot = f(x, x_tau, u, w)
+        grow_rate[k] = P[targets[k]] if k in targets else xdot[k]
     res, eqs = [], []
     for k in rated:
         res.append(xdot[k] - (P[targets[k]] if k in targets else 0.0))
@@ -572,7 +583,8 @@ def _limit_search(model, prob: _Problem, cond: TrimCondition, P, w, z_start, sca
 def _fail(model, prob, cond, P, w, z_try, scale, fin_mask, reason: str, residual: float) -> TrimError:
     limit = _limit_search(model, prob, cond, P, w, z_try, scale, fin_mask)
     msg = f"{cond!r} cannot be trimmed for {getattr(model, 'name', 'the model')}: {reason}"
-    msg += f"; residual of the best attempt {residual:.3g}"
+    msg += (f"; residual of the best attempt {residual:.3g}" if math.isfinite(residual)
+            else "; the solver diverged (residual not finite)")
     if limit is not None:
         unit = _UNITS.get(limit["parameter"], "")
         active = ", ".join(limit["active"]) or "no actuator at a limit (equations cease to have a solution)"

@@ -247,3 +247,13 @@ def test_public_names(remus):
     assert auv.SteadyTurn is SteadyTurn and auv.Dive is Dive
     a = auv.trim(remus, StraightLevel(1.0))
     assert np.array_equal(a.u, trim(remus, StraightLevel(1.0)).u)
+
+
+def test_delayed_kinematics_turn_position_rates_use_the_lagged_heading():
+    model = toy_model(tau=0.5, delayed=("kinematics", "restoring"))
+    op = trim(model, SteadyTurn(speed=1.2, yaw_rate=0.1))
+    x_tau = np.asarray(op.info["x_tau"])
+    true_rates = model.xdot(op.x, op.u, op.w, x_tau=x_tau)
+    assert np.allclose(op.xdot[:2], true_rates[:2], rtol=0, atol=1e-14)
+    # the delayed position is the trajectory's position tau seconds earlier
+    assert np.allclose(x_tau[:2], op.x[:2] - 0.5 * op.xdot[:2], rtol=0, atol=1e-14)
