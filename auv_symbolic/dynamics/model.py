@@ -23,14 +23,15 @@ import difflib
 import math
 import time
 from dataclasses import dataclass, field
-from typing import Any, Iterable, Mapping
+from types import MappingProxyType
+from typing import Any, Mapping
 
 import casadi as ca
 import numpy as np
 
 from .._arrays import readonly
 from .._names import DISTURBANCE_NAMES_6DOF, STATE_NAMES_6DOF
-from ..errors import DelaySpecError, ModelFileError, ShapeError
+from ..errors import DelaySpecError, ShapeError
 from ..vehicle import Vehicle, load_vehicle
 from . import kinematics as kin
 from .actuators import CONTROL_SURFACE_FORMS, PROPULSION_FORMS
@@ -188,36 +189,58 @@ class VehicleModel:
 
         Parameters
         ----------
-        x : (12,) array_like
-            State (m, rad, m/s, rad/s).
-        u : (n_inputs,) array_like
+        x : (12,) or (12, N) array_like
+            State (m, rad, m/s, rad/s); N columns evaluate N points at once.
+        u : (n_inputs,) or (n_inputs, N) array_like
             Actuator positions (rad) and shaft speed (rpm).
-        w : (9,) array_like, optional
+        w : (9,) or (9, N) array_like, optional
             Disturbance (N, N m, m/s); zeros by default.
-        x_tau : (12,) array_like, optional
+        x_tau : (12,) or (12, N) array_like, optional
             Delayed state x(t - tau); defaults to ``x``.
 
         Returns
         -------
-        (12,) ndarray
+        (12,) or (12, N) ndarray
+
+        Examples
+        --------
+        >>> model = build_model("remus100")
+        >>> model.xdot([0, 0, 0, 0, 0, 0, 1.5, 0, 0, 0, 0, 0], [0, 0, 0]).shape
+        (12,)
         """
-        x = _vector(x, "x", self.n_states)
-        u = _vector(u, "u", self.n_inputs)
-        w = np.zeros(self.n_disturbances) if w is None else _vector(w, "w", self.n_disturbances)
-        x_tau = x if x_tau is None else _vector(x_tau, "x_tau", self.n_states)
-        return np.asarray(self.f(x, x_tau, u, w), dtype=float).reshape(-1)
+        columns = np.ndim(x) == 2
+        count = np.shape(x)[1] if columns else 1
+        x = _points(x, "x", self.n_states, count)
+        u = _points(u, "u", self.n_inputs, count)
+        w = np.zeros((self.n_disturbances, count)) if w is None else _points(w, "w", self.n_disturbances, count)
+        x_tau = x if x_tau is None else _points(x_tau, "x_tau", self.n_states, count)
+        f = self.f if count == 1 else self.f.map(count)
+        out = np.asarray(f(x, x_tau, u, w), dtype=float)
+        return out if columns else out.reshape(-1)
+
+    def __reduce__(self):
+        # rebuild from the vehicle and the delay (about 50 ms) instead of pickling SX graphs
+        return (build_model, (self.vehicle, self.delay))
 
     def __repr__(self) -> str:
         return f"VehicleModel(name={self.name!r}, model_id={self.model_id!r}, tau={self.tau})"
 
 
-def _vector(value, name: str, size: int) -> np.ndarray:
+def _points(value, name: str, size: int, count: int) -> np.ndarray:
+    """(size, count) float array: a vector is one column, or repeated for count > 1."""
     try:
-        arr = np.asarray(value, dtype=float).reshape(-1)
+        arr = np.asarray(value, dtype=float)
     except (TypeError, ValueError) as exc:
-        raise ShapeError(f"{name} must be a numeric vector of {size} entries, got {value!r} ({exc})") from None
-    if arr.size != size:
-        raise ShapeError(f"{name} has {arr.size} entries, expected {size}")
+        raise ShapeError(f"{name} must be numeric with {size} entries, got {value!r} ({exc})") from None
+    if arr.ndim <= 1:
+        if arr.size != size:
+            raise ShapeError(f"{name} has {arr.size} entries, expected {size}")
+        arr = np.repeat(arr.reshape(size, 1), count, axis=1)
+    if arr.ndim != 2 or arr.shape != (size, count):
+        raise ShapeError(f"{name} has shape {arr.shape}, expected ({size},) or ({size}, {count})")
+    if not np.all(np.isfinite(arr)):
+        bad = tuple(int(i) for i in np.argwhere(~np.isfinite(arr))[0])
+        raise ShapeError(f"{name} has a non-finite entry at {bad}: {arr[bad]}. Fix: pass finite values.")
     return arr
 
 
@@ -348,5 +371,5 @@ def build_model(vehicle: "Vehicle | str", delay: StateDelay | None = None) -> Ve
         state_names=STATE_NAMES_6DOF, input_names=input_names, disturbance_names=DISTURBANCE_NAMES_6DOF,
         input_lower=readonly(-upper), input_upper=readonly(upper), model_id=model_id,
         _mass_matrix=readonly(physics.mass_matrix), _added_mass=readonly(physics.added_mass),
-        info=info, build_seconds=time.perf_counter() - start,
+        info=MappingProxyType(info), build_seconds=time.perf_counter() - start,
     )
