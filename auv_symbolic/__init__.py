@@ -72,6 +72,9 @@ _LAZY = {
     "compare": ".compare",
     "Comparison": ".compare",
     "plot_trajectory": ".plotting.trajectory",
+    "plot_eigenvalues": ".plotting.linear",
+    "plot_eigenvalues_vs_speed": ".plotting.linear",
+    "plot_sparsity": ".plotting.linear",
 }
 
 __all__ = sorted(

@@ -35,6 +35,7 @@ frames (they coincide).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 import threading
@@ -537,11 +538,16 @@ def _to_models(model, batch: JacobianBatch, ops, outputs, position_frame) -> lis
             _kernel(model).maps[proto_key] = proto
             continue
         obj = object.__new__(LinearDelayModel)
-        obj.__dict__.update(proto.__dict__)
+        # only the dataclass fields: anything cached on the prototype's instance dict
+        # (a cached_property, say) belongs to its matrices, not to this point's
+        obj.__dict__.update({name: proto.__dict__[name] for name in _LDM_FIELDS})
         obj.__dict__.update(A0=blocks["A0"][k], A1=blocks["A1"][k], B=blocks["B"][k], D=blocks["D"][k],
                             info=info)
         result.append(obj)
     return result
+
+
+_LDM_FIELDS = tuple(f.name for f in dataclasses.fields(LinearDelayModel))
 
 
 def _check_frame(position_frame: str) -> None:
