@@ -471,3 +471,39 @@ def test_jacobians_match_differences_of_the_independent_numpy_model(name):
         exact = np.hstack([batch.A0[k] + batch.A1[k], batch.B[k], batch.D[k]])
         worst = max(worst, float(np.max(np.abs(J - exact)) / np.max(np.abs(exact))))
     assert worst <= 1e-10, worst
+
+
+def test_path_frame_model_predicts_the_nonlinear_turn(remus):
+    # The documented claim: in a steady turn the path-frame linear model is exactly
+    # time-invariant. Perturb the nonlinear model and compare its deviation from the circle,
+    # horizontal part rotated into the turning frame, with expm(A t) dx0: the relative error
+    # must shrink in proportion to the perturbation (first-order exactness), while the
+    # NED-frame model frozen at t = 0 gets the positions wrong by O(psi_dot t).
+    from scipy.integrate import solve_ivp
+    from scipy.linalg import expm
+
+    rate = 0.05
+    op = trim(remus, SteadyTurn(1.5, rate))
+    path = linearise(remus, op, position_frame="path")
+    ned = linearise(remus, op)
+    errors, ned_errors = [], []
+    for scale in (1.0, 0.1):
+        dx0 = np.zeros(12)
+        dx0[[1, 7, 11, 3]] = np.array([0.02, 2e-3, 1e-3, 1e-3]) * scale  # y_e, v, r, phi
+        sol = solve_ivp(lambda t, x: remus.xdot(x, op.u, op.w), (0.0, 40.0), op.x + dx0, method="DOP853",
+                        rtol=1e-12, atol=1e-13, t_eval=[10.0, 25.0, 40.0])
+        err = ned_err = 0.0
+        for k, t in enumerate(sol.t):
+            dev = sol.y[:, k] - reference_trajectory(op, t)
+            a = rate * t
+            Rz = np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
+            dev_path = dev.copy()
+            dev_path[:2] = Rz.T @ dev[:2]
+            pred = expm(path.A0 * t) @ dx0
+            err = max(err, np.max(np.abs(dev_path - pred)) / np.max(np.abs(pred)))
+            pred_ned = expm(ned.A0 * t) @ dx0
+            ned_err = max(ned_err, np.max(np.abs(dev - pred_ned)) / np.max(np.abs(pred_ned)))
+        errors.append(err)
+        ned_errors.append(ned_err)
+    assert errors[1] < 1e-3 and errors[1] < 0.2 * errors[0]
+    assert min(ned_errors) > 0.3
