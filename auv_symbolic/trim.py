@@ -719,6 +719,11 @@ def trim(model, condition: TrimCondition, *, w=None, tol: float = DEFAULT_TOL) -
     if x[iu] <= 0.0:
         raise TrimError(f"{condition!r}: the solver converged to a point with u = {x[iu]:.4g} m/s <= 0 "
                         "(backwards); no forward trim found.")
+    for angle in ("phi", "theta"):
+        value = x[names.index(angle)]
+        if abs(value) >= 0.5 * math.pi:
+            raise TrimError(f"{condition!r}: the solver converged to {angle} = {value:.4g} rad, beyond "
+                            "+-90 deg (an inverted or singular attitude); no usable trim found.")
     info: dict[str, Any] = {
         "solver": solver_name, "iterations": iterations, "attempts": attempts,
         "equations": list(prob.equations), "residuals": residual_vec.tolist(),
