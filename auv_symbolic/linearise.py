@@ -110,7 +110,10 @@ def _jit(fn: ca.Function) -> ca.Function | None:
         out = ca.Function(f"{fn.name()}_jit", args, res, fn.name_in(), fn.name_out(), opts)
         out(*[np.zeros(fn.size1_in(i)) for i in range(fn.n_in())])
     except Exception:  # no working toolchain: the SX virtual machine is always there
+        shutil.rmtree(folder, True)
         return None
+    if os.name == "posix":  # the library is loaded; forked workers never run atexit
+        shutil.rmtree(folder, True)
     return out
 
 
