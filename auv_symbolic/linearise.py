@@ -42,12 +42,11 @@ import threading
 from concurrent.futures import Executor
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Any, Sequence
 
 import casadi as ca
 import numpy as np
 
-from ._arrays import readonly
 from ._model_cache import cached, sx_function
 from ._names import indices_of
 from .delay import LinearDelayModel

@@ -127,9 +127,15 @@ def test_turn_reference_trajectory_is_the_circle(remus):
         assert np.allclose(rate_model, rate_traj, rtol=0, atol=1e-8)
         # every other state follows op.reference_state exactly
         assert np.allclose(x_star[2:], op.reference_state(tk)[2:], rtol=0, atol=1e-12)
+    # the circle has the radius the operating point reports, about a fixed centre
     radius = op.info["turn_radius"]
-    centre = np.mean(ref[:2], axis=1)
-    assert radius == pytest.approx(np.hypot(*op.xdot[:2]) / 0.05)
+    ix = op.state_names.index
+    heading = op.x[ix("psi")] + 0.05 * t
+    vx, vy = op.xdot[0], op.xdot[1]
+    course0 = np.arctan2(vy, vx)
+    centre = op.x[:2] + radius * np.array([-np.sin(course0), np.cos(course0)])
+    assert np.allclose(np.hypot(ref[0] - centre[0], ref[1] - centre[1]), radius, rtol=1e-12)
+    assert np.allclose(np.diff(heading), 0.05 * np.diff(t))
 
 
 @pytest.mark.parametrize("name", ["nps_auv2", "remus100"])

@@ -11,7 +11,6 @@ building the Jacobian Function and compiling it, are reported separately).
 
 from __future__ import annotations
 
-import json
 import os
 import time
 from typing import Any, Callable
