@@ -61,7 +61,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any, Mapping, Sequence
+from typing import Any, Mapping
 
 import casadi as ca
 import numpy as np
@@ -300,15 +300,26 @@ def _build_problem(model, cond: TrimCondition) -> _Problem:
             xs.append(z[free_states.index(k)])
     x = ca.vertcat(*xs)
     u = z[len(free_states):]
-    # growing-state rates on the trajectory: psi by the condition, positions by f itself
-    # (kinematics never read positions, so f(x, x, ...) gives their rate exactly)
-    xdot0 = f(x, x, u, w)
+    # x_tau = x*(-tau) on the trajectory. Growing-state rates: psi by the condition; the
+    # positions by f itself, evaluated with the lagged heading (f never reads positions, so
+    # the positions of x_tau used in that first evaluation do not matter)
+    tau = float(getattr(model, "tau", 0.0) or 0.0)
+    x_tau = x
+    if tau > 0.0:
+        lag = ca.SX.zeros(nx)
+        for k in growing:
+            if k in targets:
+                lag[k] = P[targets[k]]
+        x_tau1 = x - tau * lag
+        xdot1 = f(x, x_tau1, u, w)
+        for k in growing:
+            if k not in targets:
+                lag[k] = xdot1[k]
+        x_tau = x - tau * lag
+    xdot = f(x, x_tau, u, w)
     grow_rate = ca.SX.zeros(nx)
     for k in growing:
-        grow_rate[k] = P[targets[k]] if k in targets else xdot0[k]
-    tau = float(getattr(model, "tau", 0.0) or 0.0)
-    x_tau = x - tau * grow_rate if tau > 0.0 else x
-    xdot = f(x, x_tau, u, w)
+        grow_rate[k] = P[targets[k]] if k in targets else xdot[k]
     res, eqs = [], []
     for k in rated:
         res.append(xdot[k] - (P[targets[k]] if k in targets else 0.0))
@@ -572,7 +583,8 @@ def _limit_search(model, prob: _Problem, cond: TrimCondition, P, w, z_start, sca
 def _fail(model, prob, cond, P, w, z_try, scale, fin_mask, reason: str, residual: float) -> TrimError:
     limit = _limit_search(model, prob, cond, P, w, z_try, scale, fin_mask)
     msg = f"{cond!r} cannot be trimmed for {getattr(model, 'name', 'the model')}: {reason}"
-    msg += f"; residual of the best attempt {residual:.3g}"
+    msg += (f"; residual of the best attempt {residual:.3g}" if math.isfinite(residual)
+            else "; the solver diverged (residual not finite)")
     if limit is not None:
         unit = _UNITS.get(limit["parameter"], "")
         active = ", ".join(limit["active"]) or "no actuator at a limit (equations cease to have a solution)"
@@ -707,6 +719,11 @@ def trim(model, condition: TrimCondition, *, w=None, tol: float = DEFAULT_TOL) -
     if x[iu] <= 0.0:
         raise TrimError(f"{condition!r}: the solver converged to a point with u = {x[iu]:.4g} m/s <= 0 "
                         "(backwards); no forward trim found.")
+    for angle in ("phi", "theta"):
+        value = x[names.index(angle)]
+        if abs(value) >= 0.5 * math.pi:
+            raise TrimError(f"{condition!r}: the solver converged to {angle} = {value:.4g} rad, beyond "
+                            "+-90 deg (an inverted or singular attitude); no usable trim found.")
     info: dict[str, Any] = {
         "solver": solver_name, "iterations": iterations, "attempts": attempts,
         "equations": list(prob.equations), "residuals": residual_vec.tolist(),

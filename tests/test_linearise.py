@@ -275,9 +275,9 @@ def _assert_batches_identical(a, b):
 
 def test_process_pool_sweep_bit_identical(nps_delayed):
     x, u, w, x_tau = _sweep_arrays(nps_delayed)
-    serial = linearise_arrays(nps_delayed, x, u, w, x_tau)
+    serial = linearise_arrays(nps_delayed, x, u, w, x_tau, jit=False)
     with ProcessPoolExecutor(max_workers=2) as pool:
-        par = linearise_arrays(nps_delayed, x, u, w, x_tau, executor=pool, chunk_size=700)
+        par = linearise_arrays(nps_delayed, x, u, w, x_tau, executor=pool, chunk_size=700, jit=False)
     _assert_batches_identical(serial, par)
 
 
@@ -294,16 +294,19 @@ def test_process_pool_linearise_many(nps):
 def test_dask_sweep_bit_identical(nps_delayed):
     distributed = pytest.importorskip("distributed")
     x, u, w, x_tau = _sweep_arrays(nps_delayed)
-    serial = linearise_arrays(nps_delayed, x, u, w, x_tau)
+    serial = linearise_arrays(nps_delayed, x, u, w, x_tau, jit=False)
     with distributed.Client(processes=False, n_workers=1, threads_per_worker=2,
                             dashboard_address=None) as client:
+        # the workers compile the Jacobian (JIT) themselves: still the same bits as the serial VM
         par = linearise_arrays(nps_delayed, x, u, w, x_tau, executor=client.get_executor(), chunk_size=500)
+    from auv_symbolic.linearise import c_compiler
+    assert par.method == ("casadi-jit-c" if c_compiler() else "casadi-sx-vm")
     _assert_batches_identical(serial, par)
 
 
 def test_large_batch_progress_and_chunks(nps, capsys):
     x, u, w, x_tau = _sweep_arrays(nps, 2500)
-    a = linearise_arrays(nps, x, u, w, x_tau, progress=True)
+    a = linearise_arrays(nps, x, u, w, x_tau, progress=True, jit=False)
     assert "linearise" in capsys.readouterr().err  # tqdm bar on stderr
     b = linearise_arrays(nps, x[:1300], u[:1300], w[:1300], x_tau[:1300])
     _assert_batches_identical(types.SimpleNamespace(**{k: getattr(a, k)[:1300] for k in ("A0", "A1", "B", "D")}), b)
@@ -406,3 +409,101 @@ def test_vertical_plane_eigenvalues_match_reference():
     assert ev[0] == pytest.approx(-0.527 - 0.169j, abs=1e-3)
     assert ev[1] == pytest.approx(-0.058, abs=1e-3)
     assert ev[2] == pytest.approx(-0.527 + 0.169j, abs=1e-3)
+
+
+def test_jit_gives_the_same_bits_as_the_sx_virtual_machine(nps_delayed):
+    from auv_symbolic.linearise import c_compiler
+    if c_compiler() is None:
+        pytest.skip("no C compiler")
+    x, x_tau, u, w = _random_points(nps_delayed, 600, seed=5)
+    vm = linearise_arrays(nps_delayed, x, u, w, x_tau, jit=False)
+    jit = linearise_arrays(nps_delayed, x, u, w, x_tau, jit=True)
+    assert vm.method == "casadi-sx-vm" and jit.method == "casadi-jit-c"
+    _assert_batches_identical(vm, jit)
+    assert not jit.A0.flags.writeable
+
+
+def test_batch_models_equal_constructor_built_models(nps):
+    ops = [trim(nps, StraightLevel(s)) for s in (0.7, 1.1, 1.6)]
+    lins = linearise_many(nps, ops, outputs=["z_d", "theta"])
+    for lin in lins:
+        ref = auv.LinearDelayModel(A0=lin.A0, A1=lin.A1, B=lin.B, D=lin.D, C=lin.C, tau=lin.tau,
+                                   state_names=lin.state_names, input_names=lin.input_names,
+                                   disturbance_names=lin.disturbance_names, output_names=lin.output_names,
+                                   info=lin.info)
+        assert set(vars(ref)) == set(vars(lin))
+        for k, v in vars(ref).items():
+            got = getattr(lin, k)
+            if isinstance(v, np.ndarray):
+                assert np.array_equal(v, got) and got.dtype == v.dtype and not got.flags.writeable
+            else:
+                assert got == v, k
+    assert lins[0].info is not lins[1].info
+
+
+@pytest.mark.parametrize("name", ["nps_auv2", "remus100"])
+def test_jacobians_match_differences_of_the_independent_numpy_model(name):
+    # tests/reference_models.py (branch refnp) is written from the reference facts without the
+    # package's physics; it is real-valued only (math.*), so this uses 6th-order central
+    # differences, step 1e-3 of each variable's scale: truncation ~1e-15, round-off ~1e-13.
+    rm = pytest.importorskip("tests.reference_models")
+    model = auv.build_model(name)
+    x, _, u, w = _random_points(model, 12, seed=21)
+    batch = linearise_arrays(model, x, u, w)
+    coeffs = ((1, 45.0), (2, -9.0), (3, 1.0))
+    worst = 0.0
+    for k in range(x.shape[0]):
+        point = np.concatenate([x[k], u[k], w[k]])
+        nx, nu = 12, model.n_inputs
+
+        def g(z):
+            return rm.reference_xdot(name, z[:nx], z[nx:nx + nu], z[nx + nu:])
+
+        J = np.zeros((12, point.size))
+        for j in range(point.size):
+            h = 1e-3 * max(1.0, abs(point[j]))
+            acc = np.zeros(12)
+            for m, c in coeffs:
+                e = np.zeros(point.size)
+                e[j] = m * h
+                acc += c * (g(point + e) - g(point - e))
+            J[:, j] = acc / (60.0 * h)
+        exact = np.hstack([batch.A0[k] + batch.A1[k], batch.B[k], batch.D[k]])
+        worst = max(worst, float(np.max(np.abs(J - exact)) / np.max(np.abs(exact))))
+    assert worst <= 1e-10, worst
+
+
+def test_path_frame_model_predicts_the_nonlinear_turn(remus):
+    # The documented claim: in a steady turn the path-frame linear model is exactly
+    # time-invariant. Perturb the nonlinear model and compare its deviation from the circle,
+    # horizontal part rotated into the turning frame, with expm(A t) dx0: the relative error
+    # must shrink in proportion to the perturbation (first-order exactness), while the
+    # NED-frame model frozen at t = 0 gets the positions wrong by O(psi_dot t).
+    from scipy.integrate import solve_ivp
+    from scipy.linalg import expm
+
+    rate = 0.05
+    op = trim(remus, SteadyTurn(1.5, rate))
+    path = linearise(remus, op, position_frame="path")
+    ned = linearise(remus, op)
+    errors, ned_errors = [], []
+    for scale in (1.0, 0.1):
+        dx0 = np.zeros(12)
+        dx0[[1, 7, 11, 3]] = np.array([0.02, 2e-3, 1e-3, 1e-3]) * scale  # y_e, v, r, phi
+        sol = solve_ivp(lambda t, x: remus.xdot(x, op.u, op.w), (0.0, 40.0), op.x + dx0, method="DOP853",
+                        rtol=1e-12, atol=1e-13, t_eval=[10.0, 25.0, 40.0])
+        err = ned_err = 0.0
+        for k, t in enumerate(sol.t):
+            dev = sol.y[:, k] - reference_trajectory(op, t)
+            a = rate * t
+            Rz = np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
+            dev_path = dev.copy()
+            dev_path[:2] = Rz.T @ dev[:2]
+            pred = expm(path.A0 * t) @ dx0
+            err = max(err, np.max(np.abs(dev_path - pred)) / np.max(np.abs(pred)))
+            pred_ned = expm(ned.A0 * t) @ dx0
+            ned_err = max(ned_err, np.max(np.abs(dev - pred_ned)) / np.max(np.abs(pred_ned)))
+        errors.append(err)
+        ned_errors.append(ned_err)
+    assert errors[1] < 1e-3 and errors[1] < 0.2 * errors[0]
+    assert min(ned_errors) > 0.3

@@ -127,9 +127,15 @@ def test_turn_reference_trajectory_is_the_circle(remus):
         assert np.allclose(rate_model, rate_traj, rtol=0, atol=1e-8)
         # every other state follows op.reference_state exactly
         assert np.allclose(x_star[2:], op.reference_state(tk)[2:], rtol=0, atol=1e-12)
+    # the circle has the radius the operating point reports, about a fixed centre
     radius = op.info["turn_radius"]
-    centre = np.mean(ref[:2], axis=1)
-    assert radius == pytest.approx(np.hypot(*op.xdot[:2]) / 0.05)
+    ix = op.state_names.index
+    heading = op.x[ix("psi")] + 0.05 * t
+    vx, vy = op.xdot[0], op.xdot[1]
+    course0 = np.arctan2(vy, vx)
+    centre = op.x[:2] + radius * np.array([-np.sin(course0), np.cos(course0)])
+    assert np.allclose(np.hypot(ref[0] - centre[0], ref[1] - centre[1]), radius, rtol=1e-12)
+    assert np.allclose(np.diff(heading), 0.05 * np.diff(t))
 
 
 @pytest.mark.parametrize("name", ["nps_auv2", "remus100"])
@@ -247,3 +253,13 @@ def test_public_names(remus):
     assert auv.SteadyTurn is SteadyTurn and auv.Dive is Dive
     a = auv.trim(remus, StraightLevel(1.0))
     assert np.array_equal(a.u, trim(remus, StraightLevel(1.0)).u)
+
+
+def test_delayed_kinematics_turn_position_rates_use_the_lagged_heading():
+    model = toy_model(tau=0.5, delayed=("kinematics", "restoring"))
+    op = trim(model, SteadyTurn(speed=1.2, yaw_rate=0.1))
+    x_tau = np.asarray(op.info["x_tau"])
+    true_rates = model.xdot(op.x, op.u, op.w, x_tau=x_tau)
+    assert np.allclose(op.xdot[:2], true_rates[:2], rtol=0, atol=1e-14)
+    # the delayed position is the trajectory's position tau seconds earlier
+    assert np.allclose(x_tau[:2], op.x[:2] - 0.5 * op.xdot[:2], rtol=0, atol=1e-14)
