@@ -322,7 +322,8 @@ def disturbance_off_decay(model, op, law, config: DemoConfig, t_end: float = 60.
         if name in offsets:
             x_start[list(model.state_names).index(name)] += offsets[name]
     plant = auv.NonlinearPlant(model, op, saturation=True if config.saturation else None)
-    traj = auv.simulate(plant, law, None, t_end=t_end, h=config.step,
+    # w0 = 0 explicitly: with exosystem None, simulate() would take the law's waves and their w0
+    traj = auv.simulate(plant, law, law.exosystem, w0=np.zeros(law.exosystem.n_states), t_end=t_end, h=config.step,
                         history=lambda t: op.reference_state(t) + (x_start - op.x)[:, None])
     idx = [list(traj.state_names).index(n) for n in law.state_names]
     dev = np.abs(traj.x_dev[idx])
