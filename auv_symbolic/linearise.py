@@ -751,7 +751,3 @@ def load_linear_model(path: str | os.PathLike) -> LinearDelayModel:
         tau=data["tau"], state_names=data["state_names"], input_names=data["input_names"],
         disturbance_names=data["disturbance_names"], output_names=data["output_names"], info=data["info"])
 
-
-from ._callable_module import make_module_callable  # noqa: E402
-
-make_module_callable(__name__, linearise)

@@ -67,11 +67,24 @@ class OperatingPoint:
         object.__setattr__(self, "info", dict(self.info))
 
     def reference_state(self, t) -> np.ndarray:
-        """``x*(t) = x + xdot * t``; shape (12,) for scalar t, (12, len(t)) for an array."""
+        """The trim trajectory ``x*(t)``: (12,) for a scalar t, (12, len(t)) for an array.
+
+        ``x + xdot t`` for every state, except ``x_n`` and ``y_e`` in a turn
+        (``psi`` growing), which follow the circle: the horizontal velocity
+        rotates with the heading, ``p(t) = p0 + (1/psi_dot)
+        [[sin a, cos a - 1], [1 - cos a, sin a]] v_h0`` with ``a = psi_dot t``.
+        """
         t = np.asarray(t, dtype=float)
-        if t.ndim == 0:
-            return self.x + self.xdot * float(t)
-        return self.x[:, None] + self.xdot[:, None] * t[None, :]
+        out = self.x + self.xdot * t if t.ndim == 0 else self.x[:, None] + self.xdot[:, None] * t[None, :]
+        names = self.state_names
+        if not names or "psi" not in names or self.xdot[names.index("psi")] == 0.0:
+            return out
+        ix, iy, ipsi = names.index("x_n"), names.index("y_e"), names.index("psi")
+        rate, vx, vy = self.xdot[ipsi], self.xdot[ix], self.xdot[iy]
+        a = rate * t
+        out[ix] = self.x[ix] + (np.sin(a) * vx + (np.cos(a) - 1.0) * vy) / rate
+        out[iy] = self.x[iy] + ((1.0 - np.cos(a)) * vx + np.sin(a) * vy) / rate
+        return out
 
     def to_dict(self) -> dict[str, Any]:
         """Plain-Python dictionary for JSON output."""

@@ -749,31 +749,6 @@ def trim(model, condition: TrimCondition, *, w=None, tol: float = DEFAULT_TOL) -
 
 
 def reference_trajectory(op: OperatingPoint, t) -> np.ndarray:
-    """The exact trim trajectory ``x*(t)``, including the circle of a turn.
-
-    ``op.reference_state(t) = x + xdot t`` is exact for every state except
-    x_n and y_e in a turn, where it is the tangent line. Here the horizontal
-    velocity rotates with the heading: ``p(t) = p0 + (1/psi_dot)
-    [[sin a, cos a - 1], [1 - cos a, sin a]] v_h0`` with ``a = psi_dot t``.
-
-    Returns
-    -------
-    (12,) array for scalar t, (12, len(t)) for an array of times.
-    """
-    out = op.reference_state(t)
-    names = op.state_names
-    if "psi" not in op.growing_states:
-        return out
-    ix, iy, ipsi = names.index("x_n"), names.index("y_e"), names.index("psi")
-    rate = op.xdot[ipsi]
-    vx, vy = op.xdot[ix], op.xdot[iy]
-    a = rate * np.asarray(t, dtype=float)
-    out = np.array(out, dtype=float)
-    out[ix] = op.x[ix] + (np.sin(a) * vx + (np.cos(a) - 1.0) * vy) / rate
-    out[iy] = op.x[iy] + ((1.0 - np.cos(a)) * vx + np.sin(a) * vy) / rate
-    return out
-
-
-from ._callable_module import make_module_callable  # noqa: E402
-
-make_module_callable(__name__, trim)
+    """The exact trim trajectory ``x*(t)``, the circle of a turn included
+    (:meth:`OperatingPoint.reference_state`, kept under this name)."""
+    return op.reference_state(t)
