@@ -163,3 +163,12 @@ def test_x_tilde_equals_the_integral_of_the_dense_output(plant_tau):
         integrand = lambda s: sl.expm(law.A * (t - law.tau - s)) @ law.A1 @ traj(s)  # noqa: E731
         I, _ = quad_vec(integrand, t - law.tau, t, epsabs=1e-13, points=[0.0] if t - law.tau < 0 < t else None)
         assert np.max(np.abs(traj.x_tilde[:, k] - (traj.x[:, k] + I))) < 1e-9
+
+
+def test_jit_compiled_run_agrees(paper):
+    law, _ = paper
+    fast = simulate(LinearPlant(liu2022.model()), law, liu2022.exosystem(), w0=W0, t_end=2.0)
+    jit = simulate(LinearPlant(liu2022.model()), law, liu2022.exosystem(), w0=W0, t_end=2.0, jit=True,
+                   linear_fast_path=False, newton="frozen", newton_iterations=1)
+    assert jit.counters["mode"] == "jit" and jit.counters["compile_time"] > 0
+    assert np.max(np.abs(fast.x - jit.x)) <= 1e-13

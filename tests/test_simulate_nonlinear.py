@@ -167,3 +167,12 @@ def test_continuing_a_nonlinear_run_from_its_trajectory(nps):
     # deviation coordinates continue; positions restart at the operating point
     assert np.max(np.abs(second.x_dev - whole.x_dev[:, k:])) < 1e-12
     assert second.state("x_n")[0] == pytest.approx(first.x_dev[0, -1], abs=1e-15)
+
+
+@pytest.mark.parametrize("newton", ["simplified", "frozen"])
+def test_newton_variants_agree_with_exact_newton(nps, newton):
+    plant = NonlinearPlant(nps.model, nps.op)
+    exact = simulate(plant, nps.law, nps.exo, w0=[20.0, 0.0], t_end=30.0, h=0.1)
+    other = simulate(plant, nps.law, nps.exo, w0=[20.0, 0.0], t_end=30.0, h=0.1, newton=newton)
+    assert other.counters["newton"] == newton and other.counters["newton_residual_max"] < 1e-13
+    assert np.max(np.abs(other.x - exact.x)) < 1e-12

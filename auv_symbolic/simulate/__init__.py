@@ -48,6 +48,22 @@ __all__ = ["simulate", "Simulator", "LinearPlant", "NonlinearPlant", "Trajectory
 DEFAULT_MAX_STEP = 0.01
 
 
+_JIT_DIR: str | None = None
+
+
+def _jit_directory() -> str:
+    """A private temporary directory for CasADi's generated C and shared objects (removed at exit)."""
+    global _JIT_DIR
+    if _JIT_DIR is None:
+        import atexit
+        import shutil
+        import tempfile
+
+        _JIT_DIR = tempfile.mkdtemp(prefix="auv_symbolic_jit_")
+        atexit.register(shutil.rmtree, _JIT_DIR, True)
+    return _JIT_DIR
+
+
 def _delay_steps(tau: float, h: float, what: str) -> int:
     if tau == 0.0:
         return 0
@@ -170,8 +186,8 @@ class Simulator:
             t1 = time.perf_counter()
             opts = {}
             if self.jit:
-                opts = {"jit": True, "compiler": "shell", "jit_cleanup": True,
-                        "jit_options": {"flags": ["-O2"], "verbose": False}}
+                opts = {"jit": True, "compiler": "shell", "jit_cleanup": True, "jit_name": "auv_sim_run",
+                        "jit_options": {"flags": ["-O2"], "verbose": False, "directory": _jit_directory()}}
             try:
                 run = ca.Function("run", [a2, tr2], [res[0], res[1]], opts)
             except RuntimeError as exc:
