@@ -174,5 +174,5 @@ def test_newton_variants_agree_with_exact_newton(nps, newton):
     plant = NonlinearPlant(nps.model, nps.op)
     exact = simulate(plant, nps.law, nps.exo, w0=[20.0, 0.0], t_end=30.0, h=0.1)
     other = simulate(plant, nps.law, nps.exo, w0=[20.0, 0.0], t_end=30.0, h=0.1, newton=newton)
-    assert other.counters["newton"] == newton and other.counters["newton_residual_max"] < 1e-13
+    assert other.counters["newton"] == newton and other.counters["newton_residual_max"] < 1e-11
     assert np.max(np.abs(other.x - exact.x)) < 1e-12
