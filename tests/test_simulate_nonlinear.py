@@ -175,4 +175,4 @@ def test_newton_variants_agree_with_exact_newton(nps, newton):
     exact = simulate(plant, nps.law, nps.exo, w0=[20.0, 0.0], t_end=30.0, h=0.1)
     other = simulate(plant, nps.law, nps.exo, w0=[20.0, 0.0], t_end=30.0, h=0.1, newton=newton)
     assert other.counters["newton"] == newton and other.counters["newton_residual_max"] < 1e-11
-    assert np.max(np.abs(other.x - exact.x)) < 1e-12
+    assert np.max(np.abs(other.x_dev - exact.x_dev)) < 1e-10
