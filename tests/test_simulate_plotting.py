@@ -46,3 +46,23 @@ def test_given_axes_and_errors(runs):
         plot_trajectory(runs[0], states=["x3"])
     with pytest.raises(ShapeError, match="labels"):
         plot_trajectory(runs[:2], labels=["one"])
+
+
+def test_nonlinear_run_shows_the_law_states_input_and_disturbance():
+    from types import SimpleNamespace
+
+    import casadi as ca
+    from auv_symbolic.operating_point import OperatingPoint
+    from auv_symbolic.simulate import NonlinearPlant
+
+    names = ("a", "b", "c", "d", "e")
+    x, xt, u, w = ca.SX.sym("x", 5), ca.SX.sym("xt", 5), ca.SX.sym("u", 1), ca.SX.sym("w", 1)
+    f = ca.Function("f", [x, xt, u, w], [-x + 0.1 * xt + ca.vertcat(u, w, 0, 0, 0)], ["x", "x_tau", "u", "w"], ["xdot"])
+    model = SimpleNamespace(f=f, tau=0.1, state_names=names, input_names=("u",), disturbance_names=("w",), model_id="")
+    op = OperatingPoint(x=np.zeros(5), u=[0.0], w=[0.0], xdot=np.zeros(5))
+    law = SimpleNamespace(K=np.array([[1.0, 0.0]]), K_w=np.array([[0.5]]), A=-np.eye(2), A1=0.1 * np.eye(2), tau=0.1,
+                          state_names=("a", "b"), input_names=("u",))
+    exo = auv.Exosystem(G=[[-0.1]], disturbance_names=("w",))
+    traj = simulate(NonlinearPlant(model, op), law, exo, w0=[1.0], t_end=2.0)
+    fig = plot_trajectory(traj, deviation=True)
+    assert [a.get_ylabel() for a in fig.axes] == ["a (dev.)", "b (dev.)", "u (dev.)", "d = H w"]

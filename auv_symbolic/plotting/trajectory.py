@@ -41,7 +41,8 @@ def plot_trajectory(trajectories, *, states: Sequence[str] | None = None, output
         plant has more than 4 states, else all states.
     outputs : sequence of str, optional
         Outputs to show; default: all outputs that are not also shown states
-        (``y`` for the paper example); ``[]`` for none.
+        (``y`` for the paper example; none when the outputs are the states);
+        ``[]`` for none.
     inputs : sequence of str, optional
         Inputs to show; default: those that move in any run.
     disturbance : bool, optional
@@ -83,7 +84,8 @@ def plot_trajectory(trajectories, *, states: Sequence[str] | None = None, output
             states = list(first.state_names)
     s_idx = indices_of(states, first.state_names, "state")
     if outputs is None:
-        outputs = [n for n in first.output_names if n not in states]
+        same = tuple(first.output_names) == tuple(first.state_names)  # y = x (nonlinear plants)
+        outputs = [] if same else [n for n in first.output_names if n not in states]
     o_idx = indices_of(outputs, first.output_names, "output")
     if inputs is None:
         moving = np.zeros(len(first.input_names), dtype=bool)
