@@ -432,6 +432,49 @@ def design_law(dfree: DelayFreeModel, Q, R, exosystem: Exosystem | None = None, 
         warnings.warn("the exosystem has eigenvalues with Re > 0 (the paper assumes Re eig(G) <= 0, eq. 18): "
                       f"eig G = {_fmt(np.linalg.eigvals(G))}", ExosystemWarning, stacklevel=2)
 
+    P, P1, K, K_w, cl, res_P, res_P1 = _solve_equations(A, B, Q, R, G, DH, refine)
+
+    count = int(root_count) if root_count is not None else n + 1
+    roots = characteristic_roots(dfree.model, count=count)
+    idx = _match(dfree.eigenvalues, np.asarray(roots.roots), 1e-7)
+    mask = np.ones(len(roots.roots), dtype=bool)
+    mask[idx[idx >= 0]] = False
+    unc = np.asarray(roots.roots)[mask]
+    near = unc[unc.real > -stability_margin]
+    if roots.certified_real_part > -stability_margin:
+        warnings.warn(
+            f"the characteristic roots are certified complete only right of Re s = "
+            f"{roots.certified_real_part:.4g}; an uncontrolled root near the right half-plane cannot be "
+            "excluded (raise root_count)", UncontrolledRootWarning, stacklevel=2)
+    if near.size:
+        warnings.warn(
+            f"roots the law cannot move are in or near the right half-plane: {_fmt(near)}; the closed loop "
+            "keeps them (they are open-loop characteristic roots that are not eigenvalues of A)",
+            UncontrolledRootWarning, stacklevel=2)
+    from .delay import _sort_roots
+
+    if exosystem.disturbance_names is not None:
+        dnames = tuple(exosystem.disturbance_names)
+    else:
+        dnames = tuple(dfree.disturbance_names)
+    return SuppressionLaw(
+        K=readonly(K), K_w=readonly(K_w), P=readonly(P), P1=readonly(P1), A=readonly(A),
+        A1=readonly(dfree.A1), B=readonly(B), DH=readonly(DH), tau=float(dfree.tau), Q=readonly(Q),
+        R=readonly(R), exosystem=exosystem, closed_loop_eigenvalues=readonly_c(_sort_roots(cl)),
+        uncontrolled_roots=readonly_c(unc), open_loop_roots=roots,
+        eigenvalue_root_index=readonly(idx).astype(int), care_residual=float(res_P),
+        sylvester_residual=float(res_P1), state_names=tuple(dfree.state_names),
+        input_names=tuple(dfree.input_names), disturbance_names=dnames,
+        exosystem_state_names=tuple(exosystem.state_names), delay_free_model=dfree,
+    )
+
+
+def _solve_equations(A, B, Q, R, G, DH, refine: bool = True):
+    """Checks, CARE (24) and Sylvester (25): the numerical core of :func:`design_law`.
+
+    Returns ``P, P1, K, K_w, closed-loop eigenvalues, CARE residual, Sylvester residual``.
+    """
+    n = A.shape[0]
     bad = _pbh(A, B, "columns")
     if bad:
         raise DesignError(f"(A, B) is not stabilisable: the eigenvalue(s) {_fmt(bad)} of the delay-free A are "
@@ -475,40 +518,7 @@ def design_law(dfree: DelayFreeModel, Q, R, exosystem: Exosystem | None = None, 
         P1 = np.zeros((n, 0))
         res_P1 = 0.0
     K_w = np.linalg.solve(R, B.T @ P1)
-
-    count = int(root_count) if root_count is not None else n + 1
-    roots = characteristic_roots(dfree.model, count=count)
-    idx = _match(dfree.eigenvalues, np.asarray(roots.roots), 1e-7)
-    mask = np.ones(len(roots.roots), dtype=bool)
-    mask[idx[idx >= 0]] = False
-    unc = np.asarray(roots.roots)[mask]
-    near = unc[unc.real > -stability_margin]
-    if roots.certified_real_part > -stability_margin:
-        warnings.warn(
-            f"the characteristic roots are certified complete only right of Re s = "
-            f"{roots.certified_real_part:.4g}; an uncontrolled root near the right half-plane cannot be "
-            "excluded (raise root_count)", UncontrolledRootWarning, stacklevel=2)
-    if near.size:
-        warnings.warn(
-            f"roots the law cannot move are in or near the right half-plane: {_fmt(near)}; the closed loop "
-            "keeps them (they are open-loop characteristic roots that are not eigenvalues of A)",
-            UncontrolledRootWarning, stacklevel=2)
-    from .delay import _sort_roots
-
-    if exosystem.disturbance_names is not None:
-        dnames = tuple(exosystem.disturbance_names)
-    else:
-        dnames = tuple(dfree.disturbance_names)
-    return SuppressionLaw(
-        K=readonly(K), K_w=readonly(K_w), P=readonly(P), P1=readonly(P1), A=readonly(A),
-        A1=readonly(dfree.A1), B=readonly(B), DH=readonly(DH), tau=float(dfree.tau), Q=readonly(Q),
-        R=readonly(R), exosystem=exosystem, closed_loop_eigenvalues=readonly_c(_sort_roots(cl)),
-        uncontrolled_roots=readonly_c(unc), open_loop_roots=roots,
-        eigenvalue_root_index=readonly(idx).astype(int), care_residual=float(res_P),
-        sylvester_residual=float(res_P1), state_names=tuple(dfree.state_names),
-        input_names=tuple(dfree.input_names), disturbance_names=dnames,
-        exosystem_state_names=tuple(exosystem.state_names), delay_free_model=dfree,
-    )
+    return P, P1, K, K_w, cl, res_P, res_P1
 
 
 def _psd_sqrt(Q: np.ndarray) -> np.ndarray:

@@ -12,8 +12,8 @@ inputs, a 4-state harmonic exosystem):
   ``scipy.linalg.solve_continuous_are`` + ``solve_sylvester`` and
   ``control.care`` + ``control.lyap``; target < 20 ms. The characteristic
   roots (needed for ``uncontrolled_roots``; an eigenvalue problem of size
-  n (N + 1) with N of 16-24) are timed separately, and the rest is
-  printed as the difference of the two medians.
+  n (N + 1) with N of 16-24) and the numerical core (PBH checks, CARE
+  with one Newton-Kleinman refinement, Sylvester) are timed separately.
 
 BLAS is limited to one thread for the run (threaded BLAS on 12x12
 matrices costs more in synchronisation than it gains; on a 2-core machine
@@ -85,7 +85,7 @@ def run(args) -> int:
     import scipy.linalg as sla
 
     from ..delay import characteristic_roots, delay_free, delay_free_residual
-    from ..gains import design_law
+    from ..gains import _solve_equations, design_law
 
     threads = _single_thread_blas()
     lin, exo = bench_model(args.n)
@@ -124,6 +124,7 @@ def run(args) -> int:
 
     t_ours_law = _time(lambda: design_law(dfree, Q, R, exo), rep)
     t_roots = _time(lambda: characteristic_roots(lin, count=n + 1), rep)
+    t_core = _time(lambda: _solve_equations(dfree.A, lin.B, Q, R, exo.G, DH), rep)
     t_scipy = _time(scipy_design, rep)
     t_control = _time(control_design, rep)
     P_s, P1_s = scipy_design()
@@ -141,7 +142,7 @@ def run(args) -> int:
     row(f"  peer: fixed point + scipy expm ({k_fp} it.)", t_fp)
     row("design_law (checks, CARE, Sylvester, roots)", t_ours_law, 20.0, t_scipy)
     row("  of which characteristic_roots(count = n + 1)", t_roots)
-    row("  the rest (derived: difference of the two medians)", max(t_ours_law - t_roots, 0.0), None, t_scipy)
+    row("  of which checks + CARE + refinement + Sylvester", t_core, None, t_scipy)
     row("  peer: scipy solve_continuous_are + solve_sylvester", t_scipy)
     row("  peer: control.care + control.lyap", t_control, None)
     print(f"agreement: |A_newton - A_fixed_point| = {np.abs(dfree.A - X_fp).max():.1e}, "
