@@ -264,9 +264,7 @@ class LinearDelayModel:
 # The delay-free transformation (paper eqs 19-20) and characteristic roots.
 # ===========================================================================
 
-import warnings  # noqa: E402  (kept below LinearDelayModel, which this part extends)
-
-import scipy.linalg as _sla  # noqa: E402
+import scipy.linalg as _sla  # noqa: E402  (imports of the part below LinearDelayModel)
 from scipy.special import lambertw as _lambertw  # noqa: E402
 
 from .errors import DelaySpecError, DesignError  # noqa: E402
@@ -343,8 +341,11 @@ def fixed_point_contraction(A0, A1, tau: float, ord: Any = 2) -> dict[str, float
     and ``q < 1`` exactly when ``tau a1 exp(tau a0 + 1) < 1``. Under that
     condition the equation has exactly one solution with ``||A|| <= rho*``,
     the iteration from any start in the ball converges to it linearly with
-    factor ``q``, and ``||A_k - A|| <= q^k / (1 - q) ||A_1 - A_0||``. Other
-    solutions (other choices of n characteristic roots) may lie outside it.
+    factor ``q``, and ``||A_k - A|| <= q^k / (1 - q) ||A_1 - A_0||``. The
+    start ``A0 + A1`` lies in the ball (``||A0 + A1|| <= a0 + a1 <= rho*``).
+    Other solutions (other choices of n characteristic roots) may lie
+    outside it. The condition is sufficient, not necessary: the iteration
+    often converges beyond it, and Newton's method does not need it.
 
     Parameters
     ----------
@@ -366,7 +367,7 @@ def fixed_point_contraction(A0, A1, tau: float, ord: Any = 2) -> dict[str, float
     --------
     >>> c = fixed_point_contraction([[-0.594, 1.0597], [-3.9403, -0.396]], [[0, 2], [2, 0]], 0.1)
     >>> bool(c["contracts"]), round(c["q"], 3)
-    (True, 0.511)
+    (True, 0.483)
     """
     a0 = float(np.linalg.norm(np.asarray(A0, dtype=float), ord))
     a1 = float(np.linalg.norm(np.asarray(A1, dtype=float), ord))
@@ -380,31 +381,37 @@ def fixed_point_contraction(A0, A1, tau: float, ord: Any = 2) -> dict[str, float
     return {"contracts": q < 1.0, "q": q, "rho": a0 + q / tau, "x": x}
 
 
-def _expm_frechet_kron(Y: np.ndarray) -> tuple[np.ndarray, str]:
-    """Kronecker matrix K with ``vec(L(Y, E)) = K vec(E)`` (column-major vec).
+def _newton_step(X: np.ndarray, F: np.ndarray, A1: np.ndarray, tau: float) -> tuple[np.ndarray, str]:
+    """Solve the Newton equation ``E + tau L(-tau X, E) A1 = -F`` for the step ``E``.
 
-    Uses the eigendecomposition ``Y = V diag(l) V^-1`` and the divided
-    differences ``(e^li - e^lj) / (li - lj)`` when ``V`` is well conditioned
-    (cost O(n^4) flops, a fraction of a millisecond for n = 12); otherwise
-    builds K column by column from ``scipy.linalg.expm_frechet``.
+    With ``-tau X = V diag(l) V^-1`` the Frechet derivative is
+    ``L(-tau X, E) = V ((V^-1 E V) o Phi) V^-1`` with the divided
+    differences ``Phi_ij = (e^li - e^lj) / (li - lj)`` (Daleckii-Krein).
+    In the eigenbasis (``E~ = V^-1 E V``, ``A1~ = V^-1 A1 V``) the equation
+    reads ``E~ + tau (E~ o Phi) A1~ = -F~``, and row i of ``E~`` appears
+    only in row i: n separate n x n systems
+    ``e_i (I + tau diag(Phi_i) A1~) = -f_i``, O(n^4) flops in all instead
+    of the O(n^6) of the n^2 x n^2 Kronecker system. When V is badly
+    conditioned the Kronecker matrix is built column by column from
+    ``scipy.linalg.expm_frechet`` instead (robust, slower).
     """
-    n = Y.shape[0]
+    n = X.shape[0]
+    Y = -tau * X
     lam, V = np.linalg.eig(Y)
     condV = np.linalg.cond(V)
     if np.isfinite(condV) and condV < 1e6:
         Vi = np.linalg.inv(V)
         d = lam[:, None] - lam[None, :]
-        e = np.exp(lam)
         near = np.abs(d) < 1e-8 * np.maximum(1.0, np.abs(lam)[:, None])
         safe = np.where(near, 1.0, d)
         phi = np.where(near, np.exp(0.5 * (lam[:, None] + lam[None, :])),
                        np.exp(lam[None, :]) * np.expm1(safe) / safe)
-        del e
-        # vec(V M V^-1) = (V^-T kron V) vec(M); vec(V^-1 E V) = (V^T kron V^-1) vec(E)
-        left = np.kron(Vi.T, V)
-        right = np.kron(V.T, Vi)
-        K = (left * phi.reshape(-1, order="F")[None, :]) @ right
-        return K.real, "eig"
+        A1t = Vi @ A1 @ V
+        Ft = Vi @ F @ V
+        # row systems, transposed for a batched solve: (I + tau diag(phi_i) A1~)^T e_i^T = -f_i^T
+        M = np.eye(n)[None, :, :] + tau * phi[:, :, None] * A1t[None, :, :]
+        Et = np.linalg.solve(np.transpose(M, (0, 2, 1)), -Ft[:, :, None])[:, :, 0]
+        return (V @ Et @ Vi).real, "eig-rows"
     K = np.empty((n * n, n * n))
     E = np.zeros((n, n))
     for k in range(n * n):
@@ -412,7 +419,9 @@ def _expm_frechet_kron(Y: np.ndarray) -> tuple[np.ndarray, str]:
         E[i, j] = 1.0
         K[:, k] = _sla.expm_frechet(Y, E, compute_expm=False).reshape(-1, order="F")
         E[i, j] = 0.0
-    return K, "frechet-columns"
+    J = np.eye(n * n) + tau * (np.kron(A1.T, np.eye(n)) @ K)
+    step = np.linalg.solve(J, -F.reshape(-1, order="F")).reshape(n, n, order="F")
+    return step, "frechet-kron"
 
 
 @dataclass(frozen=True, eq=False)
@@ -496,7 +505,7 @@ class DelayFreeModel:
         ----------
         roots : CharacteristicRoots, optional
             Rightmost roots of the delay system; computed with
-            ``count = 2 n + 10`` when omitted.
+            ``count = n + 4`` when omitted.
         tol : float
             Relative distance (``|l - s| <= tol max(1, |s|)``) for a match.
 
@@ -506,9 +515,15 @@ class DelayFreeModel:
             For each entry of :attr:`eigenvalues`, its index in
             ``roots.roots`` (0 = rightmost), or -1 when it is not among them
             (it is then to the left of every listed root).
+
+        Examples
+        --------
+        >>> from auv_symbolic.examples import liu2022
+        >>> delay_free(liu2022.model()).match_roots().tolist()
+        [0, 1]
         """
         if roots is None:
-            roots = characteristic_roots(self.model, count=2 * self.n_states + 10)
+            roots = characteristic_roots(self.model, count=self.n_states + 4)
         return _match(self.eigenvalues, np.asarray(roots.roots), tol)
 
     def initial_transformed_state(self, x0) -> np.ndarray:
@@ -526,6 +541,12 @@ class DelayFreeModel:
         Returns
         -------
         (n,) ndarray
+
+        Examples
+        --------
+        >>> from auv_symbolic.examples import liu2022
+        >>> delay_free(liu2022.model()).initial_transformed_state([1.0, 0.0]).round(4)
+        array([0.9662, 0.1975])
         """
         from ._arrays import as_vector
 
@@ -581,12 +602,13 @@ def delay_free(
 
     Newton's method is applied to ``F(X) = X - A0 - expm(-tau X) A1`` with
     the exact derivative ``F'(X)[E] = E + tau L(-tau X, E) A1``, where
-    ``L`` is the Frechet derivative of the matrix exponential, in Kronecker
-    form: ``vec(F'(X)[E]) = (I + tau (A1^T kron I) K(-tau X)) vec(E)``.
-    ``K`` comes from the eigendecomposition of ``-tau X`` (divided
-    differences of ``exp``) or, for a badly conditioned eigenbasis, column
-    by column from ``scipy.linalg.expm_frechet``. The residual is always
-    evaluated exactly, so an inexact ``K`` can only slow convergence.
+    ``L`` is the Frechet derivative of the matrix exponential; in Kronecker
+    form ``vec(F'(X)[E]) = (I + tau (A1^T kron I) K(-tau X)) vec(E)``.
+    The Newton equation is solved in the eigenbasis of ``-tau X``, where it
+    splits into n systems of size n (see :func:`_newton_step`), or, for a
+    badly conditioned eigenbasis, with ``K`` built column by column from
+    ``scipy.linalg.expm_frechet``. The residual is always evaluated
+    exactly, so an inexact step can only slow convergence.
 
     Starts, in order (``start="auto"``): (1) ``fixed_point_iterations``
     steps of the fixed point ``X <- A0 + expm(-tau X) A1`` from ``A0 + A1``
@@ -662,8 +684,6 @@ def delay_free(
     else:
         starts = [as_matrix(start, "start", (n, n))]
 
-    eye = np.eye(n * n)
-    A1T_kron = np.kron(A1.T, np.eye(n))
     attempts: dict[str, list[float]] = {}
     for st in starts:
         label = "given" if not isinstance(st, str) else st
@@ -686,13 +706,11 @@ def delay_free(
         if not history or history[-1] != rel:
             history.append(rel)
         while rel > 0.1 * rtol and iterations < max_iterations and np.isfinite(rel):
-            K, kind = _expm_frechet_kron(-tau * X)
-            kinds.add(kind)
-            J = eye + tau * (A1T_kron @ K)
             try:
-                step = np.linalg.solve(J, -F.reshape(-1, order="F")).reshape(n, n, order="F")
+                step, kind = _newton_step(X, F, A1, tau)
             except np.linalg.LinAlgError:
                 break
+            kinds.add(kind)
             X_new = X + step
             E_new = _sla.expm(-tau * X_new)
             F_new = X_new - A0 - E_new @ A1
@@ -709,7 +727,7 @@ def delay_free(
         if np.isfinite(rel) and rel <= rtol:
             absr, rel = delay_free_residual(X, A0, A1, tau)
             lam = _sort_roots(np.linalg.eigvals(X))
-            method = f"newton({'+'.join(sorted(kinds)) or 'none'}-kron){prefix}"
+            method = f"newton({'+'.join(sorted(kinds)) or 'no step'}){prefix}"
             return DelayFreeModel(readonly(X), lin, rel, absr, iterations, method, tuple(history), label,
                                   readonly(_eig_check(lam, A0, A1, tau)), contraction)
     summary = "; ".join(f"start {k}: " + ", ".join(f"{r:.2e}" for r in v) for k, v in attempts.items())
@@ -804,27 +822,6 @@ def generator_matrix(A0, A1, tau: float, n_nodes: int) -> np.ndarray:
     return M
 
 
-def _newton_root(s: complex, A0, A1, tau, tol=1e-14, max_iter=30) -> tuple[complex, bool]:
-    """Newton on ``det Delta(s) = 0`` with ``(det)'/det = tr(Delta^-1 Delta')``."""
-    n = A0.shape[0]
-    eye = np.eye(n)
-    for _ in range(max_iter):
-        e = np.exp(-s * tau)
-        Dl = s * eye - A0 - A1 * e
-        Dp = eye + tau * A1 * e
-        try:
-            tr = np.trace(np.linalg.solve(Dl, Dp))
-        except np.linalg.LinAlgError:
-            return s, True  # Delta(s) exactly singular: s is a root
-        if tr == 0 or not np.isfinite(tr):
-            return s, False
-        step = 1.0 / tr
-        s = s - step
-        if abs(step) <= tol * max(1.0, abs(s)):
-            return s, True
-    return s, False
-
-
 @dataclass(frozen=True, eq=False)
 class CharacteristicRoots:
     """Rightmost roots of ``det(s I - A0 - A1 e^{-s tau}) = 0``.
@@ -849,6 +846,14 @@ class CharacteristicRoots:
         Degree N of the Chebyshev discretisation (0: no delay, exact eig).
     method : str
         ``"chebyshev-generator+newton"`` or ``"eig"`` (no delay).
+    requested : int
+        The ``count`` asked for. Fewer roots are returned when the
+        discretisation resolves no more (see :attr:`complete`).
+    certified_real_part : float
+        Every characteristic root with a larger real part is in
+        :attr:`roots` (1/s); ``-inf`` without delay. When fewer roots than
+        requested are returned, it is the line given by the disk the
+        discretisation resolves (see ``_certified_line``).
 
     Examples
     --------
@@ -865,6 +870,13 @@ class CharacteristicRoots:
     tau: float
     n_nodes: int
     method: str
+    requested: int = 0
+    certified_real_part: float = float("nan")
+
+    @property
+    def complete(self) -> bool:
+        """True when as many roots as requested were found (a delay-free model has only n)."""
+        return len(self.roots) >= self.requested or self.method == "eig"
 
     @property
     def spectral_abscissa(self) -> float:
@@ -892,6 +904,8 @@ class CharacteristicRoots:
         """Plain-Python dictionary (complex roots as ``{"re", "im"}`` after ``to_jsonable``)."""
         return {"roots": self.roots, "residuals": self.residuals.tolist(), "refined": self.refined.tolist(),
                 "tau": self.tau, "n_nodes": self.n_nodes, "method": self.method,
+                "requested": self.requested, "complete": self.complete,
+                "certified_real_part": self.certified_real_part,
                 "stable": self.stable, "spectral_abscissa": self.spectral_abscissa}
 
     def __repr__(self) -> str:
@@ -913,12 +927,16 @@ def characteristic_roots(lin, count: int = 10, *, n_nodes: int | None = None,
     lin : LinearDelayModel or DelayFreeModel
         The delay model (A0, A1 in 1/s, tau in s).
     count : int
-        How many rightmost roots to return (complex pairs count twice). A
-        delay-free model (``tau = 0`` or ``A1 = 0``) has only ``n``.
+        How many rightmost roots to return (complex pairs count twice; one
+        more is returned when the cut would split a pair). A delay-free
+        model (``tau = 0`` or ``A1 = 0``) has only ``n``.
     n_nodes : int, optional
-        Chebyshev degree N. Default ``max(24, 2 * count)``, capped so that
-        the generator stays below 1200 rows; doubling it should not move
-        the rightmost roots (it does not, after Newton refinement).
+        Chebyshev degree N. Default ``max(12, 4 ceil(count / n) + 8)``,
+        capped so that the generator stays below 1200 rows; it grows by
+        half while fewer than ``count`` certified roots are found (see
+        :func:`_refined_generator_roots`: only roots right of the line
+        beyond which no root can hide from the discretisation are kept). Doubling it does not move the rightmost roots (they
+        are refined on the exact equation).
     tau : float, optional
         Override of the model's delay (s), > 0.
 
@@ -952,43 +970,115 @@ def characteristic_roots(lin, count: int = 10, *, n_nodes: int | None = None,
     if tau == 0.0 or not np.any(A1 != 0.0):
         r = _sort_roots(np.linalg.eigvals(A0 + A1))[:count]
         return CharacteristicRoots(readonly_c(r), readonly(_eig_check(r, A0, A1, tau)),
-                                   _ro(np.ones(len(r), bool)), tau, 0, "eig")
+                                   _ro(np.ones(len(r), bool)), tau, 0, "eig", count, float("-inf"))
     if n_nodes is None:
-        n_nodes = max(24, 2 * count)
+        # about n roots per "layer" of the retarded spectrum; each layer
+        # needs a few more collocation nodes (too few: the loop below doubles N)
+        n_nodes = max(12, 4 * math.ceil(count / n) + 8)
         n_nodes = min(n_nodes, max(8, 1200 // n - 1))
     N = int(n_nodes)
     if N < 2:
         raise ShapeError(f"n_nodes must be >= 2, got {N}")
+    found = -1
     while True:
-        roots = _refined_generator_roots(A0, A1, tau, N, count)
-        # too few converged roots: the rightmost part of the spectrum is not
-        # resolved yet, so refine the discretisation (up to 2000 rows)
-        if len(roots) >= count or n * (2 * N + 1) > 2000:
+        roots, line = _refined_generator_roots(A0, A1, tau, N, count)
+        # too few certified roots: refine the discretisation (the certified
+        # line moves left like -ln(N) / tau); stop when refining adds
+        # nothing (a low-rank A1 puts the deeper roots so far left,
+        # Re s ~ -(d / tau) ln|s|, that no practical N reaches them)
+        if len(roots) >= count or len(roots) <= found or n * (N + 1) > 1200:
             break
-        N *= 2
-    roots = roots[:count]
+        found = len(roots)
+        N = (3 * N) // 2
+    cut = count
+    # keep complex-conjugate pairs together
+    if cut < len(roots) and roots[cut - 1].imag != 0.0 and abs(roots[cut] - np.conj(roots[cut - 1])) <= (
+            1e-9 * max(1.0, abs(roots[cut]))):
+        cut += 1
+    roots = roots[:cut]
     ok = np.ones(len(roots), dtype=bool)
+    if len(roots) >= count:
+        line = float(roots[-1].real)  # complete up to the last root returned
     return CharacteristicRoots(readonly_c(roots), readonly(_eig_check(roots, A0, A1, tau)), _ro(ok),
-                               tau, N, "chebyshev-generator+newton")
+                               tau, N, "chebyshev-generator+newton", count, line)
 
 
-def _refined_generator_roots(A0, A1, tau, N, count) -> np.ndarray:
-    """Converged, de-duplicated Newton refinements of the generator's rightmost eigenvalues."""
+def _newton_roots(s0: np.ndarray, A0, A1, tau, tol=1e-14, max_iter=15) -> tuple[np.ndarray, np.ndarray]:
+    """Batched Newton on ``det Delta(s) = 0`` for many starting points at once."""
+    n = A0.shape[0]
+    eye = np.eye(n)
+    s = np.array(s0, dtype=complex)
+    done = np.zeros(s.size, dtype=bool)
+    for _ in range(max_iter):
+        act = ~done
+        if not act.any():
+            break
+        sa = s[act]
+        e = np.exp(-sa * tau)[:, None, None]
+        Dl = sa[:, None, None] * eye - A0 - A1 * e
+        Dp = eye + tau * A1 * e
+        with np.errstate(all="ignore"):
+            try:
+                tr = np.trace(np.linalg.solve(Dl, Dp), axis1=1, axis2=2)
+            except np.linalg.LinAlgError:  # an exactly singular Delta: fall back to one at a time
+                tr = np.array([_trace_or_inf(d, p) for d, p in zip(Dl, Dp)])
+            step = np.where(np.isfinite(tr) & (tr != 0), 1.0 / tr, 0.0)
+        sa = sa - step
+        s[act] = sa
+        idx = np.flatnonzero(act)
+        conv = np.abs(step) <= tol * np.maximum(1.0, np.abs(sa))
+        done[idx[conv]] = True
+    return s, done
+
+
+def _trace_or_inf(Dl, Dp) -> complex:
+    try:
+        return complex(np.trace(np.linalg.solve(Dl, Dp)))
+    except np.linalg.LinAlgError:
+        return complex(np.inf)  # Delta exactly singular: s is a root, step 0
+
+
+def _certified_line(A0, A1, tau, radius) -> float:
+    """Real part right of which every characteristic root lies in the disk ``|s| <= radius``.
+
+    From ``Delta(s) v = 0``: ``|s| <= ||A0|| + ||A1|| e^{-tau Re s}``, so a
+    root with ``|s| > radius`` has
+    ``Re s < -ln((radius - ||A0||) / ||A1||) / tau``.
+    """
+    a0 = float(np.linalg.norm(A0, 2))
+    a1 = float(np.linalg.norm(A1, 2))
+    if radius <= a0:
+        return float("inf")
+    return -math.log((radius - a0) / a1) / tau
+
+
+def _refined_generator_roots(A0, A1, tau, N, count) -> tuple[np.ndarray, float]:
+    """Newton-refined rightmost eigenvalues of the generator, those certified complete.
+
+    Resolution: the collocation polynomial of degree N on ``[-tau, 0]``
+    represents ``e^{s theta}`` accurately while ``|s| tau <= N / 2`` (the
+    interpolation error is about ``(|s| tau / 4)^{N+1} / (N+1)!``), and there
+    the generator's eigenvalues converge to every root (Breda, Maset and
+    Vermiglio 2005). Roots outside that disk lie left of
+    :func:`_certified_line`, so the refined roots right of that line are
+    all the roots there are right of it. Eigenvalues that Newton moves far
+    or does not converge from are spurious and dropped.
+    """
     approx = _sort_roots(np.linalg.eigvals(generator_matrix(A0, A1, tau, N)))
-    # refine more candidates than asked for: the discretisation may order near-ties differently
-    cand = approx[: min(len(approx), 2 * count + 4)]
+    radius = 0.5 * N / tau
+    line = _certified_line(A0, A1, tau, radius)
+    cand = approx[np.abs(approx) <= 2.0 * radius]
+    cand = cand[: 3 * count + 12]
+    refined, conv = _newton_roots(cand, A0, A1, tau)
+    moved = np.abs(refined - cand) / np.maximum(1.0, np.abs(cand))
+    good = conv & (moved <= 1e-3) & (refined.real >= line)
     roots: list[complex] = []
-    for s0 in cand:
-        s, conv = _newton_root(complex(s0), A0, A1, tau)
-        # a spurious eigenvalue of the discretisation does not converge, or
-        # converges far away: drop it rather than report it as a root
-        if not conv or abs(s - s0) > 0.5 * max(1.0, abs(s0)):
-            continue
+    for s in refined[good]:
         if abs(s.imag) <= 1e-12 * max(1.0, abs(s)):
             s = complex(s.real, 0.0)
         if all(abs(s - r) > 1e-9 * max(1.0, abs(s)) for r in roots):
-            roots.append(s)
-    return _sort_roots(np.array(roots, dtype=complex))
+            roots.append(complex(s))
+    return _sort_roots(np.array(roots, dtype=complex)), line
 
 
 def scalar_roots_lambertw(a: float, b: float, tau: float, branches=range(-3, 4)) -> np.ndarray:
@@ -1014,7 +1104,7 @@ def scalar_roots_lambertw(a: float, b: float, tau: float, branches=range(-3, 4))
     Examples
     --------
     >>> scalar_roots_lambertw(-1.0, 0.5, 1.0, branches=[0]).real.round(6)
-    array([-0.680917])
+    array([-0.314923])
     """
     z = b * tau * math.exp(-a * tau)
     return _sort_roots(np.array([a + complex(_lambertw(z, k)) / tau for k in branches]))
