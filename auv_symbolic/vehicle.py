@@ -448,8 +448,7 @@ class Vehicle:
     data : mapping
         The whole file as read-only nested mappings and tuples.
     path : str
-        The file it was read from ("" for a copy made by :meth:`with_parameters`
-        keeps the original path).
+        The file it was read from (a copy made by :meth:`with_parameters` keeps it).
     changes : mapping
         Parameters changed by :meth:`with_parameters` since loading.
 
@@ -471,14 +470,17 @@ class Vehicle:
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any], path: str = "<dict>",
-                  changes: Mapping[str, Any] | None = None) -> "Vehicle":
-        """Validate ``data`` (the parsed TOML) and return the vehicle."""
+                  changes: Mapping[str, Any] | None = None, where: str | None = None) -> "Vehicle":
+        """Validate ``data`` (the parsed TOML) and return the vehicle.
+
+        ``where`` names the origin in error messages (default: ``path``).
+        """
+        where = where or path
         if not isinstance(data, Mapping):
-            raise ModelFileError(f"{path}: expected a table of sections, got {type(data).__name__}")
-        _validate(data, path)
-        vehicle = cls(name=data["name"], data=data, path=path, changes=changes or {})
-        vehicle.derived  # noqa: B018 - evaluate derived quantities now, so errors surface at load
-        return vehicle
+            raise ModelFileError(f"{where}: expected a table of sections, got {type(data).__name__}")
+        _validate(data, where)
+        _derived(data, where)  # derived quantities now, so their errors surface at load
+        return cls(name=data["name"], data=data, path=path, changes=changes or {})
 
     # ----------------------------------------------------------------------------------
     @property
@@ -501,9 +503,14 @@ class Vehicle:
         return self.data[name]
 
     def fingerprint(self) -> str:
-        """Hex digest of the canonical parameter set (two equal vehicles share it)."""
-        text = json.dumps(_thaw(self.data), sort_keys=True, separators=(",", ":"), default=repr)
+        """Hex digest of the canonical parameter set (two equal vehicles share it;
+        ``rho=1025`` and ``rho=1025.0`` are the same)."""
+        text = json.dumps(_canonical(self.data), sort_keys=True, separators=(",", ":"), default=repr)
         return hashlib.sha256(text.encode()).hexdigest()
+
+    def __reduce__(self):
+        # MappingProxyType does not pickle: rebuild from plain data (process pools, caches)
+        return (_rebuild_vehicle, (self.to_dict(), self.path, dict(self.changes)))
 
     def with_parameters(self, **changes: Any) -> "Vehicle":
         """A validated copy with some parameters changed.
@@ -541,7 +548,7 @@ class Vehicle:
                 value = value.item()
             table[parts[-1]] = value
         merged = {**self.changes, **changes}
-        return Vehicle.from_dict(data, path=where if not self.path else self.path, changes=merged)
+        return Vehicle.from_dict(data, path=self.path, changes=merged, where=where)
 
     @staticmethod
     def _may_add(parts: list[str]) -> bool:
@@ -566,6 +573,20 @@ class Vehicle:
         return f"Vehicle(name={self.name!r}, path={self.path!r}{changed})"
 
 
+def _rebuild_vehicle(data: dict, path: str, changes: dict) -> Vehicle:
+    return Vehicle.from_dict(data, path=path, changes=changes)
+
+
+def _canonical(obj: Any) -> Any:
+    if isinstance(obj, Mapping):
+        return {k: _canonical(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_canonical(v) for v in obj]
+    if isinstance(obj, (int, float)) and not isinstance(obj, bool):
+        return float(obj)
+    return obj
+
+
 def _derived(data: Mapping[str, Any], where: str) -> Mapping[str, float]:
     """Mass, weight, buoyancy, semi-axes and the inertia tensor about the CO."""
     p = data["physical"]
@@ -585,7 +606,7 @@ def _derived(data: Mapping[str, Any], where: str) -> Mapping[str, float]:
     m = out["mass"]
     out["W"] = m * float(p["g"])
     out["B"] = out["W"] if p["buoyancy"] == "neutral" else float(p["buoyancy"])
-    for key, factor in (("Ix", None), ("Iy", None), ("Iz", None)):
+    for key in ("Ix", "Iy", "Iz"):
         if p[key] == "solid_spheroid":
             a, b = out["a"], out["b"]
             out[key] = 0.4 * m * b ** 2 if key == "Ix" else 0.2 * m * (a ** 2 + b ** 2)
