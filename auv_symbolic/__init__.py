@@ -45,8 +45,15 @@ _LAZY = {
     "SteadyTurn": ".trim",
     "Dive": ".trim",
     "trim": ".trim",
+    "TrimCondition": ".trim",
+    "reference_trajectory": ".trim",
     "linearise": ".linearise",
     "linearise_many": ".linearise",
+    "linearise_arrays": ".linearise",
+    "JacobianBatch": ".linearise",
+    "jacobian_sparsity": ".linearise",
+    "save_linear_model": ".linearise",
+    "load_linear_model": ".linearise",
     "LinearDelayModel": ".delay",
     "DelayFreeModel": ".delay",
     "CharacteristicRoots": ".delay",
@@ -72,6 +79,9 @@ _LAZY = {
     "compare": ".compare",
     "Comparison": ".compare",
     "plot_trajectory": ".plotting.trajectory",
+    "plot_eigenvalues": ".plotting.linear",
+    "plot_eigenvalues_vs_speed": ".plotting.linear",
+    "plot_sparsity": ".plotting.linear",
 }
 
 __all__ = sorted(

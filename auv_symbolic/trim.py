@@ -61,7 +61,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any, Mapping, Sequence
+from typing import Any, Mapping
 
 import casadi as ca
 import numpy as np
@@ -300,15 +300,26 @@ def _build_problem(model, cond: TrimCondition) -> _Problem:
             xs.append(z[free_states.index(k)])
     x = ca.vertcat(*xs)
     u = z[len(free_states):]
-    # growing-state rates on the trajectory: psi by the condition, positions by f itself
-    # (kinematics never read positions, so f(x, x, ...) gives their rate exactly)
-    xdot0 = f(x, x, u, w)
+    # x_tau = x*(-tau) on the trajectory. Growing-state rates: psi by the condition; the
+    # positions by f itself, evaluated with the lagged heading (f never reads positions, so
+    # the positions of x_tau used in that first evaluation do not matter)
+    tau = float(getattr(model, "tau", 0.0) or 0.0)
+    x_tau = x
+    if tau > 0.0:
+        lag = ca.SX.zeros(nx)
+        for k in growing:
+            if k in targets:
+                lag[k] = P[targets[k]]
+        x_tau1 = x - tau * lag
+        xdot1 = f(x, x_tau1, u, w)
+        for k in growing:
+            if k not in targets:
+                lag[k] = xdot1[k]
+        x_tau = x - tau * lag
+    xdot = f(x, x_tau, u, w)
     grow_rate = ca.SX.zeros(nx)
     for k in growing:
-        grow_rate[k] = P[targets[k]] if k in targets else xdot0[k]
-    tau = float(getattr(model, "tau", 0.0) or 0.0)
-    x_tau = x - tau * grow_rate if tau > 0.0 else x
-    xdot = f(x, x_tau, u, w)
+        grow_rate[k] = P[targets[k]] if k in targets else xdot[k]
     res, eqs = [], []
     for k in rated:
         res.append(xdot[k] - (P[targets[k]] if k in targets else 0.0))
@@ -479,6 +490,22 @@ def _polish(prob: _Problem, z, P, w, scale, iterations: int = 8) -> np.ndarray:
     return best
 
 
+def _snap_zeros(prob: _Problem, z, P, w, scale, tol: float) -> np.ndarray:
+    """Set unknowns below 1e-13 of their scale to exactly zero, if the residual allows.
+
+    A symmetric trim (straight and level, no lateral forces) then has exactly
+    zero lateral states and fins, so the lateral and longitudinal blocks of
+    its Jacobian decouple exactly instead of to 1e-28.
+    """
+    small = (np.abs(z) < 1e-13 * scale) & (z != 0.0)
+    if not small.any():
+        return z
+    snapped = np.where(small, 0.0, z)
+    r0 = float(np.max(np.abs(_residual(prob, z, P, w))))
+    r1 = float(np.max(np.abs(_residual(prob, snapped, P, w))))
+    return snapped if r1 <= min(tol, max(10.0 * r0, 1e-14)) else z
+
+
 def _fin_mask(model, prob: _Problem) -> np.ndarray:
     ip = _propeller_index(model)
     mask = np.zeros(prob.n_free, dtype=bool)
@@ -502,13 +529,24 @@ def _bound_violations(model, u) -> list[tuple[str, float, float, str]]:
     return out
 
 
-def _limit_search(model, prob: _Problem, cond: TrimCondition, P, w, z_start, scale, fin_mask):
-    """Move the condition's parameter as close to the request as the bounds allow."""
+def _limit_search(model, prob: _Problem, cond: TrimCondition, P, w, z_start, scale, fin_mask,
+                  fins_zero: bool = False):
+    """Move the condition's parameter as close to the request as the bounds allow.
+
+    ``fins_zero`` holds every fin at zero (the propeller-limited speed).
+    """
     pname = cond.limit_parameter
     pj = _P_NAMES.index(pname)
     req = float(P[pj])
     solver = _ipopt_solver(prob, fin_mask, scale, with_parameter=True)
     lo, hi = _bounds(model, prob, scale)
+    if fins_zero:
+        lo, hi = lo.copy(), hi.copy()
+        zero_ok = fin_mask & (lo <= 0.0) & (hi >= 0.0)
+        # a 1e-13 wide box, not lo == hi: CasADi would count fixed variables and warn
+        # "overconstrained" (the lateral equations are satisfied by symmetry)
+        lo[zero_ok] = -1e-13
+        hi[zero_ok] = 1e-13
     s_lo, s_hi = (0.0, req) if req > 0 else (req, 0.0)
     if pname == "speed":
         s_lo = 1e-3
@@ -545,12 +583,18 @@ def _limit_search(model, prob: _Problem, cond: TrimCondition, P, w, z_start, sca
 def _fail(model, prob, cond, P, w, z_try, scale, fin_mask, reason: str, residual: float) -> TrimError:
     limit = _limit_search(model, prob, cond, P, w, z_try, scale, fin_mask)
     msg = f"{cond!r} cannot be trimmed for {getattr(model, 'name', 'the model')}: {reason}"
-    msg += f"; residual of the best attempt {residual:.3g}"
+    msg += (f"; residual of the best attempt {residual:.3g}" if math.isfinite(residual)
+            else "; the solver diverged (residual not finite)")
     if limit is not None:
         unit = _UNITS.get(limit["parameter"], "")
         active = ", ".join(limit["active"]) or "no actuator at a limit (equations cease to have a solution)"
         msg += (f". Reachable limit within the actuator limits: {limit['parameter']} = "
                 f"{limit['value']:.6g} {unit} ({active})")
+        if limit["parameter"] == "speed" and fin_mask.any():
+            plain = _limit_search(model, prob, cond, P, w, z_try, scale, fin_mask, fins_zero=True)
+            if plain is not None and abs(plain["value"] - limit["value"]) > 1e-9:
+                active0 = ", ".join(plain["active"]) or "no actuator at a limit"
+                msg += (f"; with the fins at zero: speed = {plain['value']:.6g} {unit} ({active0})")
     else:
         msg += ". No trim within the actuator limits was found near this condition"
     msg += ". Ask for less, or change the vehicle's actuator limits."
@@ -662,6 +706,7 @@ def trim(model, condition: TrimCondition, *, w=None, tol: float = DEFAULT_TOL) -
         if viol:
             reason = "; ".join(f"{n} = {v:.6g} beyond its {side} limit {b:g}" for n, v, b, side in viol)
             raise _fail(model, prob, condition, P, w, z, scale, fin_mask, reason, ri)
+    z = _snap_zeros(prob, z, P, w, scale, tol)
     residual_vec = _residual(prob, z, P, w)
     residual = float(np.max(np.abs(residual_vec)))
     if not residual <= tol:
@@ -674,6 +719,11 @@ def trim(model, condition: TrimCondition, *, w=None, tol: float = DEFAULT_TOL) -
     if x[iu] <= 0.0:
         raise TrimError(f"{condition!r}: the solver converged to a point with u = {x[iu]:.4g} m/s <= 0 "
                         "(backwards); no forward trim found.")
+    for angle in ("phi", "theta"):
+        value = x[names.index(angle)]
+        if abs(value) >= 0.5 * math.pi:
+            raise TrimError(f"{condition!r}: the solver converged to {angle} = {value:.4g} rad, beyond "
+                            "+-90 deg (an inverted or singular attitude); no usable trim found.")
     info: dict[str, Any] = {
         "solver": solver_name, "iterations": iterations, "attempts": attempts,
         "equations": list(prob.equations), "residuals": residual_vec.tolist(),
@@ -722,3 +772,8 @@ def reference_trajectory(op: OperatingPoint, t) -> np.ndarray:
     out[ix] = op.x[ix] + (np.sin(a) * vx + (np.cos(a) - 1.0) * vy) / rate
     out[iy] = op.x[iy] + ((1.0 - np.cos(a)) * vx + np.sin(a) * vy) / rate
     return out
+
+
+from ._callable_module import make_module_callable  # noqa: E402
+
+make_module_callable(__name__, trim)
