@@ -48,20 +48,24 @@ __all__ = ["simulate", "Simulator", "LinearPlant", "NonlinearPlant", "Trajectory
 DEFAULT_MAX_STEP = 0.01
 
 
-_JIT_DIR: str | None = None
+def _jit_function(name, inputs, outputs):
+    """A CasADi Function compiled to C in a private temporary directory.
 
+    The directory is removed as soon as the shared object is loaded (a loaded
+    library needs no file; forked workers never run atexit handlers).
+    """
+    import shutil
+    import tempfile
 
-def _jit_directory() -> str:
-    """A private temporary directory for CasADi's generated C and shared objects (removed at exit)."""
-    global _JIT_DIR
-    if _JIT_DIR is None:
-        import atexit
-        import shutil
-        import tempfile
+    import casadi as ca
 
-        _JIT_DIR = tempfile.mkdtemp(prefix="auv_symbolic_jit_")
-        atexit.register(shutil.rmtree, _JIT_DIR, True)
-    return _JIT_DIR
+    tmp = tempfile.mkdtemp(prefix="auv_symbolic_jit_")
+    try:
+        return ca.Function(name, inputs, outputs,
+                           {"jit": True, "compiler": "shell", "jit_cleanup": True, "jit_name": "auv_sim_run",
+                            "jit_options": {"flags": ["-O2"], "verbose": False, "directory": tmp}})
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
 
 
 def _delay_steps(tau: float, h: float, what: str) -> int:
@@ -184,12 +188,9 @@ class Simulator:
             tr2 = ca.MX.sym("tr", 1, L * M)
             res = outer(a2, tr2)
             t1 = time.perf_counter()
-            opts = {}
-            if self.jit:
-                opts = {"jit": True, "compiler": "shell", "jit_cleanup": True, "jit_name": "auv_sim_run",
-                        "jit_options": {"flags": ["-O2"], "verbose": False, "directory": _jit_directory()}}
             try:
-                run = ca.Function("run", [a2, tr2], [res[0], res[1]], opts)
+                run = _jit_function("run", [a2, tr2], [res[0], res[1]]) if self.jit else \
+                    ca.Function("run", [a2, tr2], [res[0], res[1]])
             except RuntimeError as exc:
                 if not self.jit:
                     raise
