@@ -62,8 +62,8 @@ def _jit_function(name, inputs, outputs):
     tmp = tempfile.mkdtemp(prefix="auv_symbolic_jit_")
     try:
         return ca.Function(name, inputs, outputs,
-                           {"jit": True, "compiler": "shell", "jit_cleanup": True, "jit_name": "auv_sim_run",
-                            "jit_options": {"flags": ["-O2"], "verbose": False, "directory": tmp}})
+                           {"jit": True, "compiler": "shell", "jit_cleanup": False, "jit_name": "auv_sim_run",
+                            "jit_options": {"flags": ["-O2"], "verbose": False, "directory": tmp, "cleanup": False}})
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
 
