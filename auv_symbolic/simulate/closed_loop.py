@@ -178,7 +178,7 @@ def _mul(M, v):
 
     if M.size == 0:
         return type(v).zeros(M.shape[0], 1)
-    return ca.mtimes(ca.DM(M), v)
+    return ca.mtimes(ca.sparsify(ca.DM(M)), v)
 
 
 class NonlinearPlant(_PlantBase):
@@ -449,8 +449,8 @@ def build_step(plant, lw: LawWiring | None, ew: ExoWiring, tab: RadauTableau, h:
         win_law = ca.vec(Wmat[list(lw.state_idx), :])
         cur = ca.horzcat(z_k, Z)
         cur_law = ca.vec(cur[list(lw.state_idx), :])
-        I_st = [ca.mtimes(ca.DM(quad.window[i]), win_law) + ca.mtimes(ca.DM(quad.current[i]), cur_law)
-                for i in range(s)]
+        I_st = [ca.mtimes(ca.sparsify(ca.DM(quad.window[i])), win_law)
+                + ca.mtimes(ca.sparsify(ca.DM(quad.current[i])), cur_law) for i in range(s)]
     else:
         I_st = [X.zeros(n_l, 1)] * s
 
