@@ -172,3 +172,33 @@ def test_jit_compiled_run_agrees(paper):
                    linear_fast_path=False, newton="frozen", newton_iterations=1)
     assert jit.counters["mode"] == "jit" and jit.counters["compile_time"] > 0
     assert np.max(np.abs(fast.x - jit.x)) <= 1e-13
+
+
+# -- why the memory term is a quadrature, not an extra ODE ---------------------------------
+def test_quadrature_stays_on_the_solution_where_the_ode_form_diverges():
+    """Delay-free A > 0 (unstable), closed loop stable. The ODE form of the memory term,
+    I' = A I + expm(-A tau) A1 x - A1 x(t - tau), carries the extra mode e^(A t): its
+    round-off grows until x leaves the solution; the quadrature has no such mode."""
+    a0, a1, b, tau = np.array([[0.5]]), np.array([[0.5]]), np.array([[1.0]]), 0.1
+    law = make_law(A0=a0, A1=a1, B=b, D=np.zeros((1, 1)), tau=tau, G=np.array([[-1.0]]))
+    A, K = law.A, law.K
+    assert A[0, 0] > 0.9 and (A - b @ K)[0, 0] < -0.5
+    lin = auv.LinearDelayModel(A0=a0, A1=a1, B=b, D=np.zeros((1, 1)), tau=tau)
+    t_end = 40.0
+    traj = simulate(LinearPlant(lin), law, None, t_end=t_end, x0=[1.0], history=[0.0])
+    # x_tilde' = (A - B K) x_tilde from x_tilde(0) = x(0) + I(0) = 1: decays
+    assert np.max(np.abs(traj.x_tilde[0] - np.exp((A - b @ K)[0, 0] * traj.t))) < 1e-9
+    assert abs(traj.x[0, -1]) < 1e-9
+    # the same loop with I as an ODE state (method of steps, tight tolerance)
+    E = (sl.expm(-A * tau) @ a1)[0, 0]
+    pieces, y = [], np.array([1.0, 0.0])
+    past = lambda t: 0.0 if t <= 0 else pieces[min(int(t / tau), len(pieces) - 1)](t)[0]  # noqa: E731
+    for j in range(int(t_end / tau)):
+        def rhs(t, z):
+            xd = past(t - tau)
+            u = -K[0, 0] * (z[0] + z[1])
+            return [a0[0, 0] * z[0] + a1[0, 0] * xd + b[0, 0] * u, A[0, 0] * z[1] + E * z[0] - a1[0, 0] * xd]
+        sol = solve_ivp(rhs, (j * tau, (j + 1) * tau), y, method="DOP853", rtol=1e-12, atol=1e-14, dense_output=True)
+        pieces.append(sol.sol)
+        y = sol.y[:, -1]
+    assert abs(y[0]) > 1e3 * abs(traj.x[0, -1]) and abs(y[0]) > 1e-6

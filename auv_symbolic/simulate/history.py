@@ -35,7 +35,11 @@ part: round-off and truncation errors in ``I`` grow like
 ``exp(max Re(lambda(A)) t)``, and ``x = x_tilde - I`` is then the difference
 of two growing quantities, even when the closed loop is stable. The
 quadrature over the window never amplifies anything outside the window
-(``||expm(A s)||`` for ``s`` in ``[-tau, 0]`` only).
+(``||expm(A s)||`` for ``s`` in ``[-tau, 0]`` only). Example
+(``tests/test_simulate_accuracy.py``): ``x' = 0.5 x + 0.5 x(t - 0.1) + u`` has
+``A = 0.954``; under its LQR law ``A - B K = -1.38``. From ``x(0) = 1`` the
+quadrature gives ``|x(40)| ~ 1e-24``; the ODE form, solved by DOP853 at
+rtol 1e-12, gives ``x(40) = -1.7e4``.
 """
 
 from __future__ import annotations
