@@ -106,7 +106,7 @@ def auv_problem() -> Problem:
 
 
 def _paper_reference(prob: Problem) -> np.ndarray:
-    f = _method_of_steps_linear(prob, rtol=1e-13, atol=1e-15, method="DOP853")
+    f = _method_of_steps(prob, rtol=1e-13, atol=1e-15, method="DOP853")
     return f(prob.sample_times)
 
 
@@ -121,21 +121,36 @@ def _aug_matrices(prob: Problem):
     return A, A1, E
 
 
-def _method_of_steps_linear(prob: Problem, rtol, atol, method="DOP853"):
-    """solve_ivp on [x, I, w] interval by interval, x(t - tau) from the previous interval's dense output.
+def _method_of_steps(prob: Problem, rtol, atol, method="DOP853"):
+    """solve_ivp on [z, I, w] interval by interval (deviation coordinates), z(t - tau) from the
+    previous interval's dense output; linear or nonlinear plant (the CasADi f called numerically).
 
-    Returns a callable t -> x(t) and sets ``._nfev``."""
+    Returns a callable t -> z(t) and sets ``._nfev``."""
     from scipy.integrate import solve_ivp
+
+    from ..simulate.closed_loop import wire_exosystem, wire_law
 
     plant, law = prob.plant, prob.law
     A, A1, E = _aug_matrices(prob)
-    G = np.asarray(prob.exo.G)
-    H = np.eye(G.shape[0]) if prob.exo.H is None else np.asarray(prob.exo.H)
-    A0, A1p, B, D = plant.A0, plant.A1, plant.B, plant.D
-    K, Kw = np.asarray(law.K), np.asarray(law.K_w)
-    n, tau = prob.n, prob.tau
+    lw, ew = wire_law(plant, law), wire_exosystem(plant, law, prob.exo)
+    G, H = ew.G, ew.H
+    K, Kw = lw.K, lw.K_w
+    n, tau, nl, m = prob.n, prob.tau, A.shape[0], G.shape[0]
+    sidx, uidx, didx = lw.state_idx, lw.input_idx, ew.channel_idx
     pieces = []
     nfev = 0
+    if plant.kind == "linear":
+        A0, A1p, B, D = plant.A0, plant.A1, plant.B, plant.D
+
+        def plant_rhs(t, z, zt, u, d):
+            return A0 @ z + A1p @ zt + B @ u + D @ d
+    else:
+        f = plant.f
+        x0, xd, u_ref, w_ref = plant.x_ref0, plant.xdot_ref, plant.u_ref, plant.w_ref
+
+        def plant_rhs(t, z, zt, u, d):
+            out = f(x0 + xd * t + z, x0 + xd * (t - tau) + zt, u_ref + u, w_ref + d)
+            return np.asarray(out).reshape(-1) - xd
 
     def x_past(t):
         if t <= 0.0:
@@ -143,13 +158,16 @@ def _method_of_steps_linear(prob: Problem, rtol, atol, method="DOP853"):
         j = min(int(t / tau * (1 + 1e-14)), len(pieces) - 1)
         return pieces[j](t)[:n]
 
-    y0 = np.concatenate([np.zeros(2 * n), prob.w0])
+    y0 = np.concatenate([np.zeros(n + nl), prob.w0])
     for j in range(int(round(prob.t_end / tau))):
         def rhs(t, y):
-            x, I, w = y[:n], y[n:2 * n], y[2 * n:]
-            xd = x_past(t - tau)
-            u = -K @ (x + I) - Kw @ w
-            return np.concatenate([A0 @ x + A1p @ xd + B @ u + D @ (H @ w), A @ I + E @ x - A1 @ xd, G @ w])
+            z, I, w = y[:n], y[n:n + nl], y[n + nl:]
+            zt = x_past(t - tau)
+            u = np.zeros(plant.n_inputs)
+            u[uidx] = -K @ (z[sidx] + I) - Kw @ w
+            d = np.zeros(plant.n_disturbances)
+            np.add.at(d, didx, H @ w)
+            return np.concatenate([plant_rhs(t, z, zt, u, d), A @ I + E @ z[sidx] - A1 @ zt[sidx], G @ w])
 
         sol = solve_ivp(rhs, (j * tau, (j + 1) * tau), y0, method=method, rtol=rtol, atol=atol, dense_output=True)
         nfev += sol.nfev
@@ -334,10 +352,10 @@ def jitcdde_rows(prob: Problem, rtols, repeats: int) -> list[dict]:
 
 
 def solve_ivp_rows(prob: Problem, rtols, repeats: int, method="DOP853") -> list[dict]:
-    """Work-precision rows of scipy solve_ivp with the method of steps (linear plants)."""
+    """Work-precision rows of scipy solve_ivp with the method of steps (right-hand side in Python)."""
     rows = []
     for rtol in rtols:
-        f, best, med = _timed(lambda: _method_of_steps_linear(prob, rtol=rtol, atol=rtol * 1e-3, method=method),
+        f, best, med = _timed(lambda: _method_of_steps(prob, rtol=rtol, atol=rtol * 1e-3, method=method),
                               repeats)
         rows.append({"problem": prob.name, "method": f"solve_ivp {method} + method of steps",
                      "setting": f"rtol = {rtol:.0e}", "error": _err(f(prob.sample_times), prob.reference),
@@ -422,6 +440,7 @@ def run_benchmark(problems=("a", "b"), quick=False, with_jitcdde=True, repeats=N
             tight = min(jr, key=lambda r: r["error"])
             notes.append(f"(b) reference vs tightest jitcdde ({tight['setting']}): {tight['error']:.1e}")
             rows += jr
+        rows += solve_ivp_rows(prob, (1e-8,) if quick else (1e-8, 1e-10), 1)
         log(format_table([r for r in rows if r["problem"] == "b"]))
     for r in rows:
         r.pop("_x", None)
