@@ -197,7 +197,8 @@ def plot_sweep(result: SweepResult, fig=None):
         ax.set_ylabel("speed (m/s)")
         ax.set_title(title, fontsize=9)
         for (i, j), v in np.ndenumerate(values):
-            ax.text(j, i, "fail" if not np.isfinite(v) else f"{v:.2g}", ha="center", va="center", fontsize=7)
+            ax.text(j, i, "fail" if not np.isfinite(v) else f"{v:.2g}", ha="center", va="center", fontsize=7,
+                    bbox=dict(facecolor="white", alpha=0.7, linewidth=0, pad=1.5))  # readable on any colour
         fig.colorbar(im, ax=ax, shrink=0.85)
 
     heat(axes[0], result.margin, "rightmost closed-loop root (1/s)", "viridis_r")
