@@ -109,7 +109,9 @@ def test_paper_closed_loop_compiled_path_agrees_with_linear_path(paper):
 def test_measured_order_paper_closed_loop(paper, s):
     law, ref = paper
     sim_errs = []
-    for h in (0.1, 0.05, 0.025, 0.0125):
+    # s = 3 stays above the reference's ~1e-12 floor; s = 1, 2 start one halving later (asymptotic regime)
+    hs = (0.1, 0.05, 0.025, 0.0125) if s == 3 else (0.05, 0.025, 0.0125, 0.00625)
+    for h in hs:
         traj = simulate(LinearPlant(liu2022.model()), law, liu2022.exosystem(), w0=W0, t_end=10.0, h=h, stages=s)
         k = int(round(0.1 / h))
         sim_errs.append(np.max(np.abs(traj.x[:, ::k] - ref(traj.t[::k]))))
