@@ -176,3 +176,15 @@ def test_newton_variants_agree_with_exact_newton(nps, newton):
     other = simulate(plant, nps.law, nps.exo, w0=[20.0, 0.0], t_end=30.0, h=0.1, newton=newton)
     assert other.counters["newton"] == newton and other.counters["newton_residual_max"] < 1e-11
     assert np.max(np.abs(other.x_dev - exact.x_dev)) < 1e-10
+
+
+def test_steady_turn_stays_on_the_circle(nps):
+    from auv_symbolic.trim import reference_trajectory
+
+    op = auv.trim(nps.model, auv.SteadyTurn(speed=1.5, yaw_rate=0.05))
+    plant = NonlinearPlant(nps.model, op)
+    t = np.linspace(0.0, 60.0, 13)
+    assert np.allclose(plant.reference(t), reference_trajectory(op, t), atol=1e-12, rtol=0)
+    traj = simulate(plant, None, t_end=60.0, h=0.1)
+    assert np.max(np.abs(traj.x_dev)) < 1e-12  # positions included: the reference is the circle
+    assert traj.state("psi")[-1] == pytest.approx(op.x[5] + 0.05 * 60.0, abs=1e-12)

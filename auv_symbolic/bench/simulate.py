@@ -145,6 +145,8 @@ def _method_of_steps(prob: Problem, rtol, atol, method="DOP853"):
         def plant_rhs(t, z, zt, u, d):
             return A0 @ z + A1p @ zt + B @ u + D @ d
     else:
+        if plant.turn is not None:
+            raise NotImplementedError("the benchmark peers use a straight reference trajectory (no turn)")
         f = plant.f
         x0, xd, u_ref, w_ref = plant.x_ref0, plant.xdot_ref, plant.u_ref, plant.w_ref
 
@@ -255,6 +257,8 @@ def _jitcdde_system(prob: Problem):
                 + sum(plant.B[i, j] * u_dev[j] for j in range(plant.n_inputs))
                 + sum(plant.D[i, j] * d_dev[j] for j in range(plant.n_disturbances)) for i in range(n)]
     else:
+        if plant.turn is not None:
+            raise NotImplementedError("the benchmark peers use a straight reference trajectory (no turn)")
         x0, xd = plant.x_ref0, plant.xdot_ref
         x_abs = [x0[i] + xd[i] * t_sym + z[i] for i in range(n)]
         xt_abs = [x0[i] + xd[i] * (t_sym - tau) + zt[i] for i in range(n)]

@@ -184,9 +184,11 @@ def _mul(M, v):
 class NonlinearPlant(_PlantBase):
     """The nonlinear delayed model ``x' = f(x, x(t - tau), u, w)`` about an operating point.
 
-    The law acts on the deviation of its states from ``op.reference_state(t)``
-    (by name); inputs outside the law stay at ``op.u``; the disturbance ``H w``
-    is added, by name, to ``op.w``; all states evolve by ``model.f``.
+    The law acts on the deviation of its states from the trim trajectory
+    ``op.reference_state(t)`` (by name; in a steady turn x_n, y_e follow the
+    circle, as ``trim.reference_trajectory``); inputs outside the law stay at
+    ``op.u``; the disturbance ``H w`` is added, by name, to ``op.w``; all
+    states evolve by ``model.f``.
 
     Parameters
     ----------
@@ -237,22 +239,61 @@ class NonlinearPlant(_PlantBase):
         self.x_ref0 = np.asarray(op.x, dtype=float)
         self.xdot_ref = np.asarray(op.xdot, dtype=float)
 
+        # a steady turn: x_n, y_e follow the circle of the trim trajectory (trim.reference_trajectory),
+        # not the tangent line op.reference_state gives
+        self.turn = None
+        names = self.state_names
+        if "psi" in tuple(getattr(op, "growing_states", ()) or ()) and {"x_n", "y_e", "psi"} <= set(names):
+            ix, iy, ipsi = names.index("x_n"), names.index("y_e"), names.index("psi")
+            rate = float(self.xdot_ref[ipsi])
+            if rate != 0.0:
+                self.turn = (ix, iy, rate, float(self.xdot_ref[ix]), float(self.xdot_ref[iy]))
+
     is_linear = False
 
-    def reference(self, t) -> np.ndarray:
-        """``op.reference_state(t)``: (n,) or (n, M)."""
-        return self.op.reference_state(t)
-
-    def rhs(self, z, z_tau, u, d, t):
-        """CasADi right-hand side in deviation coordinates."""
+    def _reference(self, t, lib):
+        """x*(t) and x*'(t) with ``lib`` = numpy (t an array) or casadi (t symbolic)."""
+        if lib is np:
+            t = np.asarray(t, dtype=float)
+            x = self.x_ref0.reshape((-1,) + (1,) * t.ndim) + self.xdot_ref.reshape((-1,) + (1,) * t.ndim) * t
+            xd = np.broadcast_to(self.xdot_ref.reshape((-1,) + (1,) * t.ndim), x.shape).copy()
+            if self.turn is not None:
+                ix, iy, rate, vx, vy = self.turn
+                a = rate * t
+                x[ix] = self.x_ref0[ix] + (np.sin(a) * vx + (np.cos(a) - 1.0) * vy) / rate
+                x[iy] = self.x_ref0[iy] + ((1.0 - np.cos(a)) * vx + np.sin(a) * vy) / rate
+                xd[ix] = np.cos(a) * vx - np.sin(a) * vy
+                xd[iy] = np.sin(a) * vx + np.cos(a) * vy
+            return x, xd
         import casadi as ca
 
-        x0 = ca.DM(self.x_ref0)
-        xd = ca.DM(self.xdot_ref)
-        x = x0 + xd * t + z
-        x_tau = x0 + xd * (t - self.tau) + z_tau
-        xdot = self.f(x, x_tau, ca.DM(self.u_ref) + u, ca.DM(self.w_ref) + d)
-        return xdot - xd
+        x = [float(self.x_ref0[i]) + float(self.xdot_ref[i]) * t for i in range(self.n_states)]
+        xd = [float(v) + 0 * t for v in self.xdot_ref]
+        if self.turn is not None:
+            ix, iy, rate, vx, vy = self.turn
+            a = rate * t
+            x[ix] = float(self.x_ref0[ix]) + (ca.sin(a) * vx + (ca.cos(a) - 1.0) * vy) / rate
+            x[iy] = float(self.x_ref0[iy]) + ((1.0 - ca.cos(a)) * vx + ca.sin(a) * vy) / rate
+            xd[ix] = ca.cos(a) * vx - ca.sin(a) * vy
+            xd[iy] = ca.sin(a) * vx + ca.cos(a) * vy
+        return ca.vertcat(*x), ca.vertcat(*xd)
+
+    def reference(self, t) -> np.ndarray:
+        """The trim trajectory x*(t): (n,) or (n, M).
+
+        ``op.reference_state(t) = x + xdot t``, except x_n, y_e in a steady
+        turn, which follow the circle (as :func:`auv_symbolic.trim.reference_trajectory`).
+        """
+        return self._reference(t, np)[0]
+
+    def rhs(self, z, z_tau, u, d, t):
+        """CasADi right-hand side in deviation coordinates, ``z' = f(x* + z, ...) - x*'``."""
+        import casadi as ca
+
+        x_ref, xd_ref = self._reference(t, ca)
+        x_ref_tau, _ = self._reference(t - self.tau, ca)
+        xdot = self.f(x_ref + z, x_ref_tau + z_tau, ca.DM(self.u_ref) + u, ca.DM(self.w_ref) + d)
+        return xdot - xd_ref
 
     def outputs(self, x_dev, u_dev) -> np.ndarray:
         """All states are outputs: ``y = x`` (absolute)."""
