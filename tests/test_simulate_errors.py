@@ -121,3 +121,19 @@ def test_newton_failure_after_step_reductions_raises():
     err = info.value
     assert err.t <= 1.0 and err.trajectory is not None
     assert err.trajectory.counters["h"] == pytest.approx(0.01 / 4)  # two step reductions
+
+
+def test_scalar_only_history_function_is_called_point_by_point(plant, law):
+    import math
+
+    vec = simulate(plant, law, t_end=0.5, history=lambda t: np.vstack([np.sin(t), np.cos(t)]))
+    pointwise = simulate(plant, law, t_end=0.5, history=lambda t: [math.sin(t), math.cos(t)])
+    assert np.array_equal(vec.x, pointwise.x)
+
+
+def test_history_function_that_raises(plant, law):
+    def bad(t):
+        raise ValueError("no data before the run")
+
+    with pytest.raises(ShapeError, match="history function failed at t = -0.1 s"):
+        simulate(plant, law, t_end=0.5, history=bad)

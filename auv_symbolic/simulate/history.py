@@ -115,6 +115,28 @@ class History:
         if self._const is not None and not np.all(np.isfinite(self._const)):
             raise ShapeError(f"history holds a non-finite value: {self._const}")
 
+    def _evaluate(self, t: np.ndarray) -> np.ndarray:
+        """Call the user function on the array of times; fall back to one call per time."""
+        vectorised = None
+        try:
+            vectorised = _as_values(self._fun(t), self.n, t.size)
+        except Exception:  # noqa: BLE001 - a scalar-only function; try point by point below
+            vectorised = None
+        if vectorised is not None:
+            return vectorised
+        cols = []
+        for ti in t:
+            try:
+                col = _as_values(self._fun(float(ti)), self.n, 1)
+            except Exception as exc:  # noqa: BLE001 - a user function; say which
+                raise ShapeError(f"history function failed at t = {ti:g} s: {exc!r}") from None
+            if col is None:
+                got = np.shape(self._fun(float(ti)))
+                raise ShapeError(f"history function returned shape {got} at t = {ti:g} s; expected ({self.n},) "
+                                 f"for a scalar t or ({self.n}, M) for M times (one row per state)")
+            cols.append(col[:, 0])
+        return np.column_stack(cols)
+
     def __call__(self, t) -> np.ndarray:
         """History values at times ``t`` (M,) -> (n, M), validated."""
         t = np.atleast_1d(np.asarray(t, dtype=float))
@@ -123,25 +145,27 @@ class History:
         if self.kind == "trajectory" and t.size and t.min() < self._t_min - 1e-12:
             raise ShapeError(f"the history trajectory covers t >= {self._t_min:g} s only (relative to the "
                              f"new start), the run needs t = {t.min():g} s")
-        try:
-            vals = np.asarray(self._fun(t), dtype=float)
-        except ShapeError:
-            raise
-        except Exception as exc:  # noqa: BLE001 - a user function; say which
-            raise ShapeError(f"history function failed on an array of {t.size} times: {exc!r}") from None
-        if vals.shape == (self.n,) and t.size == 1:
-            vals = vals.reshape(self.n, 1)
-        elif vals.shape != (self.n, t.size):
-            if vals.shape == (self.n,) or vals.ndim == 1 and self.n == 1 and vals.size == t.size:
-                vals = vals.reshape(self.n, t.size) if vals.size == self.n * t.size else \
-                    np.column_stack([np.asarray(self._fun(float(ti)), dtype=float).reshape(-1) for ti in t])
-            if vals.shape != (self.n, t.size):
-                raise ShapeError(f"history function returned shape {vals.shape} for {t.size} times; "
-                                 f"expected ({self.n}, {t.size}) (one row per state)")
+        if self.kind == "trajectory":
+            vals = np.asarray(self._fun(t), dtype=float).reshape(self.n, t.size)
+        else:
+            vals = self._evaluate(t)
         if not np.all(np.isfinite(vals)):
             bad = int(np.argwhere(~np.isfinite(vals))[0][1])
             raise ShapeError(f"history holds a non-finite value at t = {t[bad]:g} s")
         return vals
+
+
+def _as_values(raw, n: int, m: int):
+    """``raw`` as an (n, m) float array, or None if it has another shape."""
+    try:
+        arr = np.asarray(raw, dtype=float)
+    except (TypeError, ValueError):
+        return None
+    if arr.shape == (n, m):
+        return arr
+    if arr.size == n * m and (arr.ndim == 1 or arr.shape == (m, n) and n != m) and (n == 1 or m == 1):
+        return arr.reshape(n, m)
+    return None
 
 
 def history_blocks(history: History, tab: RadauTableau, h: float, n_blocks: int) -> np.ndarray:
