@@ -77,3 +77,11 @@ def test_open_loop_and_exosystem_default_w0():
     traj = simulate(LinearPlant(lin), None, liu2022.exosystem(), t_end=1.0)
     assert np.allclose(traj.w[:, 0], liu2022.exosystem().w0)
     assert traj.x_tilde is None and np.all(traj.u == 0)
+
+
+def test_auv_simulate_is_the_function_in_every_import_order():
+    import auv_symbolic as auv
+    import auv_symbolic.simulate  # noqa: F401 - binds the package attribute to the subpackage
+
+    traj = auv.simulate(auv.LinearPlant(liu2022.model()), None, t_end=0.1)
+    assert isinstance(traj, auv.Trajectory)
