@@ -47,3 +47,11 @@ def test_bench_cli_problem_a_quick(tmp_path, capsys):
 def test_bench_rejects_unknown_problem(capsys):
     with pytest.raises(SystemExit):
         main(["bench", "simulate", "--problems", "c"])
+
+
+def test_missing_jitcdde_gives_a_clear_message(monkeypatch):
+    import sys
+
+    monkeypatch.setitem(sys.modules, "jitcdde", None)  # import jitcdde -> ImportError
+    with pytest.raises(bench.BenchmarkDependencyError, match=r"pip install 'auv_symbolic\[bench\]'"):
+        bench._import_jitcdde()
