@@ -59,14 +59,15 @@ def _single_thread_blas() -> str:
     return f"1 ({', '.join(done)})" if done else "unchanged (no OpenBLAS found)"
 
 
-def _time(fn, repeat: int) -> float:
-    fn()  # warm up
+def _time(fn, repeat: int) -> tuple[float, float]:
+    """Median and minimum wall time (s) of ``repeat`` calls after one warm-up call."""
+    fn()
     samples = []
     for _ in range(repeat):
         t0 = time.perf_counter()
         fn()
         samples.append(time.perf_counter() - t0)
-    return statistics.median(samples)
+    return statistics.median(samples), min(samples)
 
 
 def bench_model(n: int = 12, seed: int = 12):
@@ -131,13 +132,17 @@ def run(args) -> int:
 
     ms = 1e3
     print(f"auv-symbolic bench design: n = {n}, p = {lin.n_inputs}, exosystem k = {exo.n_states}, "
-          f"median of {rep} runs, blas threads: {threads}")
-    print(f"{'case':58s} {'time (ms)':>10s} {'target':>8s} {'ratio':>8s}")
+          f"{rep} runs each, blas threads: {threads}")
+    print("targets are judged on the median; ratios are median / median of the peer below; on a shared "
+          "machine the minimum is the better estimate of the intrinsic cost")
+    print(f"{'case':56s} {'median ms':>10s} {'min ms':>8s} {'target':>7s} {'ratio':>7s}")
+
     def row(label, t, target=None, peer=None):
+        (med, low) = t
         tgt = f"< {target:g}" if target else ""
-        ratio = f"{t / peer:.2f}x" if peer else ""
-        flag = "" if target is None else ("  ok" if t * ms < target else "  MISSED")
-        print(f"{label:58s} {t * ms:10.3f} {tgt:>8s} {ratio:>8s}{flag}")
+        ratio = f"{med / peer[0]:.2f}x" if peer else ""
+        flag = "" if target is None else ("  ok" if med * ms < target else "  MISSED")
+        print(f"{label:56s} {med * ms:10.3f} {low * ms:8.3f} {tgt:>7s} {ratio:>7s}{flag}")
     row(f"delay_free (Newton, {dfree.iterations} it., res {dfree.residual:.1e})", t_ours_A, 5.0, t_fp)
     row(f"  peer: fixed point + scipy expm ({k_fp} it.)", t_fp)
     row("design_law (checks, CARE, Sylvester, roots)", t_ours_law, 20.0, t_scipy)
