@@ -168,6 +168,10 @@ def test_x_tilde_equals_the_integral_of_the_dense_output(plant_tau):
 
 
 def test_jit_compiled_run_agrees(paper):
+    import shutil
+
+    if not (shutil.which("cc") or shutil.which("gcc")):
+        pytest.skip("CasADi JIT needs a C compiler")
     law, _ = paper
     fast = simulate(LinearPlant(liu2022.model()), law, liu2022.exosystem(), w0=W0, t_end=2.0)
     jit = simulate(LinearPlant(liu2022.model()), law, liu2022.exosystem(), w0=W0, t_end=2.0, jit=True,
