@@ -428,7 +428,10 @@ def run_benchmark(problems=("a", "b"), quick=False, with_jitcdde=True, repeats=N
         from ..simulate import Simulator
 
         t0 = time.perf_counter()
-        ref = Simulator(prob.plant, prob.law, prob.exo, t_end=prob.t_end, h=prob.tau / 32, jit=True).run(w0=prob.w0)
+        import shutil
+
+        has_cc = bool(shutil.which("cc") or shutil.which("gcc"))
+        ref = Simulator(prob.plant, prob.law, prob.exo, t_end=prob.t_end, h=prob.tau / 32, jit=has_cc).run(w0=prob.w0)
         prob.reference = ref.x_dev[:, ::int(round(prob.sample_dt / ref.h))]
         notes.append(f"(b) reference: collocation s=3, exact Newton, h = tau/32 ({time.perf_counter() - t0:.2f} s)")
         rep = repeats or (1 if quick else 3)
@@ -438,6 +441,11 @@ def run_benchmark(problems=("a", "b"), quick=False, with_jitcdde=True, repeats=N
                     ("s=3 frozen Newton x4, JIT", {"jit": True, "newton": "frozen"})]
         if quick:
             variants = [variants[0], variants[3]]
+        import shutil
+
+        if not (shutil.which("cc") or shutil.which("gcc")):
+            variants = [v for v in variants if not v[1].get("jit")]
+            notes.append("(b) no C compiler found: the JIT variants were skipped")
         rows += ours_rows(prob, (1, 2, 4) if quick else (1, 2, 4, 8), rep, variants)
         if with_jitcdde:
             jr = jitcdde_rows(prob, (1e-8, 1e-10) if quick else (1e-7, 1e-8, 1e-9, 1e-10, 1e-11, 1e-12), rep)
