@@ -428,9 +428,3 @@ def simulate(plant, law=None, exosystem=None, w0=None, t_end: float = 10.0, hist
     sim = Simulator(plant, law, exosystem, t_end=t_end, h=h, stages=stages, **options)
     return sim.run(w0=w0, history=history, x0=x0)
 
-
-# ``auv.simulate`` is both this package and the function: once the package is imported, Python
-# binds the attribute to the package, so the package is made callable as the function.
-from .._callable_module import make_module_callable  # noqa: E402
-
-make_module_callable(__name__, simulate)
