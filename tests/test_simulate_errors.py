@@ -137,3 +137,21 @@ def test_history_function_that_raises(plant, law):
 
     with pytest.raises(ShapeError, match="history function failed at t = -0.1 s"):
         simulate(plant, law, t_end=0.5, history=bad)
+
+
+def test_casadi_evaluation_failure_becomes_simulation_error_with_the_run_so_far():
+    """A nonlinear run driven far outside the envelope (NPS-sized wave forces on the
+    31 kg REMUS 100) makes CasADi's compiled run fail inside a linear solve; the
+    user gets a SimulationError with the time, the state and the trajectory so far."""
+    import auv_symbolic as auv
+    from auv_symbolic.errors import SimulationError
+
+    model = auv.build_model("remus100")
+    op = auv.trim(model, auv.StraightLevel(speed=1.5, depth=5.0))
+    waves = auv.wave_exosystem(auv.Jonswap(hs=1.0, tp=6.0), n_components=6, seed=7, depth=5.0, speed=1.5)
+    with pytest.raises(SimulationError) as info:
+        auv.simulate(auv.NonlinearPlant(model, op), None, waves, t_end=5.0, h=0.02)
+    err = info.value
+    assert err.t is not None and 0.0 < err.t < 5.0
+    assert err.trajectory is not None and err.trajectory.t[-1] <= err.t + 1e-12
+    assert np.all(np.isfinite(err.trajectory.x))

@@ -267,8 +267,13 @@ class Simulator:
         else:
             K_pad = entry["K_pad"]
             t_pad = h * np.arange(K_pad)
-            _, small = entry["run"](acc0, t_pad.reshape(1, -1))
-            small = np.array(small)[:, :K]
+            try:
+                _, small = entry["run"](acc0, t_pad.reshape(1, -1))
+                small = np.array(small)[:, :K]
+            except RuntimeError:
+                # CasADi stops the whole compiled run at the first step it cannot evaluate (a
+                # linear solve on non-finite values); replay step by step to keep the run up to there
+                small = _replay_steps(prog.step, acc0, t_row)
         run_time = time.perf_counter() - t_start
         lay = prog.small_layout
         Z = small[lay["Z"][0]:lay["Z"][1]].T.reshape(K, s, n_z)  # stage values per step
@@ -356,6 +361,21 @@ class Simulator:
             h=h, tau=plant.tau, nodes=tab.nodes, block_start=-h * prog.n_window, blocks=blocks,
             reference=reference,
         )
+
+
+def _replay_steps(step, acc0: np.ndarray, times: np.ndarray) -> np.ndarray:
+    """The per-step outputs of ``step`` from ``acc0``, NaN from the first step that fails."""
+    small = np.full((step.size1_out(1), times.size), np.nan)
+    acc = acc0
+    for k, t in enumerate(times):
+        try:
+            acc, column = step(acc, t)
+        except RuntimeError:
+            break
+        small[:, k] = np.asarray(column).reshape(-1)
+        if not np.all(np.isfinite(small[:, k])):
+            break
+    return small
 
 
 def simulate(plant, law=None, exosystem=None, w0=None, t_end: float = 10.0, history=None, x0=None,
