@@ -150,8 +150,8 @@ def test_casadi_evaluation_failure_becomes_simulation_error_with_the_run_so_far(
     op = auv.trim(model, auv.StraightLevel(speed=1.5, depth=5.0))
     waves = auv.wave_exosystem(auv.Jonswap(hs=1.0, tp=6.0), n_components=6, seed=7, depth=5.0, speed=1.5)
     with pytest.raises(SimulationError) as info:
-        auv.simulate(auv.NonlinearPlant(model, op), None, waves, t_end=5.0, h=0.02)
+        auv.simulate(auv.NonlinearPlant(model, op), None, waves, t_end=40.0, h=0.02)  # chunked run
     err = info.value
-    assert err.t is not None and 0.0 < err.t < 5.0
+    assert err.t is not None and 0.0 < err.t < 40.0
     assert err.trajectory is not None and err.trajectory.t[-1] <= err.t + 1e-12
     assert np.all(np.isfinite(err.trajectory.x))
