@@ -55,3 +55,20 @@ def test_missing_jitcdde_gives_a_clear_message(monkeypatch):
     monkeypatch.setitem(sys.modules, "jitcdde", None)  # import jitcdde -> ImportError
     with pytest.raises(bench.BenchmarkDependencyError, match=r"pip install 'auv_symbolic\[bench\]'"):
         bench._import_jitcdde()
+
+
+@pytest.mark.slow
+def test_paper_loop_agrees_with_jitcdde_peer():
+    """Our collocation run of the paper's closed loop against jitcdde (compiled, adaptive
+    Bogacki-Shampine on the augmented point-delay form): an independent integrator."""
+    pytest.importorskip("jitcdde")
+    from auv_symbolic.simulate import simulate
+
+    prob = bench.paper_problem()
+    prob.reference = bench._paper_reference(prob)  # method of steps, DOP853 at rtol 1e-13
+    peer = bench.jitcdde_rows(prob, [1e-11], repeats=1)[0]
+    assert peer["error"] < 1e-9  # the peer itself is that close to the method-of-steps reference
+    ours = simulate(prob.plant, prob.law, prob.exo, w0=prob.w0, t_end=prob.t_end)
+    x_ours = ours(prob.sample_times)
+    scale = np.max(np.abs(peer["_x"]))
+    assert np.max(np.abs(x_ours - peer["_x"])) < 1e-8 * scale
