@@ -582,11 +582,14 @@ def _delta(s: complex, A0: np.ndarray, A1: np.ndarray, tau: float) -> np.ndarray
 
 
 def _eig_check(lams: np.ndarray, A0, A1, tau) -> np.ndarray:
-    out = np.empty(len(lams))
-    for k, lam in enumerate(lams):
-        sv = np.linalg.svd(_delta(lam, A0, A1, tau), compute_uv=False)
-        out[k] = sv[-1] / max(sv[0], np.finfo(float).tiny)
-    return out
+    """``sigma_min(Delta(s)) / sigma_max(Delta(s))`` at each ``s`` (one batched SVD)."""
+    lams = np.asarray(lams, dtype=complex).reshape(-1)
+    if lams.size == 0:
+        return np.empty(0)
+    n = A0.shape[0]
+    stack = lams[:, None, None] * np.eye(n) - A0 - A1 * np.exp(-lams * tau)[:, None, None]
+    sv = np.linalg.svd(stack, compute_uv=False)
+    return sv[:, -1] / np.maximum(sv[:, 0], np.finfo(float).tiny)
 
 
 def delay_free(
@@ -914,7 +917,7 @@ class CharacteristicRoots:
 
 
 def characteristic_roots(lin, count: int = 10, *, n_nodes: int | None = None,
-                         tau: float | None = None) -> CharacteristicRoots:
+                         tau: float | None = None, right_of: float | None = None) -> CharacteristicRoots:
     """Rightmost roots of the delay system's characteristic equation.
 
     ``det(s I - A0 - A1 e^{-s tau}) = 0``: eigenvalues of the Chebyshev
@@ -939,6 +942,16 @@ def characteristic_roots(lin, count: int = 10, *, n_nodes: int | None = None,
         are refined on the exact equation).
     tau : float, optional
         Override of the model's delay (s), > 0.
+    right_of : float, optional
+        Only the roots with ``Re s > right_of`` (1/s) are needed: the
+        discretisation starts at the smallest N (at least 8) whose certified
+        line is at or left of ``right_of`` and is refined no further once it
+        is. Fewer than ``count`` roots may then be returned, but every root
+        right of :attr:`CharacteristicRoots.certified_real_part`
+        (``<= right_of``) is among them. This is what :func:`design_law`
+        needs for its warning, at a fraction of the cost of resolving
+        ``count`` roots deep in the retarded spectrum. Default ``None``:
+        refine until ``count`` roots are found or refining adds nothing.
 
     Returns
     -------
@@ -948,6 +961,14 @@ def characteristic_roots(lin, count: int = 10, *, n_nodes: int | None = None,
     ------
     DelaySpecError
         For a given ``tau`` that is not finite and > 0.
+
+    Notes
+    -----
+    When ``A1`` has rank ``r < n`` (a vehicle's delayed terms usually reach
+    a few states only), ``A1 = U W`` is factored and only ``W x`` is
+    collocated on the delay interval: an eigenproblem of size ``n + r N``
+    instead of ``n (N + 1)`` with the same characteristic eigenvalues (see
+    :func:`_reduced_generator_matrix`).
 
     Examples
     --------
@@ -971,22 +992,33 @@ def characteristic_roots(lin, count: int = 10, *, n_nodes: int | None = None,
         r = _sort_roots(np.linalg.eigvals(A0 + A1))[:count]
         return CharacteristicRoots(readonly_c(r), readonly(_eig_check(r, A0, A1, tau)),
                                    _ro(np.ones(len(r), bool)), tau, 0, "eig", count, float("-inf"))
+    if right_of is not None:
+        right_of = float(right_of)
+        if math.isnan(right_of):
+            raise ShapeError("right_of must be a real number, got nan")
+    norms = (float(np.linalg.norm(A0, 2)), float(np.linalg.norm(A1, 2)))
     if n_nodes is None:
         # about n roots per "layer" of the retarded spectrum; each layer
         # needs a few more collocation nodes (too few: the loop below doubles N)
         n_nodes = max(12, 4 * math.ceil(count / n) + 8)
         n_nodes = min(n_nodes, max(8, 1200 // n - 1))
+        if right_of is not None:
+            # the coarsest discretisation that certifies everything right of the line
+            n_nodes = min(n_nodes, max(_MIN_NODES, _nodes_for_line(norms, tau, right_of)))
     N = int(n_nodes)
     if N < 2:
         raise ShapeError(f"n_nodes must be >= 2, got {N}")
+    factors = _low_rank_factors(A1)
     found = -1
     while True:
-        roots, line = _refined_generator_roots(A0, A1, tau, N, count)
+        roots, line = _refined_generator_roots(A0, A1, tau, N, count, factors=factors, norms=norms)
         # too few certified roots: refine the discretisation (the certified
         # line moves left like -ln(N) / tau); stop when refining adds
         # nothing (a low-rank A1 puts the deeper roots so far left,
-        # Re s ~ -(d / tau) ln|s|, that no practical N reaches them)
-        if len(roots) >= count or len(roots) <= found or n * (N + 1) > 1200:
+        # Re s ~ -(d / tau) ln|s|, that no practical N reaches them), or
+        # when the caller needs nothing left of the certified line
+        if (len(roots) >= count or len(roots) <= found or n * (N + 1) > 1200
+                or (right_of is not None and line <= right_of)):
             break
         found = len(roots)
         N = (3 * N) // 2
@@ -1018,10 +1050,7 @@ def _newton_roots(s0: np.ndarray, A0, A1, tau, tol=1e-14, max_iter=15) -> tuple[
         Dl = sa[:, None, None] * eye - A0 - A1 * e
         Dp = eye + tau * A1 * e
         with np.errstate(all="ignore"):
-            try:
-                tr = np.trace(np.linalg.solve(Dl, Dp), axis1=1, axis2=2)
-            except np.linalg.LinAlgError:  # an exactly singular Delta: fall back to one at a time
-                tr = np.array([_trace_or_inf(d, p) for d, p in zip(Dl, Dp)])
+            tr = _batched_trace(Dl, Dp)
             step = np.where(np.isfinite(tr) & (tr != 0), 1.0 / tr, 0.0)
         sa = sa - step
         s[act] = sa
@@ -1029,6 +1058,23 @@ def _newton_roots(s0: np.ndarray, A0, A1, tau, tol=1e-14, max_iter=15) -> tuple[
         conv = np.abs(step) <= tol * np.maximum(1.0, np.abs(sa))
         done[idx[conv]] = True
     return s, done
+
+
+def _batched_trace(Dl: np.ndarray, Dp: np.ndarray) -> np.ndarray:
+    """``trace(Dl_k^{-1} Dp_k)`` for a stack; ``inf`` where ``Dl_k`` is exactly singular (a root)."""
+    try:
+        return np.trace(np.linalg.solve(Dl, Dp), axis1=1, axis2=2)
+    except np.linalg.LinAlgError:
+        pass
+    # one exactly singular Delta makes the whole batch fail: set those aside
+    # (an exact zero pivot, det == 0) and solve the rest at once
+    tr = np.full(Dl.shape[0], complex(np.inf))
+    ok = np.linalg.det(Dl) != 0.0
+    try:
+        tr[ok] = np.trace(np.linalg.solve(Dl[ok], Dp[ok]), axis1=1, axis2=2)
+    except np.linalg.LinAlgError:  # not isolated by the determinant: one at a time
+        tr = np.array([_trace_or_inf(d, p) for d, p in zip(Dl, Dp)])
+    return tr
 
 
 def _trace_or_inf(Dl, Dp) -> complex:
@@ -1045,14 +1091,82 @@ def _certified_line(A0, A1, tau, radius) -> float:
     root with ``|s| > radius`` has
     ``Re s < -ln((radius - ||A0||) / ||A1||) / tau``.
     """
-    a0 = float(np.linalg.norm(A0, 2))
-    a1 = float(np.linalg.norm(A1, 2))
+    return _line_from_norms((float(np.linalg.norm(A0, 2)), float(np.linalg.norm(A1, 2))), tau, radius)
+
+
+def _line_from_norms(norms: tuple[float, float], tau: float, radius: float) -> float:
+    """:func:`_certified_line` from ``(||A0||_2, ||A1||_2)``."""
+    a0, a1 = norms
     if radius <= a0:
         return float("inf")
     return -math.log((radius - a0) / a1) / tau
 
 
-def _refined_generator_roots(A0, A1, tau, N, count) -> tuple[np.ndarray, float]:
+#: Fewest Chebyshev nodes ``characteristic_roots`` starts from when given
+#: ``right_of``: at the edge of the resolved disk, ``|s| tau = N / 2``, the
+#: interpolation error of ``e^{s theta}`` is then ``(N / 8)^{N+1} / (N+1)! <= 3e-6``.
+_MIN_NODES = 8
+
+
+def _nodes_for_line(norms: tuple[float, float], tau: float, line: float) -> int:
+    """Smallest N whose disk ``|s| <= N / (2 tau)`` certifies every root with ``Re s > line``.
+
+    Such a root has ``|s| <= ||A0|| + ||A1|| e^{-tau line}``; a huge value
+    (a line far left) is capped at ``2**30``, the caller's size cap applies.
+    """
+    a0, a1 = norms
+    expo = -tau * line
+    if expo > 700.0:
+        return 2 ** 30
+    N = max(2, math.ceil(2.0 * tau * (a0 + a1 * math.exp(expo))))
+    while N < 2 ** 30 and _line_from_norms(norms, tau, 0.5 * N / tau) > line:  # rounding
+        N += 1
+    return N
+
+
+def _low_rank_factors(A1: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    """``(U, W)`` with ``A1 = U W`` (``U`` n x r, ``W`` r x n) when the numerical rank r < n, else None.
+
+    From the SVD; singular values below ``n eps sigma_max`` (the rank
+    threshold of ``numpy.linalg.matrix_rank``) are dropped. The error is at
+    rounding level and only reaches the starting points of Newton's method,
+    which works on the exact ``A1``.
+    """
+    n = A1.shape[0]
+    Us, sv, Vh = np.linalg.svd(A1)
+    r = int(np.count_nonzero(sv > n * np.finfo(float).eps * sv[0])) if sv.size and sv[0] > 0 else 0
+    if r >= n or r == 0:
+        return None
+    return Us[:, :r] * sv[:r], Vh[:r]
+
+
+def _reduced_generator_matrix(A0, U, W, tau: float, n_nodes: int) -> np.ndarray:
+    """The generator of :func:`generator_matrix` with only ``z = W u`` collocated on the delay nodes.
+
+    With ``A1 = U W`` (rank r), an eigenvector ``(u_0, ..., u_N)`` of the
+    full collocation has ``(lambda - D_11) [u_1..u_N] = d_10 u_0^T``, so
+    ``u_N = rho(lambda) u_0`` for a scalar rational ``rho`` and
+    ``(lambda I - A0 - A1 rho(lambda)) u_0 = 0``. The unknowns
+    ``(u_0, z_1 .. z_N)``, ``z_j = W u_j`` (r each), obey the same
+    collocation equations, ``lambda z_i = D_i0 W u_0 + sum_j D_ij z_j`` and
+    ``lambda u_0 = A0 u_0 + U z_N``, and give the same ``rho`` and so
+    exactly the same characteristic eigenvalues; what is lost are only the
+    ``(n - r) N`` eigenvalues of ``D_11`` (eigenvectors with ``u_0 = 0``
+    and ``A1 u_N = 0``), which are no roots. Size ``n + r N``.
+    """
+    n, r = U.shape
+    N = int(n_nodes)
+    _, Dm = _cheb(N)
+    Dm = Dm * (2.0 / tau)
+    M = np.zeros((n + r * N, n + r * N))
+    M[:n, :n] = A0
+    M[:n, n + r * (N - 1):] = U
+    M[n:, :n] = np.kron(Dm[1:, :1], W)
+    M[n:, n:] = np.kron(Dm[1:, 1:], np.eye(r))
+    return M
+
+
+def _refined_generator_roots(A0, A1, tau, N, count, *, factors=None, norms=None) -> tuple[np.ndarray, float]:
     """Newton-refined rightmost eigenvalues of the generator, those certified complete.
 
     Resolution: the collocation polynomial of degree N on ``[-tau, 0]``
@@ -1063,10 +1177,21 @@ def _refined_generator_roots(A0, A1, tau, N, count) -> tuple[np.ndarray, float]:
     :func:`_certified_line`, so the refined roots right of that line are
     all the roots there are right of it. Eigenvalues that Newton moves far
     or does not converge from are spurious and dropped.
+
+    ``factors``: ``(U, W)`` with ``A1 = U W`` of low rank (from
+    :func:`_low_rank_factors`): the smaller :func:`_reduced_generator_matrix`
+    is used. ``norms``: ``(||A0||_2, ||A1||_2)`` if already known.
     """
-    approx = _sort_roots(np.linalg.eigvals(generator_matrix(A0, A1, tau, N)))
+    if factors is None:
+        M = generator_matrix(A0, A1, tau, N)
+    else:
+        M = _reduced_generator_matrix(A0, factors[0], factors[1], tau, N)
+    approx = _sort_roots(_sla.eigvals(M, overwrite_a=True, check_finite=False))
     radius = 0.5 * N / tau
-    line = _certified_line(A0, A1, tau, radius)
+    if norms is None:
+        line = _certified_line(A0, A1, tau, radius)
+    else:
+        line = _line_from_norms(norms, tau, radius)
     cand = approx[np.abs(approx) <= 2.0 * radius]
     cand = cand[: 3 * count + 12]
     refined, conv = _newton_roots(cand, A0, A1, tau)

@@ -381,11 +381,16 @@ def design_law(dfree: DelayFreeModel, Q, R, exosystem: Exosystem | None = None, 
     exosystem : Exosystem, optional
         Disturbance model; ``None``: no disturbance (``K_w`` has no columns).
     root_count : int, optional
-        Open-loop characteristic roots to compute (default ``n + 1``: with
-        eig(A) the n rightmost roots, this is the rightmost uncontrolled
-        root or pair, the one that decides the warning). More cost time:
-        resolving deeper into the retarded spectrum needs a finer
-        discretisation.
+        Open-loop characteristic roots to compute. Default: up to ``n + 1``
+        (with eig(A) the n rightmost roots, this is the rightmost
+        uncontrolled root or pair, the one that decides the warning), from
+        the coarsest discretisation that certifies every root right of
+        ``-stability_margin`` (``characteristic_roots(..., right_of=
+        -stability_margin)``): fewer are listed when the next one lies left
+        of ``open_loop_roots.certified_real_part``, which is then
+        ``<= -stability_margin``. A given count is resolved as far as
+        :func:`characteristic_roots` can; more cost time: resolving deeper
+        into the retarded spectrum needs a finer discretisation.
     stability_margin : float
         Warn when an uncontrolled root has real part > ``-stability_margin`` (1/s).
     refine : bool
@@ -434,8 +439,11 @@ def design_law(dfree: DelayFreeModel, Q, R, exosystem: Exosystem | None = None, 
 
     P, P1, K, K_w, cl, res_P, res_P1 = _solve_equations(A, B, Q, R, G, DH, refine)
 
-    count = int(root_count) if root_count is not None else n + 1
-    roots = characteristic_roots(dfree.model, count=count)
+    if root_count is None:
+        # the n + 1 rightmost roots, resolved only as deep as the warning needs
+        roots = characteristic_roots(dfree.model, count=n + 1, right_of=-stability_margin)
+    else:
+        roots = characteristic_roots(dfree.model, count=int(root_count))
     idx = _match(dfree.eigenvalues, np.asarray(roots.roots), 1e-7)
     mask = np.ones(len(roots.roots), dtype=bool)
     mask[idx[idx >= 0]] = False

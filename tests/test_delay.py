@@ -246,3 +246,101 @@ def test_certified_line_bounds_every_root_outside_the_disk(paper):
         assert outside.size and np.all(outside.real < line)
     r = auv.characteristic_roots(paper, count=5)
     assert r.complete and r.certified_real_part == pytest.approx(r.roots[-1].real)
+
+
+def _low_rank_model(n: int, r: int, seed: int, tau: float = 0.2):
+    rng = np.random.default_rng(seed)
+    A0 = rng.normal(size=(n, n)) - 1.5 * np.eye(n)
+    A1 = 0.8 * rng.normal(size=(n, r)) @ rng.normal(size=(r, n))
+    return auv.LinearDelayModel(A0=A0, A1=A1, B=np.ones((n, 1)), tau=tau)
+
+
+@pytest.mark.parametrize("make", [lambda: liu2022.model(), lambda: _random_model(12, seed=12),
+                                  lambda: _low_rank_model(8, 2, seed=5)])
+def test_right_of_lists_every_root_right_of_its_certified_line(make):
+    lin = make()
+    n = lin.n_states
+    fast = auv.characteristic_roots(lin, count=n + 1, right_of=-1e-3)
+    assert fast.certified_real_part <= -1e-3 or fast.complete
+    assert fast.n_nodes >= 8 and np.all(fast.residuals <= 1e-12)
+    # reference: deep in the spectrum, independent discretisation size
+    deep = auv.characteristic_roots(lin, count=2 * n, n_nodes=48)
+    assert deep.certified_real_part < fast.certified_real_part
+    want = deep.roots[deep.roots.real > fast.certified_real_part + 1e-9]
+    assert len(fast) >= len(want)
+    for s in want:
+        assert np.min(np.abs(fast.roots - s)) <= 1e-9 * max(1.0, abs(s))
+    # and the same leading roots as the default call, which refines further
+    full = auv.characteristic_roots(lin, count=n + 1)
+    k = min(len(fast), len(full))
+    np.testing.assert_allclose(fast.roots[:k], full.roots[:k], atol=1e-9)
+
+
+@pytest.mark.parametrize("a,b,tau", [(-1.0, 0.5, 1.0), (0.2, -1.5, 0.7), (1.0, -3.0, 0.1)])
+def test_right_of_roots_match_lambert_w(a, b, tau):
+    lin = auv.LinearDelayModel(A0=[[a]], A1=[[b]], B=[[1.0]], tau=tau)
+    roots = auv.characteristic_roots(lin, count=3, right_of=-0.5)
+    exact = scalar_roots_lambertw(a, b, tau, branches=range(-6, 7))
+    assert roots.certified_real_part <= -0.5 or roots.complete
+    for s in roots.roots:
+        assert np.min(np.abs(exact - s)) <= 1e-10 * max(1.0, abs(s))
+    assert abs(roots.roots[0].real - exact[0].real) <= 1e-10
+    # every closed-form root right of the certified line is listed
+    for s in exact[exact.real > roots.certified_real_part + 1e-9]:
+        assert np.min(np.abs(roots.roots - s)) <= 1e-10 * max(1.0, abs(s))
+
+
+def test_right_of_far_left_refines_like_the_default(paper):
+    r = auv.characteristic_roots(paper, count=9, right_of=-1e6)
+    full = auv.characteristic_roots(paper, count=9)
+    np.testing.assert_allclose(r.roots, full.roots, atol=1e-10)
+    with pytest.raises(ShapeError):
+        auv.characteristic_roots(paper, count=3, right_of=float("nan"))
+
+
+def test_reduced_generator_has_the_same_characteristic_eigenvalues():
+    """A1 = U W of rank r: size n + r N, eigenvalues those of the full collocation minus eig(D_11)."""
+    from auv_symbolic.delay import _cheb, _low_rank_factors, _reduced_generator_matrix
+
+    lin = _low_rank_model(6, 2, seed=1, tau=0.3)
+    U, W = _low_rank_factors(lin.A1)
+    assert U.shape == (6, 2) and np.abs(U @ W - lin.A1).max() <= 1e-14
+    assert _low_rank_factors(_random_model(4, seed=1).A1) is None  # full rank: nothing to gain
+    for N in (4, 8, 16):
+        full = np.linalg.eigvals(generator_matrix(lin.A0, lin.A1, lin.tau, N))
+        red = np.linalg.eigvals(_reduced_generator_matrix(lin.A0, U, W, lin.tau, N))
+        assert len(red) == 6 + 2 * N
+        for z in red:
+            assert np.min(np.abs(full - z)) <= 1e-9 * max(1.0, abs(z))
+        _, Dm = _cheb(N)
+        d11 = np.linalg.eigvals(Dm[1:, 1:] * 2.0 / lin.tau)
+        rest = [z for z in full if np.min(np.abs(red - z)) > 1e-6 * max(1.0, abs(z))]
+        assert len(rest) == (6 - 2) * N
+        for z in rest:
+            assert np.min(np.abs(d11 - z)) <= 1e-6 * max(1.0, abs(z))
+
+
+def test_reduced_and_full_generator_give_the_same_roots():
+    from auv_symbolic.delay import _low_rank_factors, _refined_generator_roots
+
+    lin = _low_rank_model(8, 3, seed=2)
+    factors = _low_rank_factors(lin.A1)
+    for N in (8, 20):
+        a, la = _refined_generator_roots(lin.A0, lin.A1, lin.tau, N, 30)
+        b, lb = _refined_generator_roots(lin.A0, lin.A1, lin.tau, N, 30, factors=factors)
+        assert la == lb and len(a) == len(b) >= 5
+        np.testing.assert_allclose(a, b, atol=1e-10)
+
+
+def test_batched_trace_sets_exactly_singular_aside():
+    from auv_symbolic.delay import _batched_trace
+
+    rng = np.random.default_rng(0)
+    Dl = rng.normal(size=(4, 3, 3)) + 0j
+    Dl[2] = 0.0
+    Dl[2, 0, 0] = 1.0  # exactly singular
+    Dp = rng.normal(size=(4, 3, 3)) + 0j
+    tr = _batched_trace(Dl, Dp)
+    assert tr[2] == np.inf
+    for k in (0, 1, 3):
+        assert tr[k] == pytest.approx(np.trace(np.linalg.solve(Dl[k], Dp[k])), rel=1e-12)

@@ -261,3 +261,34 @@ def test_n12_design_with_4_state_exosystem():
     law = auv.design_law(auv.delay_free(lin), Q=np.eye(n), R=np.eye(3), exosystem=exo)
     assert law.care_residual <= 1e-12 and law.sylvester_residual <= 1e-12
     assert law.K.shape == (3, 12) and law.K_w.shape == (3, 4)
+
+
+@pytest.mark.parametrize("margin", [1e-3, 0.5, 20.0])
+def test_default_roots_are_certified_right_of_the_margin(dfree, margin):
+    """design_law resolves the roots only as deep as the warning needs, and lists all of them there."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        law = auv.design_law(dfree, Q=liu2022.Q, R=liu2022.R, exosystem=liu2022.exosystem(),
+                             stability_margin=margin)
+    r = law.open_loop_roots
+    assert r.certified_real_part <= -margin or r.complete
+    deep = auv.characteristic_roots(dfree.model, count=20, n_nodes=60)
+    lam = np.linalg.eigvals(law.A)
+    want = [s for s in deep.roots[: len(r)] if np.min(np.abs(lam - s)) > 1e-6]
+    np.testing.assert_allclose(law.uncontrolled_roots, want, atol=1e-9)
+    for s in deep.roots[deep.roots.real > r.certified_real_part + 1e-9]:
+        assert np.min(np.abs(r.roots - s)) <= 1e-9 * max(1.0, abs(s))
+
+
+def test_n12_default_roots_use_a_coarse_certified_discretisation():
+    from auv_symbolic.bench.design import bench_model
+
+    lin, exo = bench_model(12)
+    dfree = auv.delay_free(lin)
+    law = auv.design_law(dfree, Q=np.eye(12), R=np.eye(3), exosystem=exo)
+    r = law.open_loop_roots
+    full = auv.characteristic_roots(lin, count=13)
+    assert r.n_nodes < full.n_nodes and r.certified_real_part <= -1e-3
+    # the same roots as the refined call, all of them right of the coarse certificate
+    np.testing.assert_allclose(r.roots, full.roots[full.roots.real > r.certified_real_part], atol=1e-9)
+    assert np.all(law.eigenvalue_root_index >= 0)

@@ -11,9 +11,14 @@ inputs, a 4-state harmonic exosystem):
   refinement, Sylvester, uncontrolled roots) against the bare
   ``scipy.linalg.solve_continuous_are`` + ``solve_sylvester`` and
   ``control.care`` + ``control.lyap``; target < 20 ms. The characteristic
-  roots (needed for ``uncontrolled_roots``; an eigenvalue problem of size
-  n (N + 1) with N of 16-24) and the numerical core (PBH checks, CARE
-  with one Newton-Kleinman refinement, Sylvester) are timed separately.
+  roots design_law asks for (``uncontrolled_roots``: up to n + 1 roots,
+  certified right of ``-stability_margin``; an eigenvalue problem of size
+  n (N + 1), or n + r N for a rank-r ``A1``, with N = 8 here) and the
+  numerical core (PBH checks, CARE with one Newton-Kleinman refinement,
+  Sylvester) are timed separately. For comparison,
+  ``characteristic_roots(count = n + 1)`` without ``right_of`` (refined
+  until refining adds nothing, N = 16 then 24 here) is timed too; it is
+  not part of the design.
 
 BLAS is limited to one thread for the run (threaded BLAS on 12x12
 matrices costs more in synchronisation than it gains; on a 2-core machine
@@ -24,6 +29,7 @@ says whether that worked.
 from __future__ import annotations
 
 import ctypes
+import inspect
 import statistics
 import time
 
@@ -123,9 +129,12 @@ def run(args) -> int:
         P1 = control.lyap((dfree.A - lin.B @ K).T, exo.G, P @ DH)
         return P, P1
 
+    margin = inspect.signature(design_law).parameters["stability_margin"].default
     t_ours_law = _time(lambda: design_law(dfree, Q, R, exo), rep)
-    t_roots = _time(lambda: characteristic_roots(lin, count=n + 1), rep)
+    t_roots = _time(lambda: characteristic_roots(lin, count=n + 1, right_of=-margin), rep)
     t_core = _time(lambda: _solve_equations(dfree.A, lin.B, Q, R, exo.G, DH), rep)
+    t_roots_full = _time(lambda: characteristic_roots(lin, count=n + 1), rep)
+    r_law, r_full = law.open_loop_roots, characteristic_roots(lin, count=n + 1)
     t_scipy = _time(scipy_design, rep)
     t_control = _time(control_design, rep)
     P_s, P1_s = scipy_design()
@@ -146,11 +155,15 @@ def run(args) -> int:
     row(f"delay_free (Newton, {dfree.iterations} it., res {dfree.residual:.1e})", t_ours_A, 5.0, t_fp)
     row(f"  peer: fixed point + scipy expm ({k_fp} it.)", t_fp)
     row("design_law (checks, CARE, Sylvester, roots)", t_ours_law, 20.0, t_scipy)
-    row("  of which characteristic_roots(count = n + 1)", t_roots)
+    row(f"  of which characteristic_roots, right_of={-margin:g}, N={r_law.n_nodes}", t_roots)
     row("  of which checks + CARE + refinement + Sylvester", t_core, None, t_scipy)
+    row(f"  not used: characteristic_roots(n + 1), N={r_full.n_nodes}", t_roots_full)
     row("  peer: scipy solve_continuous_are + solve_sylvester", t_scipy)
     row("  peer: control.care + control.lyap", t_control, None)
     print(f"agreement: |A_newton - A_fixed_point| = {np.abs(dfree.A - X_fp).max():.1e}, "
           f"|P - P_scipy| = {np.abs(law.P - P_s).max():.1e}, |P1 - P1_scipy| = {np.abs(law.P1 - P1_s).max():.1e}; "
           f"residuals CARE {law.care_residual:.1e}, Sylvester {law.sylvester_residual:.1e}")
+    print(f"roots: design_law's {len(r_law)} certified right of Re s = {r_law.certified_real_part:.4g}, "
+          f"the refined call's {len(r_full)} right of {r_full.certified_real_part:.4g}; "
+          f"uncontrolled roots listed: {len(law.uncontrolled_roots)}")
     return 0
