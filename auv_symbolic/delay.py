@@ -934,12 +934,14 @@ def characteristic_roots(lin, count: int = 10, *, n_nodes: int | None = None,
         more is returned when the cut would split a pair). A delay-free
         model (``tau = 0`` or ``A1 = 0``) has only ``n``.
     n_nodes : int, optional
-        Chebyshev degree N. Default ``max(12, 4 ceil(count / n) + 8)``,
-        capped so that the generator stays below 1200 rows; it grows by
-        half while fewer than ``count`` certified roots are found (see
-        :func:`_refined_generator_roots`: only roots right of the line
-        beyond which no root can hide from the discretisation are kept). Doubling it does not move the rightmost roots (they
-        are refined on the exact equation).
+        Chebyshev degree N. Default ``max(12, 4 ceil(count / n) + 8)``
+        (with ``right_of``: the smaller of that and the N that certifies
+        ``right_of``, at least 8), capped so that ``n (N + 1)`` stays below
+        1200; it grows by half while fewer than ``count`` certified roots
+        are found (see :func:`_refined_generator_roots`: only roots right
+        of the line beyond which no root can hide from the discretisation
+        are kept). Doubling it does not move the rightmost roots (they are
+        refined on the exact equation).
     tau : float, optional
         Override of the model's delay (s), > 0.
     right_of : float, optional
@@ -961,6 +963,8 @@ def characteristic_roots(lin, count: int = 10, *, n_nodes: int | None = None,
     ------
     DelaySpecError
         For a given ``tau`` that is not finite and > 0.
+    ShapeError
+        ``count < 1``, ``n_nodes < 2`` or a ``right_of`` that is nan.
 
     Notes
     -----
