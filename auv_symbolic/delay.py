@@ -1122,7 +1122,10 @@ def _nodes_for_line(norms: tuple[float, float], tau: float, line: float) -> int:
     expo = -tau * line
     if expo > 700.0:
         return 2 ** 30
-    N = max(2, math.ceil(2.0 * tau * (a0 + a1 * math.exp(expo))))
+    need = 2.0 * tau * (a0 + a1 * math.exp(expo))
+    if not need < 2.0 ** 30:  # also inf
+        return 2 ** 30
+    N = max(2, math.ceil(need))
     while N < 2 ** 30 and _line_from_norms(norms, tau, 0.5 * N / tau) > line:  # rounding
         N += 1
     return N

@@ -344,3 +344,16 @@ def test_batched_trace_sets_exactly_singular_aside():
     assert tr[2] == np.inf
     for k in (0, 1, 3):
         assert tr[k] == pytest.approx(np.trace(np.linalg.solve(Dl[k], Dp[k])), rel=1e-12)
+
+
+def test_nodes_for_line_is_the_smallest_certifying_degree():
+    from auv_symbolic.delay import _line_from_norms, _nodes_for_line
+
+    norms, tau = (7.3, 2.2), 0.1
+    for line in (-1e-3, -5.0, -20.0, -40.0):
+        N = _nodes_for_line(norms, tau, line)
+        assert _line_from_norms(norms, tau, 0.5 * N / tau) <= line
+        assert N == 2 or _line_from_norms(norms, tau, 0.5 * (N - 1) / tau) > line
+    # far left or a huge delay: capped (the caller's size cap then applies), never an overflow
+    assert _nodes_for_line(norms, tau, -1e9) == 2 ** 30
+    assert _nodes_for_line(norms, 1e300, -1.0) == 2 ** 30
