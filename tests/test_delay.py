@@ -357,3 +357,28 @@ def test_nodes_for_line_is_the_smallest_certifying_degree():
     # far left or a huge delay: capped (the caller's size cap then applies), never an overflow
     assert _nodes_for_line(norms, tau, -1e9) == 2 ** 30
     assert _nodes_for_line(norms, 1e300, -1.0) == 2 ** 30
+
+
+def test_right_of_certificate_on_random_models():
+    """Seeded sweep over size, rank of A1, delay and scale: nothing right of the certified line is missed."""
+    from auv_symbolic.delay import _refined_generator_roots
+
+    rng = np.random.default_rng(123)
+    for _ in range(40):
+        n = int(rng.integers(1, 7))
+        r = int(rng.integers(1, n + 1))
+        tau = float(rng.choice([0.05, 0.3, 1.0]))
+        sc = float(rng.choice([0.2, 1.0, 2.0]))
+        A0 = sc * rng.normal(size=(n, n)) - rng.uniform(0, 2) * np.eye(n)
+        A1 = sc * rng.normal(size=(n, r)) @ rng.normal(size=(r, n)) / np.sqrt(r)
+        lin = auv.LinearDelayModel(A0=A0, A1=A1, B=np.ones((n, 1)), tau=tau)
+        margin = float(rng.choice([1e-3, 0.5, 2.0]))
+        fast = auv.characteristic_roots(lin, count=n + 1, right_of=-margin)
+        assert fast.certified_real_part <= -margin or fast.complete
+        # reference: one pass of the full (unreduced) generator at twice the degree, no growth
+        deep, deep_line = _refined_generator_roots(A0, A1, tau, max(48, 2 * fast.n_nodes), 6 * n + 10)
+        assert deep_line <= fast.certified_real_part
+        for s in deep[deep.real > fast.certified_real_part + 1e-7]:
+            assert np.min(np.abs(fast.roots - s)) <= 1e-8 * max(1.0, abs(s))
+        for s in fast.roots:
+            assert np.min(np.abs(deep - s)) <= 1e-8 * max(1.0, abs(s))
