@@ -936,7 +936,7 @@ def characteristic_roots(lin, count: int = 10, *, n_nodes: int | None = None,
     n_nodes : int, optional
         Chebyshev degree N. Default ``max(12, 4 ceil(count / n) + 8)``
         (with ``right_of``: the smallest N that certifies ``right_of``, at
-        least 8), capped so that ``n (N + 1)`` stays below 1200; it grows by half while fewer than ``count`` certified roots
+        least 8, if within the cap), capped so that ``n (N + 1)`` stays below 1200; it grows by half while fewer than ``count`` certified roots
         are found (see :func:`_refined_generator_roots`: only roots right
         of the line beyond which no root can hide from the discretisation
         are kept). Doubling it does not move the rightmost roots (they are
@@ -945,9 +945,10 @@ def characteristic_roots(lin, count: int = 10, *, n_nodes: int | None = None,
         Override of the model's delay (s), > 0.
     right_of : float, optional
         Only the roots with ``Re s > right_of`` (1/s) are needed: the
-        discretisation starts at the smallest N (at least 8, at most the
-        size cap) whose certified line is at or left of ``right_of`` and is
-        refined no further once it is. Fewer than ``count`` roots may then be returned, but every root
+        discretisation starts at the smallest N (at least 8) whose certified
+        line is at or left of ``right_of`` and is refined no further once it
+        is (when that N is beyond the size cap, it starts and grows as
+        without ``right_of``). Fewer than ``count`` roots may then be returned, but every root
         right of :attr:`CharacteristicRoots.certified_real_part`
         (``<= right_of``) is among them. This is what :func:`design_law`
         needs for its warning, at a fraction of the cost of resolving
@@ -1001,14 +1002,16 @@ def characteristic_roots(lin, count: int = 10, *, n_nodes: int | None = None,
             raise ShapeError("right_of must be a real number, got nan")
     norms = (float(np.linalg.norm(A0, 2)), float(np.linalg.norm(A1, 2)))
     if n_nodes is None:
-        if right_of is None:
-            # about n roots per "layer" of the retarded spectrum; each layer
-            # needs a few more collocation nodes (too few: the loop below doubles N)
-            n_nodes = max(12, 4 * math.ceil(count / n) + 8)
-        else:
-            # the coarsest discretisation that certifies everything right of the line
-            n_nodes = max(_MIN_NODES, _nodes_for_line(norms, tau, right_of))
-        n_nodes = min(n_nodes, max(8, 1200 // n - 1))
+        cap = max(8, 1200 // n - 1)
+        # about n roots per "layer" of the retarded spectrum; each layer
+        # needs a few more collocation nodes (too few: the loop below doubles N)
+        n_nodes = min(max(12, 4 * math.ceil(count / n) + 8), cap)
+        if right_of is not None:
+            # the coarsest discretisation that certifies everything right of
+            # the line; beyond the size cap no N can: start as without right_of
+            need = max(_MIN_NODES, _nodes_for_line(norms, tau, right_of))
+            if need <= cap:
+                n_nodes = need
     N = int(n_nodes)
     if N < 2:
         raise ShapeError(f"n_nodes must be >= 2, got {N}")
