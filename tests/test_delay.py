@@ -382,3 +382,11 @@ def test_right_of_certificate_on_random_models():
             assert np.min(np.abs(fast.roots - s)) <= 1e-8 * max(1.0, abs(s))
         for s in fast.roots:
             assert np.min(np.abs(deep - s)) <= 1e-8 * max(1.0, abs(s))
+
+
+def test_right_of_beyond_the_size_cap_behaves_as_without():
+    lin = auv.LinearDelayModel(A0=[[-50.0]], A1=[[10.0]], B=[[1.0]], tau=10.0)  # needs N ~ 1200 > cap
+    a = auv.characteristic_roots(lin, count=2, right_of=-1e-3)
+    b = auv.characteristic_roots(lin, count=2)
+    assert a.n_nodes == b.n_nodes
+    np.testing.assert_allclose(a.roots, b.roots, atol=1e-12)
