@@ -5,8 +5,12 @@ on the same model, with the largest error of each method against a
 complex-step reference (an independent complex replay of the model's SX
 graph, no cancellation, exact to round-off).
 
-Timings are the best of ``--repeat`` runs after a warm-up (the cold costs,
-building the Jacobian Function and compiling it, are reported separately).
+Timings are the median of ``--repeat`` runs after a warm-up (the machine may be
+shared; the best run is kept in the JSON too); the cold costs, building the
+Jacobian Function and compiling it, are reported separately. The 1000-point
+target is judged on ``linearise_many`` (the finished list of
+``LinearDelayModel``), the 10 000-point one on the batch call
+(``linearise_arrays``).
 """
 
 from __future__ import annotations
@@ -25,17 +29,20 @@ TARGETS = {
 }
 
 
-def _best(fn: Callable[[], Any], repeat: int, min_time: float = 0.0) -> float:
+def _timed(fn: Callable[[], Any], repeat: int, min_time: float = 0.0) -> tuple[float, float]:
+    """(median, best) wall time of ``fn`` over at least ``repeat`` runs and ``min_time`` seconds."""
     fn()  # warm-up
-    best = float("inf")
-    runs = 0
+    times = []
     start = time.perf_counter()
-    while runs < repeat or (time.perf_counter() - start) < min_time:
+    while len(times) < repeat or (time.perf_counter() - start) < min_time:
         t = time.perf_counter()
         fn()
-        best = min(best, time.perf_counter() - t)
-        runs += 1
-    return best
+        times.append(time.perf_counter() - t)
+    return float(np.median(times)), min(times)
+
+
+def _median(fn: Callable[[], Any], repeat: int, min_time: float = 0.0) -> float:
+    return _timed(fn, repeat, min_time)[0]
 
 
 def _random_points(model, count: int, seed: int):
@@ -128,7 +135,7 @@ def run_bench(vehicle: str = "nps_auv2", points=(1000, 10000), repeat: int = 5, 
     x_tau = op.x - model.tau * op.xdot
     ref1 = _reference(model, op.x[None], x_tau[None], op.u[None], op.w[None])
     ref1_sum = np.concatenate([ref1[:, :, :nx] + ref1[:, :, nx:2 * nx], ref1[:, :, 2 * nx:]], axis=2)
-    t_ctrl = _best(lambda: control.linearize(sys, op.x, uw), repeat, min_time=0.2)
+    t_ctrl = _median(lambda: control.linearize(sys, op.x, uw), repeat, min_time=0.2)
     err_ctrl1 = _rel_error(_control_jacobian(control.linearize(sys, op.x, uw), nx, nu)[None], ref1_sum)
     # cold: a fresh model object has no cached Jacobian Function
     fresh = build_model(vehicle, delay=delay)
@@ -136,7 +143,7 @@ def run_bench(vehicle: str = "nps_auv2", points=(1000, 10000), repeat: int = 5, 
     t = time.perf_counter()
     linearise(fresh, op_fresh)
     t_cold = time.perf_counter() - t
-    t_vm = _best(lambda: linearise(model, op), max(repeat, 50), min_time=0.2)
+    t_vm = _median(lambda: linearise(model, op), max(repeat, 50), min_time=0.2)
     lin = linearise(model, op)
     ours1 = np.concatenate([lin.A0, lin.A1, lin.B, lin.D], axis=1)[None]
     err_ours1 = _rel_error(ours1, ref1)
@@ -157,7 +164,7 @@ def run_bench(vehicle: str = "nps_auv2", points=(1000, 10000), repeat: int = 5, 
         results["jit_compile_s"] = time.perf_counter() - t
         echo(f"  JIT compile of the Jacobian Function (once per model and process): "
              f"{results['jit_compile_s']:.2f} s")
-        t_jit1 = _best(lambda: linearise(model, op), max(repeat, 50), min_time=0.2)
+        t_jit1 = _median(lambda: linearise(model, op), max(repeat, 50), min_time=0.2)
         results["one_point"]["linearise_jit_s"] = t_jit1
         results["one_point"]["ratio_jit"] = t_ctrl / t_jit1
         echo(f"  linearise (compiled)                              {t_jit1 * 1e6:9.1f} us"
@@ -185,25 +192,27 @@ def run_bench(vehicle: str = "nps_auv2", points=(1000, 10000), repeat: int = 5, 
     for n in points:
         X, U, W = xs[:n], us[:n], ws[:n]
         jit = has_cc
-        t_arr = _best(lambda: linearise_arrays(model, X, U, W, jit=jit), repeat)
+        t_arr, best_arr = _timed(lambda: linearise_arrays(model, X, U, W, jit=jit), max(repeat, 11))
         batch = linearise_arrays(model, X, U, W, jit=jit)
         ops = [OperatingPoint(x=X[k], u=U[k], w=W[k], xdot=np.zeros(nx), model_id=model.model_id,
                               state_names=model.state_names, input_names=model.input_names,
                               disturbance_names=model.disturbance_names) for k in range(n)]
-        t_many = _best(lambda: linearise_many(model, ops, jit=jit), max(1, repeat // 2))
+        t_many, best_many = _timed(lambda: linearise_many(model, ops, jit=jit), max(repeat, 11))
         sub = err_idx[err_idx < n]
         ours = np.concatenate([batch.A0[sub], batch.A1[sub], batch.B[sub], batch.D[sub]], axis=2)
         err = _rel_error(ours, ref_sub[np.isin(err_idx, sub)])
         t_ctrl_n = per_point * n
-        entry = {"points": n, "linearise_arrays_s": t_arr, "linearise_many_s": t_many, "method": batch.method,
+        entry = {"points": n, "linearise_arrays_s": t_arr, "linearise_many_s": t_many,
+                 "linearise_arrays_best_s": best_arr, "linearise_many_best_s": best_many, "method": batch.method,
                  "control_loop_s": t_ctrl_n, "control_loop_measured": n <= loop_n,
                  "ratio_arrays": t_ctrl_n / t_arr, "ratio_many": t_ctrl_n / t_many, "error": err}
         results["batches"].append(entry)
         how = "measured" if n <= loop_n else f"extrapolated from {loop_n}"
         echo(f"{n} points ({batch.method}, 'thread' map over {os.cpu_count()} cores):")
         echo(f"  linearise_arrays -> JacobianBatch       {t_arr * 1e3:9.2f} ms   {t_ctrl_n / t_arr:8.0f}x "
-             f"faster than the control.linearize loop ({t_ctrl_n:.2f} s, {how})")
-        echo(f"  linearise_many -> {n} LinearDelayModel {t_many * 1e3:9.2f} ms   {t_ctrl_n / t_many:8.0f}x")
+             f"faster than the control.linearize loop ({t_ctrl_n:.2f} s, {how}); best {best_arr * 1e3:.2f} ms")
+        echo(f"  linearise_many -> {n} LinearDelayModel {t_many * 1e3:9.2f} ms   {t_ctrl_n / t_many:8.0f}x"
+             f"{'':44}best {best_many * 1e3:.2f} ms")
         echo(f"  max rel error vs complex step over {sub.size} points: {err:.2e}")
 
     # ---- targets ----------------------------------------------------------------------------------
@@ -217,9 +226,9 @@ def run_bench(vehicle: str = "nps_auv2", points=(1000, 10000), repeat: int = 5, 
     for entry in results["batches"]:
         if entry["points"] == 1000:
             checks.append(("1000 points >= 300x faster than a control.linearize loop",
-                           entry["ratio_arrays"] >= TARGETS["thousand_ratio"],
-                           f"{entry['ratio_arrays']:.0f}x (JacobianBatch), {entry['ratio_many']:.0f}x "
-                           "(list of LinearDelayModel)"))
+                           entry["ratio_many"] >= TARGETS["thousand_ratio"],
+                           f"{entry['ratio_many']:.0f}x (list of LinearDelayModel), {entry['ratio_arrays']:.0f}x "
+                           "(JacobianBatch)"))
         if entry["points"] == 10000:
             checks.append(("10000 points < 50 ms", entry["linearise_arrays_s"] < TARGETS["ten_thousand_seconds"],
                            f"{entry['linearise_arrays_s'] * 1e3:.1f} ms (JacobianBatch), "
@@ -249,7 +258,8 @@ def register(sub) -> None:
                        description=__doc__.split("\n\n")[0])
     p.add_argument("--vehicle", default="nps_auv2", help="vehicle (default nps_auv2)")
     p.add_argument("--points", type=int, nargs="+", default=[1000, 10000], help="batch sizes (default 1000 10000)")
-    p.add_argument("--repeat", type=int, default=5, help="timed repetitions; the best is reported")
+    p.add_argument("--repeat", type=int, default=5,
+                   help="timed repetitions (at least 11 for the batches); the median is reported")
     p.add_argument("--control-loop", type=int, default=1000,
                    help="points in the control.linearize loop (larger batches are extrapolated from it)")
     p.add_argument("--error-points", type=int, default=200, help="points checked against the complex step")
