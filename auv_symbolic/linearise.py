@@ -39,6 +39,7 @@ import dataclasses
 import math
 import os
 import threading
+from operator import attrgetter
 from concurrent.futures import Executor
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -120,7 +121,7 @@ def _jit(fn: ca.Function) -> ca.Function | None:
 class _JacobianKernel:
     """``[A0 A1 B D]`` as one CasADi Function and the structure of its nonzeros."""
 
-    fn: ca.Function            # (x, x_tau, u, w) -> dense J^T (row-major J), SX virtual machine
+    fn: ca.Function            # (x, x_tau, u, w) -> A0, A1, B, D row-major, end to end; SX VM
     rows: np.ndarray           # row of each structural nonzero in [A0 A1 B D]
     cols: np.ndarray           # column of each structural nonzero
     n_x: int
@@ -133,6 +134,20 @@ class _JacobianKernel:
     def size(self) -> int:
         """Entries of the dense ``[A0 A1 B D]`` of one point."""
         return self.n_x * (2 * self.n_x + self.n_u + self.n_w)
+
+    def split(self, flat: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Views ``A0, A1, B, D`` of shapes (N, n, n), (N, n, n), (N, n, p), (N, n, m) of the
+        (N, size) kernel output; each per-point matrix ``A0[k]`` is C-contiguous."""
+        N = flat.shape[0]
+        n, p, m = self.n_x, self.n_u, self.n_w
+        edges = np.cumsum([0, n * n, n * n, n * p, n * m])
+        out = []
+        for (a, b), cols in zip(zip(edges[:-1], edges[1:]), (n, n, p, m)):
+            view = flat[:, a:b].reshape(N, n, cols)
+            if view.size and not np.shares_memory(view, flat):  # never silently a copy
+                raise LinearisationError("internal: the Jacobian blocks are not views of the kernel output")
+            out.append(view)
+        return tuple(out)
 
     def compiled(self, build: bool = True) -> ca.Function | None:
         """The JIT-compiled ``fn`` (built on first request), or None without a compiler."""
@@ -200,9 +215,11 @@ def _build_kernel(model) -> _JacobianKernel:
     J = ca.jacobian(xdot, ca.vertcat(x, xt, u, w))
     sp = J.sparsity()
     rows, cols = (np.asarray(v, dtype=np.intp) for v in sp.get_triplet())
-    # dense J^T in CasADi's column-major storage is J in numpy's row-major order: the buffer
-    # of one point is [A0 A1 B D] as a C-ordered (n, 2n + p + m) array, zeros written by CasADi
-    dense = ca.densify(J.T)
+    # a transposed block in CasADi's column-major storage is the block in numpy's row-major
+    # order: the buffer of one point is A0, A1, B, D one after the other, each a C-ordered
+    # matrix (zeros written by CasADi), so every per-point matrix is a contiguous view
+    blocks = [J[:, :nx], J[:, nx:2 * nx], J[:, 2 * nx:2 * nx + nu], J[:, 2 * nx + nu:]]
+    dense = ca.vertcat(*[ca.vec(ca.densify(b.T)) for b in blocks])
     fn = ca.Function("linearisation", [x, xt, u, w], [dense], ["x", "x_tau", "u", "w"], ["J"])
     return _JacobianKernel(fn=fn, rows=rows, cols=cols, n_x=nx, n_u=nu, n_w=nw, serialized=fn.serialize())
 
@@ -240,39 +257,47 @@ def jacobian_sparsity(model) -> dict[str, np.ndarray]:
 # batch evaluation (serial, threaded map, or across an Executor)
 # --------------------------------------------------------------------------
 def _eval_block(kernel: _JacobianKernel, X, XT, U, W, chunk: int, progress=None, jit: bool = False):
-    """``[A0 A1 B D]`` for N points, (N, n (2n + p + m)), via the mapped Function and its buffer.
+    """``[A0 A1 B D]`` for N points, (N, size), via the mapped Function and its buffer.
 
-    Returns the array and whether the compiled Function was used.
+    CasADi writes every full chunk straight into the result; only a last partial
+    chunk of a batch larger than one chunk goes through a scratch buffer (a batch
+    smaller than one chunk is evaluated into a result padded to the chunk, and a
+    view of its first N rows returned). Returns the array and whether the
+    compiled Function was used.
     """
     N = X.shape[0]
     nnz = kernel.size
-    out = np.empty((N, nnz))
     if N == 0 or nnz == 0:
-        return out, False
+        return np.empty((N, nnz)), False
     if N < chunk:  # a power of two >= N keeps the number of distinct maps small
         chunk = max(16, 1 << (N - 1).bit_length())
     fmap, buf, trigger, used_jit = kernel.mapped(chunk, jit)
     full = (N // chunk) * chunk
+    padded = N < chunk
+    out = np.empty((chunk if padded else N, nnz))
     pads = []
     if full < N:  # last partial chunk: pad by repeating the final point
         pad = chunk - (N - full)
         pads = [np.ascontiguousarray(np.vstack([A[full:], np.repeat(A[-1:], pad, axis=0)]))
                 for A in (X, XT, U, W)]
-    res = np.empty((chunk, nnz))
+    scratch = np.empty((chunk, nnz)) if (full < N and not padded) else None
     for start in range(0, N, chunk):
+        stop = min(start + chunk, N)
         if start < full:
-            blocks = [A[start:start + chunk] for A in (X, XT, U, W)]
+            blocks = [A[start:stop] for A in (X, XT, U, W)]
+            target = out[start:stop]
         else:
             blocks = pads
+            target = out[start:start + chunk] if scratch is None else scratch
         for i, B in enumerate(blocks):
             buf.set_arg(i, memoryview(B))
-        buf.set_res(0, memoryview(res))
+        buf.set_res(0, memoryview(target))
         trigger()
-        stop = min(start + chunk, N)
-        out[start:stop] = res[:stop - start]
+        if scratch is not None and target is scratch:
+            out[start:stop] = scratch[:stop - start]
         if progress is not None:
             progress.update(stop - start)
-    return out, used_jit
+    return out[:N], used_jit
 
 
 _WORKER_KERNELS: dict[int, _JacobianKernel] = {}
@@ -405,14 +430,8 @@ def linearise_arrays(model, x, u, w=None, x_tau=None, *, executor: Executor | No
     finally:
         if bar is not None:
             bar.close()
-    nx, nu, nw = kernel.n_x, kernel.n_u, kernel.n_w
-    ncol = 2 * nx + nu + nw
-    full = nzs.reshape(N, nx, ncol)
-    full.setflags(write=False)  # a result object: its arrays are read-only views
-    A0 = full[:, :, :nx]
-    A1 = full[:, :, nx:2 * nx]
-    B = full[:, :, 2 * nx:2 * nx + nu]
-    D = full[:, :, 2 * nx + nu:]
+    nzs.setflags(write=False)  # a result object: its arrays are read-only views
+    A0, A1, B, D = kernel.split(nzs)
     return JacobianBatch(A0=A0, A1=A1, B=B, D=D, state_names=tuple(model.state_names),
                          input_names=tuple(model.input_names),
                          disturbance_names=tuple(model.disturbance_names),
@@ -466,23 +485,58 @@ def _output_matrix(model, outputs) -> tuple[np.ndarray | None, list[str] | None]
     return C, [names[k] for k in idx]
 
 
+def _condition_dict(cond, getters: dict):
+    """``op.condition`` as in ``op.to_dict()``: a dataclass becomes ``{"type": ..., field: value}``."""
+    if not hasattr(cond, "__dataclass_fields__"):
+        return cond
+    if isinstance(cond, type):  # a dataclass itself, not an instance: as op.to_dict() would
+        return {"type": type(cond).__name__, **{k: getattr(cond, k) for k in cond.__dataclass_fields__}}
+    kind = type(cond)
+    entry = getters.get(kind)
+    if entry is None:
+        keys = tuple(cond.__dataclass_fields__)
+        entry = getters[kind] = (("type",) + keys, kind.__name__, attrgetter(*keys) if keys else None,
+                                 len(keys) == 1)
+    keys, name, get, single = entry
+    if get is None:
+        return {"type": name}
+    values = get(cond)
+    return dict(zip(keys, (name, values) if single else (name, *values)))
+
+
 def _op_dict(op) -> dict[str, Any]:
     """``op.to_dict()`` without ``dataclasses.asdict`` (the condition is flat)."""
     if not isinstance(op, OperatingPoint):
         return op.to_dict() if hasattr(op, "to_dict") else {}
-    cond = op.condition
-    if hasattr(cond, "__dataclass_fields__"):
-        cond = {"type": type(cond).__name__, **{k: getattr(cond, k) for k in cond.__dataclass_fields__}}
     return {
         "x": dict(zip(op.state_names, op.x.tolist())), "u": dict(zip(op.input_names, op.u.tolist())),
         "w": dict(zip(op.disturbance_names, op.w.tolist())), "xdot": dict(zip(op.state_names, op.xdot.tolist())),
-        "condition": cond, "residual": op.residual, "status": op.status, "model_id": op.model_id,
-        "growing_states": list(op.growing_states),
+        "condition": _condition_dict(op.condition, {}), "residual": op.residual, "status": op.status,
+        "model_id": op.model_id, "growing_states": list(op.growing_states),
     }
 
 
-def _model_info(model, op, position_frame: str) -> dict[str, Any]:
-    op_dict = _op_dict(op)
+_OP_INFO_FIELDS = attrgetter("condition", "residual", "status", "model_id", "state_names", "input_names",
+                             "disturbance_names", "growing_states")
+
+
+def _op_dicts(ops, arrays) -> list[dict[str, Any]]:
+    """``[_op_dict(op) for op in ops]`` for OperatingPoints whose x, u, w, xdot are the rows of
+    the validated batch ``arrays``: one ``tolist`` per array instead of four per point."""
+    getters: dict = {}
+    cond_dict = _condition_dict
+    out = []
+    append = out.append
+    for op, x, u, w, xd in zip(ops, *(a.tolist() for a in arrays)):
+        cond, residual, status, model_id, sn, un, wn, growing = _OP_INFO_FIELDS(op)
+        append({"x": dict(zip(sn, x)), "u": dict(zip(un, u)), "w": dict(zip(wn, w)), "xdot": dict(zip(sn, xd)),
+                "condition": cond_dict(cond, getters), "residual": residual, "status": status,
+                "model_id": model_id, "growing_states": list(growing)})
+    return out
+
+
+def _info_base(model, position_frame: str) -> dict[str, Any]:
+    """The part of every point's ``info`` that depends on the model only (same key order)."""
     return {
         "vehicle": str(getattr(model, "name", "")),
         "model_id": str(getattr(model, "model_id", "")),
@@ -490,19 +544,52 @@ def _model_info(model, op, position_frame: str) -> dict[str, Any]:
         "position_frame": position_frame,
         "coordinates": "deviation from the trim trajectory x*(t) at t = 0: dx = x - x*(t), "
                        "du = u - u*, dw = w - w*",
-        "operating_point": op_dict,
     }
 
 
-def _to_models(model, batch: JacobianBatch, ops, outputs, position_frame) -> list[LinearDelayModel]:
-    """One LinearDelayModel per point.
+def _model_info(model, op, position_frame: str) -> dict[str, Any]:
+    return {**_info_base(model, position_frame), "operating_point": _op_dict(op)}
 
-    The first is built (and validated) by the ``LinearDelayModel`` constructor;
-    the rest are copies of it with their own matrices and info. Their arrays
-    are read-only views of one read-only block that was checked finite as a
-    whole, and the names, C and tau are those the constructor validated, so
-    each copy equals what the constructor would build (tested) at a few
-    microseconds instead of ~40 per point.
+
+#: fields of one LinearDelayModel that come from its point; the rest are shared by a batch
+_POINT_FIELDS = ("A0", "A1", "B", "D", "info")
+
+
+def _template(model, batch: JacobianBatch, C, out_names, tau: float) -> dict[str, Any]:
+    """Every ``LinearDelayModel`` field except those of ``_POINT_FIELDS``, as the constructor
+    validated and normalised them (C read-only, name tuples, tau a float), in field order.
+
+    Built once per model, output selection and matrix shapes from a constructor-built model
+    of the batch's first point, and cached without that model's matrices (a cached
+    prototype would keep its whole batch alive).
+    """
+    shapes = (batch.A0.shape[1:], batch.B.shape[1:], batch.D.shape[1:])
+    key = ("template", None if out_names is None else tuple(out_names), shapes)
+    kernel = _kernel(model)
+    template = kernel.maps.get(key)
+    if template is None:
+        first = LinearDelayModel(
+            A0=batch.A0[0], A1=batch.A1[0], B=batch.B[0], D=batch.D[0], C=C, tau=tau,
+            state_names=batch.state_names, input_names=batch.input_names,
+            disturbance_names=batch.disturbance_names, output_names=out_names, info={})
+        template = {name: (None if name in _POINT_FIELDS else first.__dict__[name]) for name in _LDM_FIELDS}
+        template = kernel.maps.setdefault(key, template)
+    return template
+
+
+def _to_models(model, batch: JacobianBatch, ops, outputs, position_frame,
+               arrays: tuple[np.ndarray, ...] | None = None, plain: bool = False) -> list[LinearDelayModel]:
+    """One LinearDelayModel per point, equal in every field to a constructor-built one.
+
+    The batch is validated once as a whole: the Jacobian blocks are checked finite
+    here (the shapes and dtype are those of the kernel output, one 3-D float array
+    per matrix), and the fields that do not depend on the point (C, tau, the name
+    tuples) come from a constructor-built model (``_template``), shared by all. Each
+    model then only gets its read-only, C-contiguous views ``A0[k], A1[k], B[k],
+    D[k]`` and its own ``info``: a fraction of a microsecond instead of the
+    constructor's ~40. ``arrays``: the ops' x, u, w, xdot as validated (N, .) rows
+    (``linearise_many``); ``plain``: every op is an ``OperatingPoint`` whose vectors are
+    those rows, so every info is built from four ``tolist`` calls of the batch.
     """
     C, out_names = _output_matrix(model, outputs)
     names = list(model.state_names)
@@ -510,7 +597,10 @@ def _to_models(model, batch: JacobianBatch, ops, outputs, position_frame) -> lis
     ipsi = names.index("psi") if "psi" in names else None
     A0 = batch.A0
     if position_frame == "path" and ipsi is not None:
-        rates = np.array([float(np.asarray(op.xdot)[ipsi]) for op in ops])
+        if arrays is not None:
+            rates = np.array(arrays[3][:, ipsi])
+        else:
+            rates = np.array([float(np.asarray(op.xdot)[ipsi]) for op in ops])
         if np.any(rates != 0.0):
             A0 = np.array(A0)
             ix, iy = names.index("x_n"), names.index("y_e")
@@ -518,38 +608,46 @@ def _to_models(model, batch: JacobianBatch, ops, outputs, position_frame) -> lis
             A0[:, iy, ix] -= rates
     blocks = {"A0": A0, "A1": batch.A1, "B": batch.B, "D": batch.D}
     for key, arr in blocks.items():
+        if arr.ndim != 3 or arr.shape[0] != len(ops) or arr.dtype != np.float64:
+            raise ShapeError(f"internal: Jacobian block {key} has shape {arr.shape} ({arr.dtype}) "
+                             f"for {len(ops)} points")
         if not np.isfinite(arr).all():
             k = int(np.argwhere(~np.isfinite(arr))[0][0])
             raise LinearisationError(f"the Jacobian {key} is not finite at point {k} (the model is not "
                                      "differentiable there, e.g. at zero speed); choose another point.")
-        if arr.flags.writeable:
+        if arr.flags.writeable:  # the path frame's shifted copy
             arr = arr.view()
             arr.setflags(write=False)
         blocks[key] = arr
+    template = _template(model, batch, C, out_names, tau)
+    if plain and arrays is not None and ops:
+        base = _info_base(model, position_frame)
+        infos = [{**base, "operating_point": opd} for opd in _op_dicts(ops, arrays)]
+    else:
+        infos = [_model_info(model, op, position_frame) for op in ops]
+    new = object.__new__
+    cls = LinearDelayModel
     result = []
-    proto_key = ("proto", None if outputs is None else tuple(out_names))
-    proto = _kernel(model).maps.get(proto_key)
-    for k, op in enumerate(ops):
-        info = _model_info(model, op, position_frame)
-        if proto is None:
-            proto = LinearDelayModel(
-                A0=blocks["A0"][k], A1=blocks["A1"][k], B=blocks["B"][k], D=blocks["D"][k], C=C, tau=tau,
-                state_names=batch.state_names, input_names=batch.input_names,
-                disturbance_names=batch.disturbance_names, output_names=out_names, info=info)
-            result.append(proto)
-            _kernel(model).maps[proto_key] = proto
-            continue
-        obj = object.__new__(LinearDelayModel)
-        # only the dataclass fields: anything cached on the prototype's instance dict
-        # (a cached_property, say) belongs to its matrices, not to this point's
-        obj.__dict__.update({name: proto.__dict__[name] for name in _LDM_FIELDS})
-        obj.__dict__.update(A0=blocks["A0"][k], A1=blocks["A1"][k], B=blocks["B"][k], D=blocks["D"][k],
-                            info=info)
-        result.append(obj)
+    append = result.append
+    # list(array) yields the per-point views in C; the template gives every field its slot
+    # in dataclass field order, so vars() matches a constructor-built model key for key
+    for a0, a1, b, d, info in zip(list(blocks["A0"]), list(blocks["A1"]), list(blocks["B"]),
+                                  list(blocks["D"]), infos):
+        obj = new(cls)
+        state = obj.__dict__
+        state.update(template)
+        state["A0"] = a0
+        state["A1"] = a1
+        state["B"] = b
+        state["D"] = d
+        state["info"] = info
+        append(obj)
     return result
 
 
 _LDM_FIELDS = tuple(f.name for f in dataclasses.fields(LinearDelayModel))
+if not set(_POINT_FIELDS) <= set(_LDM_FIELDS):  # pragma: no cover - guards the fast path
+    raise ImportError("LinearDelayModel lost a field the batch fast path sets")
 
 
 def _check_frame(position_frame: str) -> None:
@@ -598,11 +696,10 @@ def linearise(model, op: OperatingPoint, outputs: Sequence[str] | None = None, *
     kernel = _kernel(model)
     tau = float(getattr(model, "tau", 0.0) or 0.0)
     x_tau = x - tau * xdot if tau > 0.0 else x
-    nx, nu, nw = kernel.n_x, kernel.n_u, kernel.n_w
-    full = kernel.single(x, x_tau, u, w).reshape(nx, 2 * nx + nu + nw)
-    batch = JacobianBatch(A0=full[None, :, :nx], A1=full[None, :, nx:2 * nx],
-                          B=full[None, :, 2 * nx:2 * nx + nu], D=full[None, :, 2 * nx + nu:],
-                          state_names=tuple(model.state_names), input_names=tuple(model.input_names),
+    flat = kernel.single(x, x_tau, u, w)[None]
+    flat.setflags(write=False)
+    A0, A1, B, D = kernel.split(flat)
+    batch = JacobianBatch(A0=A0, A1=A1, B=B, D=D, state_names=tuple(model.state_names), input_names=tuple(model.input_names),
                           disturbance_names=tuple(model.disturbance_names))
     return _to_models(model, batch, [op], outputs, position_frame)[0]
 
@@ -643,18 +740,47 @@ def linearise_many(model, ops: Sequence[OperatingPoint], executor: Executor | No
     """
     _check_frame(position_frame)
     ops = list(ops)
-    checked = [_check_op(model, op) for op in ops]
-    nx = len(model.state_names)
     if not ops:
         return []
-    X = np.array([c[0] for c in checked])
-    U = np.array([c[1] for c in checked])
-    W = np.array([c[2] for c in checked])
+    arrays = _batch_op_arrays(model, ops)
+    plain = arrays is not None
+    if not plain:  # not a plain batch of this model's points: check each, precise errors
+        checked = [_check_op(model, op) for op in ops]
+        arrays = tuple(np.array([c[i] for c in checked], dtype=float) for i in range(4))
+    X, U, W, XD = arrays
     tau = float(getattr(model, "tau", 0.0) or 0.0)
-    XT = X - tau * np.array([c[3] for c in checked]) if tau > 0.0 else X
-    batch = linearise_arrays(model, X.reshape(-1, nx), U, W, XT, executor=executor,
+    XT = X - tau * XD if tau > 0.0 else X
+    batch = linearise_arrays(model, X, U, W, XT, executor=executor,
                              chunk_size=chunk_size, progress=progress, jit=jit)
-    return _to_models(model, batch, ops, outputs, position_frame)
+    return _to_models(model, batch, ops, outputs, position_frame, arrays, plain)
+
+
+_OP_ARRAYS = tuple(attrgetter(name) for name in ("x", "u", "w", "xdot"))
+_OP_MODEL_ID = attrgetter("model_id")
+
+
+def _batch_op_arrays(model, ops: list) -> tuple[np.ndarray, ...] | None:
+    """x, u, w, xdot of every point as (N, n), (N, p), (N, m), (N, n) float arrays, validated
+    once for the whole batch: every op an ``OperatingPoint`` of this model (its model_id),
+    every row of the model's size, everything finite. None when any of that fails, and
+    the caller checks point by point (``_check_op``) to name the point and the problem.
+    """
+    if set(map(type, ops)) != {OperatingPoint}:
+        return None
+    if set(map(_OP_MODEL_ID, ops)) != {str(getattr(model, "model_id", ""))}:
+        return None
+    N = len(ops)
+    sizes = (len(model.state_names), int(model.n_inputs), int(model.n_disturbances), len(model.state_names))
+    out = []
+    for get, size in zip(_OP_ARRAYS, sizes):
+        try:
+            arr = np.array(list(map(get, ops)), dtype=float)
+        except (TypeError, ValueError):  # ragged: some point has another size
+            return None
+        if arr.shape != (N, size) or not np.isfinite(arr).all():
+            return None
+        out.append(arr)
+    return tuple(out)
 
 
 # --------------------------------------------------------------------------

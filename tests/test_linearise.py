@@ -441,6 +441,135 @@ def test_batch_models_equal_constructor_built_models(nps):
     assert lins[0].info is not lins[1].info
 
 
+def _constructor_built(lin):
+    return auv.LinearDelayModel(A0=lin.A0, A1=lin.A1, B=lin.B, D=lin.D, C=lin.C, tau=lin.tau,
+                                state_names=lin.state_names, input_names=lin.input_names,
+                                disturbance_names=lin.disturbance_names, output_names=lin.output_names,
+                                info=lin.info)
+
+
+def _assert_same_fields(got, ref):
+    """Every field equal, of the same type, in the same order; arrays of the same dtype,
+    read-only and with the same contiguity."""
+    assert list(vars(got)) == list(vars(ref))
+    for k, v in vars(ref).items():
+        g = getattr(got, k)
+        assert type(g) is type(v), k
+        if isinstance(v, np.ndarray):
+            assert np.array_equal(v, g) and g.dtype == v.dtype and g.shape == v.shape, k
+            assert not g.flags.writeable and g.flags.c_contiguous == v.flags.c_contiguous, k
+        else:
+            assert g == v, k
+
+
+@pytest.mark.parametrize("case", ["nps", "nps_delayed_outputs", "remus_turn_path"])
+def test_batch_fast_path_equals_constructor_and_linearise(case, request):
+    """The batch fast path against the constructor and against linearise(), field by field,
+    including info, immutability and pickling under every protocol."""
+    import dataclasses
+    import pickle
+
+    if case == "nps":
+        model, kw = request.getfixturevalue("nps"), {}
+        ops = [trim(model, StraightLevel(s)) for s in (0.7, 1.6)] + [trim(model, Dive(1.2, -0.1))]
+    elif case == "nps_delayed_outputs":
+        model, kw = request.getfixturevalue("nps_delayed"), {"outputs": ["z_d", "theta"]}
+        ops = [trim(model, StraightLevel(s)) for s in (0.9, 1.4)] + [trim(model, SteadyTurn(1.2, 0.03))]
+    else:
+        model, kw = request.getfixturevalue("remus"), {"position_frame": "path"}
+        ops = [trim(model, SteadyTurn(1.5, r)) for r in (0.03, -0.05)] + [trim(model, StraightLevel(1.5))]
+    lins = linearise_many(model, ops, **kw)
+    for op, lin in zip(ops, lins):
+        ref = _constructor_built(lin)
+        _assert_same_fields(lin, ref)
+        one = linearise(model, op, **kw)
+        _assert_same_fields(lin, one)
+        assert lin.info == one.info and lin.info == ref.info
+        assert json.dumps(lin.to_dict()) == json.dumps(one.to_dict())
+        with pytest.raises(dataclasses.FrozenInstanceError):
+            lin.A0 = np.zeros((12, 12))
+        for k in ("A0", "A1", "B", "D", "C"):
+            with pytest.raises(ValueError):
+                getattr(lin, k)[0, 0] = 1.0
+        for protocol in range(2, pickle.HIGHEST_PROTOCOL + 1):
+            back = pickle.loads(pickle.dumps(lin, protocol))
+            ref_back = pickle.loads(pickle.dumps(ref, protocol))
+            assert type(back) is auv.LinearDelayModel and list(vars(back)) == list(vars(ref_back))
+            for k, v in vars(ref_back).items():
+                if isinstance(v, np.ndarray):
+                    g = getattr(back, k)
+                    assert np.array_equal(g, v) and g.flags.writeable == v.flags.writeable, (protocol, k)
+                else:
+                    assert getattr(back, k) == v, (protocol, k)
+    # names are shared, each point's info is its own
+    assert lins[0].state_names is lins[1].state_names and lins[0].C is lins[1].C
+    assert lins[0].info is not lins[1].info
+    assert lins[0].info["operating_point"] is not lins[1].info["operating_point"]
+    lins[0].info["operating_point"]["x"]["u"] = -1.0
+    assert lins[1].info["operating_point"]["x"]["u"] != -1.0
+    assert linearise_many(model, ops[1:2], **kw)[0].info == lins[1].info
+
+
+def _root(arr):
+    while arr.base is not None:
+        arr = arr.base
+    return arr
+
+
+def test_batch_models_are_views_and_release_their_batch(nps):
+    """Each model's matrices are C-contiguous read-only views of one batch block, which
+    nothing cached keeps alive once the models are gone."""
+    import gc
+    import weakref
+
+    ops = [trim(nps, StraightLevel(s)) for s in (0.8, 1.3)]
+    lins = linearise_many(nps, ops)
+    root = _root(lins[0].A0)
+    for lin in lins:
+        for k in ("A0", "A1", "B", "D"):
+            assert _root(getattr(lin, k)) is root and getattr(lin, k).flags.c_contiguous
+    ref = weakref.ref(root)
+    del lins, lin, root
+    gc.collect()
+    assert ref() is None
+    batch = linearise_arrays(nps, np.array([op.x for op in ops]), np.array([op.u for op in ops]))
+    assert all(_root(getattr(batch, k)) is _root(batch.A0) for k in ("A1", "B", "D"))
+    assert batch.A0[1].flags.c_contiguous and batch.D[0].flags.c_contiguous
+
+
+def test_linearise_many_falls_back_to_per_point_checks(nps, nps_op):
+    """Anything but a clean batch of this model's OperatingPoints is checked point by
+    point: duck-typed points work, a NaN smuggled into a point is named."""
+    duck = types.SimpleNamespace(x=nps_op.x, u=nps_op.u, w=nps_op.w, xdot=nps_op.xdot, model_id=nps.model_id)
+    mixed = linearise_many(nps, [nps_op, duck])
+    clean = linearise_many(nps, [nps_op, nps_op])
+    for k in ("A0", "A1", "B", "D", "C"):
+        assert np.array_equal(getattr(mixed[1], k), getattr(clean[1], k))
+    assert mixed[0].info == clean[0].info
+    bad = OperatingPoint(x=nps_op.x, u=nps_op.u, w=nps_op.w, xdot=nps_op.xdot, model_id=nps.model_id)
+    x = nps_op.x.copy()
+    x[4] = np.nan
+    object.__setattr__(bad, "x", x)  # bypassing the OperatingPoint's own validation
+    with pytest.raises(LinearisationError, match="NaN"):
+        linearise_many(nps, [nps_op, bad])
+    short = OperatingPoint(x=nps_op.x[:6], u=nps_op.u, w=nps_op.w, xdot=np.zeros(6), model_id=nps.model_id)
+    with pytest.raises(LinearisationError, match="entries"):
+        linearise_many(nps, [nps_op, short])
+
+
+@pytest.mark.parametrize("count", [1, 1024, 1025])
+def test_chunk_edges_bitwise(nps, count):
+    """A batch below one chunk (padded result), exactly one chunk, one point past it
+    (scratch buffer for the tail): the same bits as the one-point path."""
+    x, x_tau, u, w = _random_points(nps, count, seed=3)
+    batch = linearise_arrays(nps, x, u, w, x_tau, jit=False)
+    assert batch.A0.shape == (count, 12, 12)
+    for k in sorted({0, count // 2, count - 1}):
+        one = _kernel(nps).single(x[k], x_tau[k], u[k], w[k])
+        got = np.concatenate([getattr(batch, m)[k].reshape(-1) for m in ("A0", "A1", "B", "D")])
+        assert np.array_equal(got, one)
+
+
 @pytest.mark.parametrize("name", ["nps_auv2", "remus100"])
 def test_jacobians_match_differences_of_the_independent_numpy_model(name):
     # tests/reference_models.py (branch refnp) is written from the reference facts without the
