@@ -137,17 +137,15 @@ class _JacobianKernel:
 
     def split(self, flat: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Views ``A0, A1, B, D`` of shapes (N, n, n), (N, n, n), (N, n, p), (N, n, m) of the
-        (N, size) kernel output; each per-point matrix ``A0[k]`` is C-contiguous."""
+        (N, size) kernel output; each per-point matrix ``A0[k]`` is C-contiguous.
+
+        Splitting the contiguous last axis of a C-ordered array never copies (tested).
+        """
         N = flat.shape[0]
         n, p, m = self.n_x, self.n_u, self.n_w
-        edges = np.cumsum([0, n * n, n * n, n * p, n * m])
-        out = []
-        for (a, b), cols in zip(zip(edges[:-1], edges[1:]), (n, n, p, m)):
-            view = flat[:, a:b].reshape(N, n, cols)
-            if view.size and not np.shares_memory(view, flat):  # never silently a copy
-                raise LinearisationError("internal: the Jacobian blocks are not views of the kernel output")
-            out.append(view)
-        return tuple(out)
+        a, b, c = n * n, 2 * n * n, 2 * n * n + n * p
+        return (flat[:, :a].reshape(N, n, n), flat[:, a:b].reshape(N, n, n), flat[:, b:c].reshape(N, n, p),
+                flat[:, c:].reshape(N, n, m))
 
     def compiled(self, build: bool = True) -> ca.Function | None:
         """The JIT-compiled ``fn`` (built on first request), or None without a compiler."""
@@ -212,7 +210,10 @@ def _build_kernel(model) -> _JacobianKernel:
     u = ca.SX.sym("u", nu)
     w = ca.SX.sym("w", nw)
     xdot = f(x, xt, u, w)
-    J = ca.jacobian(xdot, ca.vertcat(x, xt, u, w))
+    # common subexpressions merged (ca.cse: ~17% fewer instructions, ~17% faster in the
+    # virtual machine); it only merges identical operations on identical operands, so every
+    # entry keeps its bits (tested against the graph without it)
+    J = ca.cse(ca.jacobian(xdot, ca.vertcat(x, xt, u, w)))
     sp = J.sparsity()
     rows, cols = (np.asarray(v, dtype=np.intp) for v in sp.get_triplet())
     # a transposed block in CasADi's column-major storage is the block in numpy's row-major
@@ -518,25 +519,85 @@ def _op_dict(op) -> dict[str, Any]:
 
 _OP_INFO_FIELDS = attrgetter("condition", "residual", "status", "model_id", "state_names", "input_names",
                              "disturbance_names", "growing_states")
+_INFO_MAKERS: dict[tuple, Any] = {}
 
 
-def _op_dicts(ops, arrays) -> list[dict[str, Any]]:
-    """``[_op_dict(op) for op in ops]`` for OperatingPoints whose x, u, w, xdot are the rows of
-    the validated batch ``arrays``: one ``tolist`` per array instead of four per point."""
+def _info_maker(state_names, input_names, disturbance_names, sizes: tuple[int, int, int]):
+    """A function ``(base, x, u, w, xdot, condition, residual, status, model_id, growing)``
+    returning ``{**base, "operating_point": _op_dict(op)}`` from the lists ``x, u, w, xdot``
+    of one point, generated (as ``dataclasses`` generates ``__init__``) once per triple of
+    name tuples: each inner dict is one constant-key dict display, twice as fast as
+    ``dict(zip(names, values))``. None where that would not be the same dict: names that
+    are not unique plain strings, or fewer or more names than values (zip truncates).
+    """
+    key = (state_names, input_names, disturbance_names, sizes)
+    if key in _INFO_MAKERS:
+        return _INFO_MAKERS[key]
+    groups = (state_names, input_names, disturbance_names)
+    ok = all(len(g) == n and len(set(g)) == n and all(type(name) is str for name in g)
+             for g, n in zip(groups, sizes))
+    maker = None
+    if ok:
+        def display(names, prefix):
+            return "{" + ", ".join(f"{name!r}: {prefix}{i}" for i, name in enumerate(names)) + "}"
+
+        def unpack(count, prefix, source):
+            return f"    ({''.join(f'{prefix}{i}, ' for i in range(count))}) = {source}\n" if count else ""
+
+        nx, nu, nw = sizes
+        src = ("def make(base, x, u, w, xd, condition, residual, status, model_id, growing):\n"
+               + unpack(nx, "x", "x") + unpack(nu, "u", "u") + unpack(nw, "w", "w") + unpack(nx, "d", "xd")
+               + "    return {**base, 'operating_point': {"
+               f"'x': {display(state_names, 'x')}, 'u': {display(input_names, 'u')}, "
+               f"'w': {display(disturbance_names, 'w')}, 'xdot': {display(state_names, 'd')}, "
+               "'condition': condition, 'residual': residual, 'status': status, 'model_id': model_id, "
+               "'growing_states': list(growing)}}\n")
+        namespace: dict[str, Any] = {}
+        exec(compile(src, "<auv_symbolic.linearise info maker>", "exec"), namespace)  # noqa: S102
+        maker = namespace["make"]
+    if len(_INFO_MAKERS) > 64:
+        _INFO_MAKERS.clear()
+    _INFO_MAKERS[key] = maker
+    return maker
+
+
+def _generic_info(base, x, u, w, xd, condition, residual, status, model_id, growing, sn, un, wn):
+    return {**base, "operating_point": {
+        "x": dict(zip(sn, x)), "u": dict(zip(un, u)), "w": dict(zip(wn, w)), "xdot": dict(zip(sn, xd)),
+        "condition": condition, "residual": residual, "status": status, "model_id": model_id,
+        "growing_states": list(growing)}}
+
+
+def _batch_infos(ops, arrays, base: dict[str, Any]):
+    """``_model_info`` of every point, for OperatingPoints whose x, u, w, xdot are the rows of
+    the validated batch ``arrays``: one ``tolist`` per array instead of four per point, and
+    the dicts built by ``_info_maker`` (a generator, consumed once)."""
     getters: dict = {}
     cond_dict = _condition_dict
-    out = []
-    append = out.append
+    sizes = (arrays[0].shape[1], arrays[1].shape[1], arrays[2].shape[1])
+    names = maker = None
     for op, x, u, w, xd in zip(ops, *(a.tolist() for a in arrays)):
         cond, residual, status, model_id, sn, un, wn, growing = _OP_INFO_FIELDS(op)
-        append({"x": dict(zip(sn, x)), "u": dict(zip(un, u)), "w": dict(zip(wn, w)), "xdot": dict(zip(sn, xd)),
-                "condition": cond_dict(cond, getters), "residual": residual, "status": status,
-                "model_id": model_id, "growing_states": list(growing)})
-    return out
+        if cond is not None:
+            cond = cond_dict(cond, getters)
+        if names is None or sn is not names[0] or un is not names[1] or wn is not names[2]:
+            names = (sn, un, wn)
+            maker = _info_maker(sn, un, wn, sizes)
+        if maker is None:
+            yield _generic_info(base, x, u, w, xd, cond, residual, status, model_id, growing, sn, un, wn)
+        else:
+            yield maker(base, x, u, w, xd, cond, residual, status, model_id, growing)
 
 
-def _info_base(model, position_frame: str) -> dict[str, Any]:
-    """The part of every point's ``info`` that depends on the model only (same key order)."""
+def _info_base(model, position_frame: str, kernel: _JacobianKernel | None = None) -> dict[str, Any]:
+    """The part of every point's ``info`` that depends on the model only (same key order);
+    cached per model with ``kernel`` (copied into each info, never handed out itself)."""
+    if kernel is not None:
+        key = ("info_base", position_frame)
+        base = kernel.maps.get(key)
+        if base is None:
+            base = kernel.maps.setdefault(key, _info_base(model, position_frame))
+        return base
     return {
         "vehicle": str(getattr(model, "name", "")),
         "model_id": str(getattr(model, "model_id", "")),
@@ -555,7 +616,7 @@ def _model_info(model, op, position_frame: str) -> dict[str, Any]:
 _POINT_FIELDS = ("A0", "A1", "B", "D", "info")
 
 
-def _template(model, batch: JacobianBatch, C, out_names, tau: float) -> dict[str, Any]:
+def _template(kernel: _JacobianKernel, batch: JacobianBatch, C, out_names, tau: float) -> dict[str, Any]:
     """Every ``LinearDelayModel`` field except those of ``_POINT_FIELDS``, as the constructor
     validated and normalised them (C read-only, name tuples, tau a float), in field order.
 
@@ -564,8 +625,7 @@ def _template(model, batch: JacobianBatch, C, out_names, tau: float) -> dict[str
     prototype would keep its whole batch alive).
     """
     shapes = (batch.A0.shape[1:], batch.B.shape[1:], batch.D.shape[1:])
-    key = ("template", None if out_names is None else tuple(out_names), shapes)
-    kernel = _kernel(model)
+    key = ("template", None if out_names is None else tuple(out_names), shapes, tau)
     template = kernel.maps.get(key)
     if template is None:
         first = LinearDelayModel(
@@ -578,7 +638,8 @@ def _template(model, batch: JacobianBatch, C, out_names, tau: float) -> dict[str
 
 
 def _to_models(model, batch: JacobianBatch, ops, outputs, position_frame,
-               arrays: tuple[np.ndarray, ...] | None = None, plain: bool = False) -> list[LinearDelayModel]:
+               arrays: tuple[np.ndarray, ...] | None = None, plain: bool = False,
+               kernel: _JacobianKernel | None = None) -> list[LinearDelayModel]:
     """One LinearDelayModel per point, equal in every field to a constructor-built one.
 
     The batch is validated once as a whole: the Jacobian blocks are checked finite
@@ -591,12 +652,12 @@ def _to_models(model, batch: JacobianBatch, ops, outputs, position_frame,
     (``linearise_many``); ``plain``: every op is an ``OperatingPoint`` whose vectors are
     those rows, so every info is built from four ``tolist`` calls of the batch.
     """
-    C, out_names = _output_matrix(model, outputs)
-    names = list(model.state_names)
+    C, out_names = (None, None) if outputs is None else _output_matrix(model, outputs)
     tau = float(getattr(model, "tau", 0.0) or 0.0)
-    ipsi = names.index("psi") if "psi" in names else None
     A0 = batch.A0
-    if position_frame == "path" and ipsi is not None:
+    names = list(model.state_names) if position_frame == "path" else []
+    ipsi = names.index("psi") if "psi" in names else None
+    if ipsi is not None:
         if arrays is not None:
             rates = np.array(arrays[3][:, ipsi])
         else:
@@ -611,7 +672,9 @@ def _to_models(model, batch: JacobianBatch, ops, outputs, position_frame,
         if arr.ndim != 3 or arr.shape[0] != len(ops) or arr.dtype != np.float64:
             raise ShapeError(f"internal: Jacobian block {key} has shape {arr.shape} ({arr.dtype}) "
                              f"for {len(ops)} points")
-        if not np.isfinite(arr).all():
+        # a finite sum proves every entry finite (NaN and inf propagate); only an overflowing
+        # sum needs the entry-by-entry test
+        if not math.isfinite(arr.sum()) and not np.isfinite(arr).all():
             k = int(np.argwhere(~np.isfinite(arr))[0][0])
             raise LinearisationError(f"the Jacobian {key} is not finite at point {k} (the model is not "
                                      "differentiable there, e.g. at zero speed); choose another point.")
@@ -619,10 +682,10 @@ def _to_models(model, batch: JacobianBatch, ops, outputs, position_frame,
             arr = arr.view()
             arr.setflags(write=False)
         blocks[key] = arr
-    template = _template(model, batch, C, out_names, tau)
+    kernel = _kernel(model) if kernel is None else kernel
+    template = _template(kernel, batch, C, out_names, tau)
     if plain and arrays is not None and ops:
-        base = _info_base(model, position_frame)
-        infos = [{**base, "operating_point": opd} for opd in _op_dicts(ops, arrays)]
+        infos = _batch_infos(ops, arrays, _info_base(model, position_frame, kernel))
     else:
         infos = [_model_info(model, op, position_frame) for op in ops]
     new = object.__new__
@@ -699,9 +762,12 @@ def linearise(model, op: OperatingPoint, outputs: Sequence[str] | None = None, *
     flat = kernel.single(x, x_tau, u, w)[None]
     flat.setflags(write=False)
     A0, A1, B, D = kernel.split(flat)
-    batch = JacobianBatch(A0=A0, A1=A1, B=B, D=D, state_names=tuple(model.state_names), input_names=tuple(model.input_names),
-                          disturbance_names=tuple(model.disturbance_names))
-    return _to_models(model, batch, [op], outputs, position_frame)[0]
+    batch = JacobianBatch(A0=A0, A1=A1, B=B, D=D, state_names=tuple(model.state_names),
+                          input_names=tuple(model.input_names), disturbance_names=tuple(model.disturbance_names))
+    # an OperatingPoint's own vectors (what _check_op returned) build its info like a batch's rows
+    plain = type(op) is OperatingPoint and x is op.x and u is op.u and w is op.w and xdot is op.xdot
+    return _to_models(model, batch, [op], outputs, position_frame,
+                      (x[None], u[None], w[None], xdot[None]), plain, kernel)[0]
 
 
 def linearise_many(model, ops: Sequence[OperatingPoint], executor: Executor | None = None, *,

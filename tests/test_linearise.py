@@ -557,6 +557,24 @@ def test_linearise_many_falls_back_to_per_point_checks(nps, nps_op):
         linearise_many(nps, [nps_op, short])
 
 
+def test_kernel_common_subexpressions_keep_every_bit(nps_delayed):
+    """The kernel merges common subexpressions (ca.cse); the Jacobian without that step
+    gives the same bits at random points."""
+    import casadi as ca
+
+    f = sx_function(nps_delayed)
+    args = [ca.SX.sym(f.name_in(i), f.size1_in(i)) for i in range(4)]
+    J = ca.jacobian(f(*args), ca.vertcat(*args))
+    plain = ca.Function("plain", args, [ca.densify(J)])
+    kernel = _kernel(nps_delayed)
+    assert kernel.fn.n_instructions() < plain.n_instructions()
+    x, x_tau, u, w = _random_points(nps_delayed, 300, seed=8)
+    batch = linearise_arrays(nps_delayed, x, u, w, x_tau, jit=False)
+    ref = np.array(plain.map(300)(x.T, x_tau.T, u.T, w.T)).reshape(12, 300, -1).transpose(1, 0, 2)
+    ours = np.concatenate([batch.A0, batch.A1, batch.B, batch.D], axis=2)
+    assert np.array_equal(ours, ref)
+
+
 @pytest.mark.parametrize("count", [1, 1024, 1025])
 def test_chunk_edges_bitwise(nps, count):
     """A batch below one chunk (padded result), exactly one chunk, one point past it
