@@ -561,32 +561,14 @@ def _info_maker(state_names, input_names, disturbance_names, sizes: tuple[int, i
     return maker
 
 
-def _generic_info(base, x, u, w, xd, condition, residual, status, model_id, growing, sn, un, wn):
-    return {**base, "operating_point": {
-        "x": dict(zip(sn, x)), "u": dict(zip(un, u)), "w": dict(zip(wn, w)), "xdot": dict(zip(sn, xd)),
-        "condition": condition, "residual": residual, "status": status, "model_id": model_id,
-        "growing_states": list(growing)}}
-
-
-def _batch_infos(ops, arrays, base: dict[str, Any]):
-    """``_model_info`` of every point, for OperatingPoints whose x, u, w, xdot are the rows of
-    the validated batch ``arrays``: one ``tolist`` per array instead of four per point, and
-    the dicts built by ``_info_maker`` (a generator, consumed once)."""
-    getters: dict = {}
-    cond_dict = _condition_dict
-    sizes = (arrays[0].shape[1], arrays[1].shape[1], arrays[2].shape[1])
-    names = maker = None
-    for op, x, u, w, xd in zip(ops, *(a.tolist() for a in arrays)):
-        cond, residual, status, model_id, sn, un, wn, growing = _OP_INFO_FIELDS(op)
-        if cond is not None:
-            cond = cond_dict(cond, getters)
-        if names is None or sn is not names[0] or un is not names[1] or wn is not names[2]:
-            names = (sn, un, wn)
-            maker = _info_maker(sn, un, wn, sizes)
-        if maker is None:
-            yield _generic_info(base, x, u, w, xd, cond, residual, status, model_id, growing, sn, un, wn)
-        else:
-            yield maker(base, x, u, w, xd, cond, residual, status, model_id, growing)
+def _generic_maker(sn, un, wn):
+    """``_info_maker``'s result built with ``dict(zip(...))`` (any names, zip's truncation)."""
+    def make(base, x, u, w, xd, condition, residual, status, model_id, growing):
+        return {**base, "operating_point": {
+            "x": dict(zip(sn, x)), "u": dict(zip(un, u)), "w": dict(zip(wn, w)), "xdot": dict(zip(sn, xd)),
+            "condition": condition, "residual": residual, "status": status, "model_id": model_id,
+            "growing_states": list(growing)}}
+    return make
 
 
 def _info_base(model, position_frame: str, kernel: _JacobianKernel | None = None) -> dict[str, Any]:
@@ -684,26 +666,42 @@ def _to_models(model, batch: JacobianBatch, ops, outputs, position_frame,
         blocks[key] = arr
     kernel = _kernel(model) if kernel is None else kernel
     template = _template(kernel, batch, C, out_names, tau)
-    if plain and arrays is not None and ops:
-        infos = _batch_infos(ops, arrays, _info_base(model, position_frame, kernel))
-    else:
-        infos = [_model_info(model, op, position_frame) for op in ops]
     new = object.__new__
     cls = LinearDelayModel
     result = []
     append = result.append
     # list(array) yields the per-point views in C; the template gives every field its slot
     # in dataclass field order, so vars() matches a constructor-built model key for key
-    for a0, a1, b, d, info in zip(list(blocks["A0"]), list(blocks["A1"]), list(blocks["B"]),
-                                  list(blocks["D"]), infos):
+    views = (list(blocks["A0"]), list(blocks["A1"]), list(blocks["B"]), list(blocks["D"]))
+    if not (plain and arrays is not None and ops):
+        for a0, a1, b, d, op in zip(*views, ops):
+            obj = new(cls)
+            state = obj.__dict__
+            state.update(template)
+            state["A0"], state["A1"], state["B"], state["D"] = a0, a1, b, d
+            state["info"] = _model_info(model, op, position_frame)
+            append(obj)
+        return result
+    # OperatingPoints whose x, u, w, xdot are the rows of the validated batch: one tolist per
+    # array instead of four per point, each info built by a generated _info_maker
+    base = _info_base(model, position_frame, kernel)
+    sizes = (arrays[0].shape[1], arrays[1].shape[1], arrays[2].shape[1])
+    getters: dict = {}
+    cond_dict = _condition_dict
+    fields = _OP_INFO_FIELDS
+    names = maker = None
+    for a0, a1, b, d, op, x, u, w, xd in zip(*views, ops, *(a.tolist() for a in arrays)):
+        cond, residual, status, model_id, sn, un, wn, growing = fields(op)
+        if cond is not None:
+            cond = cond_dict(cond, getters)
+        if names is None or sn is not names[0] or un is not names[1] or wn is not names[2]:
+            names = (sn, un, wn)
+            maker = _info_maker(sn, un, wn, sizes) or _generic_maker(sn, un, wn)
         obj = new(cls)
         state = obj.__dict__
         state.update(template)
-        state["A0"] = a0
-        state["A1"] = a1
-        state["B"] = b
-        state["D"] = d
-        state["info"] = info
+        state["A0"], state["A1"], state["B"], state["D"] = a0, a1, b, d
+        state["info"] = maker(base, x, u, w, xd, cond, residual, status, model_id, growing)
         append(obj)
     return result
 
