@@ -9,12 +9,20 @@ with ``A0 = df/dx``, ``A1 = df/dx_tau``, ``B = df/du``, ``D = df/dw`` evaluated
 on the trim trajectory at t = 0: ``x = op.x``, ``x_tau = op.x - tau op.xdot``
 (the delayed state lies on the trajectory too), ``u = op.u``, ``w = op.w``.
 The Jacobians are CasADi's exact (algorithmic) derivatives, built once per
-model as one Function returning the dense ``[A0 A1 B D]`` (zeros written by
-CasADi, in numpy's row-major layout); a batch of points is one
-``Function.map`` call (threaded) evaluated through a CasADi
-``FunctionBuffer`` straight into numpy memory. For large batches the Function
-is compiled to C once (JIT; built without fast-math or FMA contraction, so
-the bits equal those of CasADi's virtual machine).
+model as one Function returning the dense A0, A1, B and D of a point one after
+the other, each in numpy's row-major layout (zeros written by CasADi; common
+subexpressions merged); a batch of points is one ``Function.map`` call
+(threaded) evaluated through a CasADi ``FunctionBuffer`` straight into numpy
+memory. For large batches the Function is compiled to C once (JIT; built
+without fast-math or FMA contraction, so the bits equal those of CasADi's
+virtual machine).
+
+``linearise_many`` validates the batch once (the points: type, model, shapes,
+finiteness; the Jacobians: finiteness) and then builds each
+``LinearDelayModel`` without its constructor: the fields that do not depend on
+the point (C, tau, names) come from one constructor-built model, and each model
+gets read-only, C-contiguous views of the batch arrays and its own ``info``
+(tested equal, field by field, to constructor-built models and to ``linearise``).
 
 Deviation coordinates: ``dx(t) = x(t) - x*(t)`` with ``x*(t)`` the trim
 trajectory (``op.reference_state(t)``; for x_n, y_e in a turn the circle of
