@@ -839,7 +839,10 @@ def _batch_op_arrays(model, ops: list) -> tuple[np.ndarray, ...] | None:
     """
     if set(map(type, ops)) != {OperatingPoint}:
         return None
-    if set(map(_OP_MODEL_ID, ops)) != {str(getattr(model, "model_id", ""))}:
+    try:
+        if set(map(_OP_MODEL_ID, ops)) != {str(getattr(model, "model_id", ""))}:
+            return None
+    except TypeError:  # an unhashable model_id: the per-point check reports it
         return None
     N = len(ops)
     sizes = (len(model.state_names), int(model.n_inputs), int(model.n_disturbances), len(model.state_names))

@@ -469,6 +469,8 @@ def test_batch_fast_path_equals_constructor_and_linearise(case, request):
     import dataclasses
     import pickle
 
+    from auv_symbolic.linearise import _model_info  # the plain per-point dict(zip(...)) build
+
     if case == "nps":
         model, kw = request.getfixturevalue("nps"), {}
         ops = [trim(model, StraightLevel(s)) for s in (0.7, 1.6)] + [trim(model, Dive(1.2, -0.1))]
@@ -485,6 +487,7 @@ def test_batch_fast_path_equals_constructor_and_linearise(case, request):
         one = linearise(model, op, **kw)
         _assert_same_fields(lin, one)
         assert lin.info == one.info and lin.info == ref.info
+        assert lin.info == _model_info(model, op, kw.get("position_frame", "ned"))
         assert json.dumps(lin.to_dict()) == json.dumps(one.to_dict())
         with pytest.raises(dataclasses.FrozenInstanceError):
             lin.A0 = np.zeros((12, 12))
@@ -555,6 +558,16 @@ def test_linearise_many_falls_back_to_per_point_checks(nps, nps_op):
     short = OperatingPoint(x=nps_op.x[:6], u=nps_op.u, w=nps_op.w, xdot=np.zeros(6), model_id=nps.model_id)
     with pytest.raises(LinearisationError, match="entries"):
         linearise_many(nps, [nps_op, short])
+    # points without names, or with other names, get the infos linearise() gives them
+    nameless = OperatingPoint(x=nps_op.x, u=nps_op.u, w=nps_op.w, xdot=nps_op.xdot, model_id=nps.model_id)
+    renamed = OperatingPoint(x=nps_op.x, u=nps_op.u, w=nps_op.w, xdot=nps_op.xdot, model_id=nps.model_id,
+                             state_names=[f"s{k}" for k in range(12)], input_names=nps_op.input_names[:2],
+                             disturbance_names=["d"] * 9, condition=nps_op.condition)
+    pts = [nameless, renamed, nps_op]
+    from auv_symbolic.linearise import _model_info  # the plain per-point dict(zip(...)) build
+    for op, lin in zip(pts, linearise_many(nps, pts)):
+        assert lin.info == linearise(nps, op).info == _model_info(nps, op, "ned")
+    assert linearise(nps, nameless).info["operating_point"]["x"] == {}
 
 
 def test_kernel_common_subexpressions_keep_every_bit(nps_delayed):
