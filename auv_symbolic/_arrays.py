@@ -60,3 +60,15 @@ def readonly(arr: np.ndarray) -> np.ndarray:
     out = np.array(arr, dtype=float, copy=True)
     out.setflags(write=False)
     return out
+
+
+def restore_frozen(obj, state: dict) -> None:
+    """``__setstate__`` body of a frozen dataclass holding arrays.
+
+    Unpickled arrays come back writeable (always with protocol 5), so each is
+    frozen again before it is set.
+    """
+    for key, value in state.items():
+        if isinstance(value, np.ndarray) and value.flags.writeable:
+            value = readonly(value)
+        object.__setattr__(obj, key, value)

@@ -17,7 +17,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from ._arrays import as_matrix, readonly
+from ._arrays import as_matrix, readonly, restore_frozen
 from ._names import default_names, indices_of
 from .errors import ShapeError
 
@@ -108,6 +108,9 @@ class LinearDelayModel:
                             ("disturbance_names", disturbances), ("output_names", outputs),
                             ("info", dict(self.info))):
             object.__setattr__(self, name, value)
+
+    def __setstate__(self, state: dict) -> None:
+        restore_frozen(self, state)
 
     # -- sizes -------------------------------------------------------------
     @property

@@ -7,7 +7,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from ._arrays import as_vector
+from ._arrays import as_vector, restore_frozen
 
 
 @dataclass(frozen=True, eq=False)
@@ -65,6 +65,9 @@ class OperatingPoint:
         for name in ("state_names", "input_names", "disturbance_names", "growing_states"):
             object.__setattr__(self, name, tuple(getattr(self, name)))
         object.__setattr__(self, "info", dict(self.info))
+
+    def __setstate__(self, state: dict) -> None:
+        restore_frozen(self, state)
 
     def reference_state(self, t) -> np.ndarray:
         """The trim trajectory ``x*(t)``: (12,) for a scalar t, (12, len(t)) for an array.
