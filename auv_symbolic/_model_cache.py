@@ -4,7 +4,7 @@ The Jacobian and trim Functions are built once per model object and dropped
 when the model is garbage-collected (a weak reference keyed on the object), so
 there is no global mutable state that outlives the model or leaks between two
 models that happen to look alike. A model that cannot be weakly referenced is
-cached by its ``model_id`` (which CONTRACTS.md makes unique to the vehicle
+cached by its ``model_id`` (unique to the vehicle
 parameters and delay) in a small bounded table.
 """
 

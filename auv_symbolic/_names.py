@@ -35,6 +35,8 @@ def indices_of(requested: Iterable[str], available: Sequence[str], kind: str) ->
     """
     import difflib
 
+    if isinstance(requested, str):  # one name, not its characters
+        requested = (requested,)
     available = tuple(available)
     out = []
     for name in requested:

@@ -36,7 +36,8 @@ class SignalDifference:
     max_abs, rms_abs : float
         Largest and root-mean-square absolute difference (signal's unit).
     max_rel, rms_rel : float
-        The same divided by ``amplitude`` (NaN when the amplitude is 0).
+        The same divided by ``amplitude``; when the reference never moves
+        (amplitude 0) they are 0 for equal signals and inf otherwise.
     """
 
     name: str
@@ -67,8 +68,7 @@ class Comparison:
     @property
     def worst(self) -> SignalDifference:
         """The signal with the largest relative maximum difference."""
-        finite = [s for s in self.signals if np.isfinite(s.max_rel)]
-        return max(finite, key=lambda s: s.max_rel) if finite else self.signals[0]
+        return max(self.signals, key=lambda s: s.max_rel)
 
     @property
     def max_rel(self) -> float:
@@ -106,8 +106,11 @@ def _difference(name, kind, ref, test, t) -> SignalDifference:
     # RMS over time, with the trapezoidal rule so an uneven grid is weighted right
     span = float(t[-1] - t[0]) if t.size > 1 else 1.0
     rms_abs = float(np.sqrt(trapezoid(diff ** 2, t) / span)) if t.size > 1 else max_abs
-    scale = amplitude if amplitude > 0.0 else float("nan")
-    return SignalDifference(name, kind, amplitude, max_abs, rms_abs, max_abs / scale, rms_abs / scale)
+    if amplitude > 0.0:
+        return SignalDifference(name, kind, amplitude, max_abs, rms_abs, max_abs / amplitude, rms_abs / amplitude)
+    # a reference that never moves: equal signals differ by 0, any difference is infinitely relative
+    rel = 0.0 if max_abs == 0.0 else float("inf")
+    return SignalDifference(name, kind, amplitude, max_abs, rms_abs, rel, 0.0 if rms_abs == 0.0 else float("inf"))
 
 
 def compare(linear_traj, nonlinear_traj, states: Sequence[str] | None = None,

@@ -441,9 +441,12 @@ def wave_components(spectrum, n_components: int, seed: int | None = None,
     """
     from scipy.integrate import cumulative_trapezoid
 
-    n = int(n_components)
-    if n < 1:
-        raise ShapeError(f"n_components must be >= 1, got {n_components!r}")
+    try:
+        n = int(n_components)
+    except (TypeError, ValueError):
+        raise ShapeError(f"n_components must be a whole number >= 1, got {n_components!r}") from None
+    if n < 1 or n != n_components:
+        raise ShapeError(f"n_components must be a whole number >= 1, got {n_components!r}")
     grid = np.linspace(0.02, 8.0 * spectrum.peak_frequency, 20001)
     dens = spectrum(grid)
     cum = np.concatenate([[0.0], cumulative_trapezoid(dens, grid)])

@@ -307,9 +307,10 @@ class SuppressionLaw:
 
 def _check_weights(Q, R, n: int, p: int) -> tuple[np.ndarray, np.ndarray]:
     # a scalar weight means that multiple of the identity
-    Q = as_matrix(Q * np.eye(n) if np.ndim(Q) == 0 else Q, "Q", (n, n))
-    R = R * np.eye(p) if np.ndim(R) == 0 else R
-    R = as_matrix(R, "R", (p, p))
+    Q = as_matrix(Q, "Q", None)  # validated (numbers, finite) before a scalar is scaled
+    R = as_matrix(R, "R", None)
+    Q = as_matrix(Q[0, 0] * np.eye(n) if Q.shape == (1, 1) and n != 1 else Q, "Q", (n, n))
+    R = as_matrix(R[0, 0] * np.eye(p) if R.shape == (1, 1) and p != 1 else R, "R", (p, p))
     if not np.allclose(Q, Q.T, rtol=1e-12, atol=1e-14 * max(1.0, np.abs(Q).max())):
         raise DesignError("Q must be symmetric (Q = Q^T)")
     if not np.allclose(R, R.T, rtol=1e-12, atol=1e-14 * max(1.0, np.abs(R).max())):

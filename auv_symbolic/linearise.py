@@ -1,6 +1,6 @@
 """Exact linearisation about a trim trajectory, for one point or ten thousand.
 
-For the model ``x' = f(x, x_tau, u, w)`` (CONTRACTS.md) the linear delay model
+For the model ``x' = f(x, x_tau, u, w)`` (DESIGN.md) the linear delay model
 about an operating point ``op`` is::
 
     dx'(t) = A0 dx(t) + A1 dx(t - tau) + B du(t) + D dw(t),    y = C dx

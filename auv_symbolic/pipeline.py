@@ -30,6 +30,11 @@ HEAVE_PITCH_STATES = ("w", "q", "z_d", "theta")
 FORCE_CHANNELS = ("X_ext", "Y_ext", "Z_ext", "K_ext", "M_ext", "N_ext")
 
 
+def step_for(tau: float, max_step: float) -> float:
+    """Largest collocation step ``tau / N`` not above ``max_step`` (s)."""
+    return tau / math.ceil(tau / max_step - 1e-12)
+
+
 @dataclass(frozen=True)
 class DemoConfig:
     """Settings of the end-to-end demo (defaults: NPS AUV II, heave-pitch, JONSWAP sea).
@@ -62,8 +67,9 @@ class DemoConfig:
         Seed of the wave phases.
     t_end : float
         Simulated time (s).
-    step : float
-        Collocation step h (s); must divide ``tau``.
+    step : float, optional
+        Collocation step h (s); must divide ``tau``. Default: the largest
+        ``tau / N`` not above 0.02 s (:func:`step_for`).
     amplitudes : tuple of float
         Scale factors of the wave state for the linear-vs-nonlinear sweep.
     saturation : bool
@@ -84,11 +90,13 @@ class DemoConfig:
     n_components: int = 6
     seed: int = 7
     t_end: float = 40.0
-    step: float = 0.02
+    step: float | None = None
     amplitudes: tuple[float, ...] = (0.03, 0.1, 0.3, 1.0, 3.0, 10.0)
     saturation: bool = True
 
     def __post_init__(self) -> None:
+        if self.step is None and isinstance(self.tau, (int, float)) and math.isfinite(self.tau) and self.tau > 0:
+            object.__setattr__(self, "step", step_for(float(self.tau), 0.02))
         if len(self.q_weights) != len(self.states):
             raise ShapeError(f"{len(self.q_weights)} Q weights for {len(self.states)} states {self.states}")
         if len(self.r_weights) != len(self.inputs):
@@ -172,6 +180,23 @@ def design_on_subsystem(config: "DemoConfig", vehicle, model, op):
     law = auv.design_law(auv.delay_free(lin), Q=np.diag(config.q_weights), R=np.diag(config.r_weights),
                          exosystem=waves)
     return lin_full, lin, waves, law
+
+
+def closed_loop_margin(law, lin) -> float:
+    """Real part of the rightmost root of the closed-loop delay system (1/s).
+
+    That spectrum is ``eig(A - B K)`` together with the open-loop characteristic
+    roots that are not eigenvalues of ``A`` (the law cannot move them). The
+    roots are resolved right of the rightmost ``eig(A - B K)``, so an
+    unmoved root there is never missed, however deep the design looked.
+    """
+    import auv_symbolic as auv
+
+    placed = float(np.max(np.real(law.closed_loop_eigenvalues)))
+    roots = np.asarray(auv.characteristic_roots(lin, right_of=placed).roots, dtype=complex)
+    eig_a = np.linalg.eigvals(law.A)
+    unmoved = [r.real for r in roots if np.min(np.abs(eig_a - r)) > 1e-6 * (1.0 + abs(r))]
+    return max([placed, *unmoved])
 
 
 def default_config_for(vehicle: str, **changes: Any) -> DemoConfig:
@@ -399,8 +424,7 @@ def demo_results(result: DemoResult) -> dict[str, Any]:
         "law": {"P": law.P, "P1": law.P1, "K": law.K, "K_w": law.K_w,
                 "closed_loop_eigenvalues": law.closed_loop_eigenvalues,
                 "uncontrolled_roots": law.uncontrolled_roots,
-                "rightmost_closed_loop_root": float(np.max(np.real(np.concatenate(
-                    [law.closed_loop_eigenvalues, np.asarray(law.uncontrolled_roots, dtype=complex)]))))},
+                "rightmost_closed_loop_root": closed_loop_margin(law, lin)},
         "costs": result.costs,
         "comparison": result.comparison.to_dict(),
         "subsystem_truncation": result.truncation.to_dict(),

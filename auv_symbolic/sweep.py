@@ -12,7 +12,6 @@ on where it runs.
 from __future__ import annotations
 
 import itertools
-import math
 from concurrent.futures import Executor
 from dataclasses import asdict, dataclass, replace
 from typing import Any, Sequence
@@ -20,7 +19,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from .errors import AuvSymbolicError, ShapeError
-from .pipeline import DemoConfig, design_on_subsystem
+from .pipeline import DemoConfig, closed_loop_margin, design_on_subsystem, step_for
 
 
 @dataclass(frozen=True)
@@ -59,11 +58,6 @@ class SweepResult:
                 "error": self.error.tolist(), "messages": dict(self.messages)}
 
 
-def step_for(tau: float, max_step: float) -> float:
-    """Largest collocation step ``tau / N`` not above ``max_step`` (s)."""
-    return tau / math.ceil(tau / max_step - 1e-12)
-
-
 def sweep_cell(config: dict, amplitudes: Sequence[float]) -> dict[str, Any]:
     """One (speed, tau) cell of the sweep; plain data in and out (picklable).
 
@@ -90,12 +84,11 @@ def sweep_cell(config: dict, amplitudes: Sequence[float]) -> dict[str, Any]:
         import warnings
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # an uncontrolled root near the axis shows in the margin itself
-            lin_full, _, waves, law = design_on_subsystem(cfg, vehicle, model, op)
+            lin_full, lin, waves, law = design_on_subsystem(cfg, vehicle, model, op)
     except AuvSymbolicError as exc:
         out["messages"]["design"] = f"{type(exc).__name__}: {str(exc).splitlines()[0]}"
         return out
-    spectrum = np.concatenate([law.closed_loop_eigenvalues, np.asarray(law.uncontrolled_roots, dtype=complex)])
-    out["margin"] = float(np.max(spectrum.real))
+    out["margin"] = closed_loop_margin(law, lin)
     linear_plant = auv.LinearPlant(lin_full)  # the law acts by name on the whole linearised vehicle
     nonlinear_plant = auv.NonlinearPlant(model, op, saturation=True if cfg.saturation else None)
     w0 = np.asarray(waves.w0, dtype=float)

@@ -100,6 +100,9 @@ class TrimCondition:
 
     def _validate(self) -> None:
         r = repr(self)
+        import dataclasses
+        for f in dataclasses.fields(self):  # store the floats: "1.5" passes as 1.5, not as a string
+            object.__setattr__(self, f.name, _finite(getattr(self, f.name), f.name, r))
         speed = _finite(self.speed, "speed (m/s)", r)
         if speed <= 0.0:
             raise TrimError(f"{r}: speed must be > 0 m/s (got {speed:g}); the trim solver "
@@ -627,7 +630,7 @@ def trim(model, condition: TrimCondition, *, w=None, tol: float = DEFAULT_TOL) -
     Parameters
     ----------
     model : VehicleModel
-        From :func:`auv_symbolic.build_model` (anything with the CONTRACTS
+        From :func:`auv_symbolic.build_model` (anything with the same
         model interface: ``f``, names, ``input_lower/upper``, ``tau``, ``model_id``).
     condition : StraightLevel, SteadyTurn or Dive
     w : (9,) array_like or mapping, optional

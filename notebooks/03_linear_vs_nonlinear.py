@@ -121,7 +121,12 @@ plot_responses({"nonlinear, no waves": decay}, states=cfg.states, inputs=cfg.inp
 
 # %%
 assert op.residual < 1e-10
-assert np.all(law.closed_loop_eigenvalues.real < 0) and np.all(np.asarray(law.uncontrolled_roots).real < 0)
+assert np.all(law.closed_loop_eigenvalues.real < 0)
+# the roots the law cannot move: open-loop characteristic roots that are not eigenvalues of A
+roots = np.asarray(auv.characteristic_roots(lin, count=12).roots)
+eig_a = np.linalg.eigvals(law.A)
+unmoved = [r for r in roots if np.min(np.abs(eig_a - r)) > 1e-6 * (1 + abs(r))]
+assert len(unmoved) >= 2 and np.all(np.real(unmoved) < 0)
 # second order in the amplitude over a decade
 assert abs(loglog_slope(sweep.amplitudes[:3], sweep.max_abs[:3]) - 2.0) < 0.2
 # small seas: linear is within 1 %; the largest sea saturates the fin and they part

@@ -19,10 +19,15 @@ from auv_symbolic.sweep import run_sweep
     (["demo", "--tau", "0"], "tau must be a positive"),
     (["sweep", "--taus", "-0.1"], "tau must be positive"),
     (["sweep", "--vehicle", "nope"], "unknown vehicle"),
+    (["sweep", "--executor", "process", "--workers", "0"], "expected a whole number >= 1"),
+    (["sweep", "--executor", "dask", "--scheduler", "no port here", "--t-end", "1"], "cannot reach the Dask scheduler"),
+    (["design", "--paper", "--r", "0"], "R must be positive definite"),
+    (["linearise", "nps_auv2", "--speed", "9"], "cannot be trimmed"),
 ])
 def test_bad_input_is_one_line_and_writes_nothing(argv, expected, tmp_path, capsys):
     out = tmp_path / "out"
-    assert _exit_code(argv + ["--out", str(out), "--quiet"]) == 2
+    quiet = ["--quiet"] if argv[0] in ("demo", "sweep") else []
+    assert _exit_code(argv + ["--out", str(out)] + quiet) == 2
     err = capsys.readouterr().err
     assert expected in err
     assert len(err.strip().splitlines()) == 1
@@ -64,3 +69,10 @@ def test_sweep_serial_and_dask_give_identical_results():
     np.testing.assert_array_equal(serial.error, dask.error)
     assert np.all(np.isfinite(serial.margin)) and np.all(serial.margin < 0)
     assert np.all((serial.error > 0) & (serial.error < 0.1))
+
+
+def test_demo_accepts_a_delay_that_is_no_multiple_of_the_default_step(tmp_path):
+    from auv_symbolic.pipeline import DemoConfig
+
+    cfg = DemoConfig(tau=0.15, t_end=2.0, amplitudes=(0.1, 1.0))
+    assert cfg.tau / cfg.step == pytest.approx(round(cfg.tau / cfg.step), abs=1e-9) and cfg.step <= 0.02

@@ -24,8 +24,9 @@ def test_compare_exact_figures():
     # RMS of 0.01 sin over a full period is 0.01/sqrt(2)
     assert a.rms_abs == pytest.approx(0.01 / np.sqrt(2.0), rel=1e-6)
     assert cmp["b"].max_abs == 0.0
-    assert np.isnan(cmp["c"].max_rel)  # zero linear input: relative difference undefined
-    assert cmp.worst.name == "a"
+    assert cmp["c"].max_rel == np.inf  # the linear input never moves, the nonlinear one does
+    assert compare(lin, lin)["c"].max_rel == 0.0
+    assert cmp.worst.name == "c"
 
 
 def test_compare_interpolates_other_grid_and_checks_names():

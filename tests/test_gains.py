@@ -292,3 +292,8 @@ def test_n12_default_roots_use_a_coarse_certified_discretisation():
     # the same roots as the refined call, all of them right of the coarse certificate
     np.testing.assert_allclose(r.roots, full.roots[full.roots.real > r.certified_real_part], atol=1e-9)
     assert np.all(law.eigenvalue_root_index >= 0)
+
+
+def test_non_numeric_weight_is_a_shape_error():
+    with pytest.raises(ShapeError, match="R must be a numeric matrix"):
+        auv.design_law(auv.delay_free(liu2022.model()), Q=1.0, R="a", exosystem=liu2022.exosystem())

@@ -64,3 +64,8 @@ def test_pickled_operating_point_stays_immutable():
     with pytest.raises(ValueError):
         back.x[0] = 1.0
     np.testing.assert_array_equal(back.reference_state(2.0), [2.0, 0.0, 0.0])
+
+
+def test_select_takes_a_single_name_as_one_name():
+    lin = LinearDelayModel(**PAPER, state_names=["theta", "q"])
+    assert lin.select(states="theta").state_names == ("theta",)

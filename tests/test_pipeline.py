@@ -58,7 +58,14 @@ def test_design_is_consistent(nps_demo):
     law, dfree = nps_demo.law, nps_demo.delay_free_model
     assert dfree.residual < 1e-12
     assert np.all(np.real(law.closed_loop_eigenvalues) < 0)
-    assert np.all(np.real(law.uncontrolled_roots) < 0)
+    # the roots the law cannot move: the open-loop characteristic roots that are not eig(A),
+    # taken from the demo's own deeper root computation (law.uncontrolled_roots may be empty
+    # because the design resolves roots only as deep as its warning needs)
+    roots = np.asarray(nps_demo.roots.roots)
+    eig_a = np.linalg.eigvals(dfree.A)
+    others = [r for r in roots if np.min(np.abs(eig_a - r)) > 1e-6 * (1 + abs(r))]
+    assert len(others) >= 2 and np.all(np.real(others) < 0)
+    assert nps_demo.roots.certified_real_part < max(np.real(others))
     assert nps_demo.op.u[list(nps_demo.model.input_names).index("n_rpm")] == pytest.approx(795.775 * 1.5, rel=1e-5)
     # eq. (22) against a long simulated average is tested in test_gains; here: finite and positive
     costs = nps_demo.costs

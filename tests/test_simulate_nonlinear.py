@@ -188,3 +188,14 @@ def test_steady_turn_stays_on_the_circle(nps):
     traj = simulate(plant, None, t_end=60.0, h=0.1)
     assert np.max(np.abs(traj.x_dev)) < 1e-12  # positions included: the reference is the circle
     assert traj.state("psi")[-1] == pytest.approx(op.x[5] + 0.05 * 60.0, abs=1e-12)
+
+
+def test_default_history_is_the_trim_trajectory_in_a_turn():
+    """With no history given, the past is the trim trajectory itself: a delayed-kinematics
+    model in a steady turn stays exactly on its circle (no drift from a constant past)."""
+    import auv_symbolic as auv
+
+    model = auv.build_model("remus100", delay=auv.StateDelay(0.2, ("kinematics",)))
+    op = auv.trim(model, auv.SteadyTurn(speed=1.5, yaw_rate=0.05, depth=5.0))
+    traj = auv.simulate(auv.NonlinearPlant(model, op), None, None, t_end=5.0, h=0.02)
+    assert np.max(np.abs(traj.x_dev)) < 1e-9

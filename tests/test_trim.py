@@ -263,3 +263,8 @@ def test_delayed_kinematics_turn_position_rates_use_the_lagged_heading():
     assert np.allclose(op.xdot[:2], true_rates[:2], rtol=0, atol=1e-14)
     # the delayed position is the trajectory's position tau seconds earlier
     assert np.allclose(x_tau[:2], op.x[:2] - 0.5 * op.xdot[:2], rtol=0, atol=1e-14)
+
+
+def test_condition_fields_are_stored_as_floats():
+    cond = StraightLevel(speed="1.5", depth=2)
+    assert isinstance(cond.speed, float) and cond.speed == 1.5 and isinstance(cond.depth, float)

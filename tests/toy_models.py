@@ -1,4 +1,4 @@
-"""A small CasADi AUV model with the VehicleModel interface (CONTRACTS.md).
+"""A small CasADi AUV model with the VehicleModel interface (f, names, limits, tau, model_id).
 
 Used by the trim/linearise tests to exercise paths the real vehicles do not
 (a delay in the kinematics, a bounded toy) and as a fallback shape reference.

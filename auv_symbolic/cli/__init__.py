@@ -27,6 +27,27 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
+def name_list(values) -> list[str] | None:
+    """``--states w q`` or ``--states w,q`` -> ``['w', 'q']``; None when not given."""
+    if not values:
+        return None
+    out: list[str] = []
+    for v in values:
+        out.extend(s for s in str(v).replace(",", " ").split() if s)
+    return out
+
+
+def positive_int(text: str) -> int:
+    """argparse type: an integer >= 1."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {value}")
+    return value
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(
         prog="auv-symbolic",

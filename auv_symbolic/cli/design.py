@@ -14,6 +14,8 @@ Examples
 
 from __future__ import annotations
 
+from . import name_list
+
 import json
 from pathlib import Path
 from typing import Any
@@ -52,13 +54,6 @@ def register(subparsers) -> None:
     p.set_defaults(func=run)
 
 
-def _names(values) -> list[str] | None:
-    if not values:
-        return None
-    out = []
-    for v in values:
-        out += [s for s in str(v).split(",") if s]
-    return out
 
 
 def _weight(text: str, size: int, name: str) -> np.ndarray:
@@ -148,7 +143,7 @@ def build(args):
         lin = load_linear_model(args.model)
     else:
         raise ModelFileError("no model: give a linear model file (from `linearise --out`) or --paper")
-    states, inputs, dist = _names(args.states), _names(args.inputs), _names(args.disturbances)
+    states, inputs, dist = name_list(args.states), name_list(args.inputs), name_list(args.disturbances)
     if states or inputs or dist:
         lin = lin.select(states=states, inputs=inputs, disturbances=dist)
     if args.tau is not None:
@@ -158,7 +153,7 @@ def build(args):
     R = _weight(args.r, lin.n_inputs, "r")
     kind = args.exosystem or ("paper" if args.paper else "waves")
     if kind == "paper":
-        channels = _names(args.channels) or list(lin.disturbance_names[:2])
+        channels = name_list(args.channels) or list(lin.disturbance_names[:2])
         if len(channels) != 2:
             raise ShapeError(f"the paper's exosystem drives 2 channels; the model has {lin.disturbance_names}")
         exo = Exosystem(G=liu2022.G, disturbance_names=channels, state_names=("w1", "w2"), w0=np.ones(2))
@@ -176,11 +171,12 @@ def run(args) -> int:
     from ..gains import design_law
     from ..plotting.spectra import plot_law_spectrum
 
+    io.check_output_dir(args.out)  # a bad --out fails before the work; nothing is created on failure
     lin, Q, R, exo = build(args)
-    out = io.ensure_output_dir(args.out)
     dfree = delay_free(lin)
     count = args.roots if args.roots is not None else 2 * lin.n_states + 6
     law = design_law(dfree, Q=Q, R=R, exosystem=exo, root_count=count)
+    out = io.ensure_output_dir(args.out)
     summary = law.to_dict()
     summary["model"] = lin.to_dict()
     io.atomic_write_json(out / "design.json", summary)

@@ -12,6 +12,8 @@ Examples
 
 from __future__ import annotations
 
+from . import name_list
+
 import json
 from pathlib import Path
 
@@ -21,14 +23,6 @@ _CONDITION_HELP = ("Trim condition: straight and level by default; --turn-rate g
                    "--pitch a steady dive/climb (the two are exclusive).")
 
 
-def _names(values) -> list[str] | None:
-    """``--states w q`` or ``--states w,q`` -> ['w', 'q']."""
-    if values is None:
-        return None
-    out: list[str] = []
-    for v in values:
-        out.extend(s for s in str(v).replace(",", " ").split() if s)
-    return out
 
 
 def _common(parser) -> None:
@@ -46,7 +40,7 @@ def _common(parser) -> None:
 
 def _model(args):
     from ..dynamics.model import StateDelay, build_model
-    terms = _names(args.delay_terms)
+    terms = name_list(args.delay_terms)
     if terms and args.tau is None:
         raise DelaySpecError("--delay-terms needs --tau (the delay in seconds), e.g. --tau 0.1")
     if args.tau is not None and not terms:
@@ -97,16 +91,17 @@ def run_trim(args) -> int:
 
 
 def run_linearise(args) -> int:
-    from ..io import atomic_savefig, atomic_write_json, ensure_output_dir
+    from ..io import atomic_savefig, atomic_write_json, check_output_dir, ensure_output_dir
     from ..linearise import jacobian_sparsity, linearise, save_linear_model
     from ..plotting.linear import open_loop_eigenvalues, plot_eigenvalues, plot_sparsity
     from ..trim import trim
+    check_output_dir(args.out)
     model = _model(args)
     op = trim(model, _condition(args))
     lin = linearise(model, op, position_frame=args.position_frame)
     structure = jacobian_sparsity(model)["A0"]
-    states, inputs = _names(args.states), _names(args.inputs)
-    disturbances = _names(args.disturbances)
+    states, inputs = name_list(args.states), name_list(args.inputs)
+    disturbances = name_list(args.disturbances)
     if states is not None or inputs is not None or disturbances is not None:
         if states is not None:
             from .._names import indices_of

@@ -6,6 +6,7 @@ from __future__ import annotations
 import contextlib
 
 from ..errors import AuvSymbolicError
+from . import positive_int
 
 
 class ExecutorError(AuvSymbolicError):
@@ -21,7 +22,7 @@ def register(subparsers) -> None:
     parser.add_argument("--delay-terms", nargs="+", default=None, metavar="TERM")
     parser.add_argument("--t-end", type=float, default=20.0, help="simulated time per run (s), default 20")
     parser.add_argument("--executor", choices=("serial", "process", "dask"), default="serial")
-    parser.add_argument("--workers", type=int, default=2, help="process-pool size (default 2)")
+    parser.add_argument("--workers", type=positive_int, default=2, help="process-pool / local-cluster size (default 2)")
     parser.add_argument("--scheduler", default=None,
                         help="Dask scheduler address (tcp://host:port); a local cluster when omitted")
     parser.add_argument("--out", default="auv_symbolic_out/sweep")
@@ -51,7 +52,7 @@ def open_executor(kind: str, workers: int = 2, scheduler: str | None = None):
         else:
             cluster = LocalCluster(n_workers=workers, threads_per_worker=1, dashboard_address=None)
             client = Client(cluster)
-    except (OSError, TimeoutError) as exc:
+    except (OSError, TimeoutError, ValueError) as exc:
         raise ExecutorError(f"cannot reach the Dask scheduler {scheduler!r}: {exc}. "
                             "Check --scheduler (tcp://host:port) or omit it for a local cluster.") from None
     try:

@@ -214,6 +214,9 @@ class Simulator:
         if x0 is not None:
             x0 = as_vector(x0, "x0", n)
         default = x0 if x0 is not None else (plant.reference(0.0) if plant.kind == "nonlinear" else np.zeros(n))
+        if history is None and x0 is None and plant.kind == "nonlinear":
+            # zero deviation on [-tau, 0] means the trim trajectory itself (positions grow, a turn turns)
+            history = lambda t: plant.reference(np.asarray(t, dtype=float))  # noqa: E731
         hist = History(history, n, np.asarray(default, dtype=float),
                        reference=plant.reference if plant.kind == "nonlinear" else None)
         h = self.h0

@@ -210,6 +210,12 @@ class NonlinearPlant(_PlantBase):
     kind = "nonlinear"
 
     def __init__(self, model, op, saturation=None, actuator_time_constant=None):
+        if not all(hasattr(op, a) for a in ("x", "u", "w", "xdot", "reference_state")):
+            raise SimulationSetupError(f"NonlinearPlant needs an OperatingPoint (from auv.trim(model, ...)), "
+                                       f"got {type(op).__name__}")
+        if not hasattr(model, "f"):
+            raise SimulationSetupError(f"NonlinearPlant needs a VehicleModel (from auv.build_model), "
+                                       f"got {type(model).__name__}")
         self.model = model
         self.op = op
         self.f = model.f
