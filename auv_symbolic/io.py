@@ -53,8 +53,8 @@ def check_output_dir(path: str | os.PathLike) -> Path:
             break
         probe = probe.parent
     if probe.exists() and not probe.is_dir():
-        raise OutputError(f"output path {str(path)!r} is not a directory ({str(probe)!r} is a file). "
-                          "Choose another --out.")
+        raise OutputError(f"output directory {str(path)!r} cannot be created: {str(probe)!r} is a file, "
+                          "not a directory. Choose another --out.")
     try:  # a real write: permission bits alone say nothing for root, or on /proc
         with tempfile.TemporaryFile(dir=probe):
             pass

@@ -10,8 +10,9 @@ of steps, on
 
 The error of a run is the largest absolute state error at the times
 ``0.1 j`` against a reference: (a) the method of steps with DOP853 at
-rtol 1e-13 (x_tilde and u in closed form); (b) the collocation simulator at
-``h = tau / 32`` (its distance to the tightest jitcdde run is printed).
+rtol 1e-13 (x_tilde and u in closed form); (b) the method of steps with
+DOP853 at rtol 1e-12 (the CasADi right-hand side called from Python; the
+distances of our finest run and of the tightest jitcdde run to it are printed).
 
 The peers integrate the law's memory the only way a point-delay solver can,
 as the ODE ``I' = A I + expm(-A tau) A1 x(t) - A1 x(t - tau)`` (stable here
@@ -427,13 +428,17 @@ def run_benchmark(problems=("a", "b"), quick=False, with_jitcdde=True, repeats=N
         prob = auv_problem()
         from ..simulate import Simulator
 
-        t0 = time.perf_counter()
         import shutil
 
         has_cc = bool(shutil.which("cc") or shutil.which("gcc"))
-        ref = Simulator(prob.plant, prob.law, prob.exo, t_end=prob.t_end, h=prob.tau / 32, jit=has_cc).run(w0=prob.w0)
-        prob.reference = ref.x_dev[:, ::int(round(prob.sample_dt / ref.h))]
-        notes.append(f"(b) reference: collocation s=3, exact Newton, h = tau/32 ({time.perf_counter() - t0:.2f} s)")
+        # the reference comes from another integrator (scipy DOP853 on the method of steps), so
+        # "error" is never our scheme measured against itself; our finest run is compared with it too
+        t0 = time.perf_counter()
+        prob.reference = _method_of_steps(prob, rtol=1e-12, atol=1e-15, method="DOP853")(prob.sample_times)
+        notes.append(f"(b) reference: method of steps, DOP853 rtol 1e-12 ({time.perf_counter() - t0:.2f} s)")
+        fine = Simulator(prob.plant, prob.law, prob.exo, t_end=prob.t_end, h=prob.tau / 32, jit=has_cc).run(w0=prob.w0)
+        notes.append(f"(b) collocation s=3 at h = tau/32 vs that reference: "
+                     f"{_err(fine.x_dev[:, ::int(round(prob.sample_dt / fine.h))], prob.reference):.1e}")
         rep = repeats or (1 if quick else 3)
         variants = [("s=3 exact Newton x3, VM", {}),
                     ("s=3 exact Newton x3, JIT", {"jit": True}),
@@ -441,9 +446,8 @@ def run_benchmark(problems=("a", "b"), quick=False, with_jitcdde=True, repeats=N
                     ("s=3 frozen Newton x4, JIT", {"jit": True, "newton": "frozen"})]
         if quick:
             variants = [variants[0], variants[3]]
-        import shutil
 
-        if not (shutil.which("cc") or shutil.which("gcc")):
+        if not has_cc:
             variants = [v for v in variants if not v[1].get("jit")]
             notes.append("(b) no C compiler found: the JIT variants were skipped")
         rows += ours_rows(prob, (1, 2, 4) if quick else (1, 2, 4, 8), rep, variants)
