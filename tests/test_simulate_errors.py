@@ -155,3 +155,12 @@ def test_casadi_evaluation_failure_becomes_simulation_error_with_the_run_so_far(
     assert err.t is not None and 0.0 < err.t < 40.0
     assert err.trajectory is not None and err.trajectory.t[-1] <= err.t + 1e-12
     assert np.all(np.isfinite(err.trajectory.x))
+
+
+def test_unnamed_exosystem_must_cover_every_plant_channel():
+    """An exosystem without channel names is not silently mapped onto the first channels."""
+    import auv_symbolic as auv
+
+    lin = liu2022.model().with_matrices(D=np.hstack([liu2022.D, liu2022.D[:, :1]]), disturbance_names=None)
+    with pytest.raises(ShapeError, match="unnamed disturbance channels"):
+        simulate(LinearPlant(lin), None, auv.Exosystem(G=liu2022.G), w0=[1.0, 1.0], t_end=0.5)

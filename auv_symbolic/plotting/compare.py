@@ -39,7 +39,7 @@ def plot_responses(trajectories: dict, states: Sequence[str] | None = None, inpu
     else:
         fig.clf()
         axes = fig.subplots(nrows, ncols, sharex=True, squeeze=False)
-    styles = ["-", "--", ":", "-."]
+    styles = ["-", "--", ":", "-.", (0, (5, 1, 1, 1, 1, 1)), (0, (1, 3))]
     for k, (kind, name) in enumerate(panels):
         ax = axes.flat[k]
         for j, (label, traj) in enumerate(trajectories.items()):
@@ -49,7 +49,8 @@ def plot_responses(trajectories: dict, states: Sequence[str] | None = None, inpu
             values = getattr(traj, "x_dev" if kind == "state" else "u_dev", None)
             if values is None:
                 values = traj.x if kind == "state" else traj.u
-            ax.plot(traj.t, np.asarray(values)[list(names).index(name)], styles[j % 4], label=label, lw=1.4)
+            ax.plot(traj.t, np.asarray(values)[list(names).index(name)], linestyle=styles[j % len(styles)],
+                    label=label, lw=1.4)
         ax.set_ylabel(f"Δ{name}" if kind == "state" else f"Δ{name} (input)")
         ax.grid(True, alpha=0.3)
     for ax in axes.flat[len(panels):]:

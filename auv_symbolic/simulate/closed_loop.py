@@ -396,10 +396,12 @@ def wire_exosystem(plant, law, exosystem) -> ExoWiring:
         if names is not None and len(tuple(names)) != H.shape[0]:
             names = None
     if names is None:
-        if H.shape[0] > plant.n_disturbances:
-            raise ShapeError(f"exosystem drives {H.shape[0]} disturbance channels, the plant has "
-                             f"{plant.n_disturbances}; give Exosystem(disturbance_names=...)")
-        names = plant.disturbance_names[: H.shape[0]]
+        # unnamed channels are taken in order only when they are all of the plant's: never a guess
+        if H.shape[0] != plant.n_disturbances:
+            raise ShapeError(f"the exosystem drives {H.shape[0]} unnamed disturbance channels, the plant has "
+                             f"{plant.n_disturbances} ({', '.join(plant.disturbance_names)}); say which with "
+                             "Exosystem(..., disturbance_names=[...])")
+        names = plant.disturbance_names
     names = tuple(names)
     if len(names) != H.shape[0]:
         raise ShapeError(f"exosystem names {len(names)} channels, H has {H.shape[0]} rows")
