@@ -129,36 +129,32 @@ def evaluate_complex(f: ca.Function, args: Sequence[np.ndarray]) -> list[np.ndar
     return outs
 
 
-def complex_step_jacobians(f: ca.Function, point: Sequence[np.ndarray], h: float = _H) -> list[np.ndarray]:
-    """Jacobians of output 0 of ``f`` with respect to every input, by complex step.
+def complex_step_jacobians(f: ca.Function, points: Sequence[np.ndarray], h: float = _H) -> np.ndarray:
+    """Jacobian of output 0 of ``f`` with respect to all its inputs, by complex step, at N points.
 
     Parameters
     ----------
     f : casadi.Function
         SX function with dense column-vector inputs.
-    point : sequence of 1-D arrays
-        The real evaluation point, one array per input.
+    points : sequence of (N, n_i) arrays
+        The real evaluation points, one array per input (a 1-D array is one point).
     h : float
         Imaginary step; tiny, since there is no cancellation.
 
     Returns
     -------
-    list of (m, n_i) ndarrays: d out0 / d in_i.
+    (N, m, sum n_i) ndarray
+        ``d out0 / d [in_0, in_1, ...]`` at every point, inputs side by side.
     """
-    point = [np.asarray(p, dtype=float).reshape(-1) for p in point]
-    sizes = [p.size for p in point]
-    total = sum(sizes)
-    args = []
-    col = 0
-    for p, n in zip(point, sizes):
-        a = np.repeat(p[:, None], total, axis=1).astype(complex)
-        a[np.arange(n), col + np.arange(n)] += 1j * h
-        args.append(a)
+    pts = [np.atleast_2d(np.asarray(p, dtype=float)) for p in points]
+    sizes = [a.shape[1] for a in pts]
+    total, N = sum(sizes), pts[0].shape[0]
+    args, col = [], 0
+    for a, n in zip(pts, sizes):
+        big = np.repeat(a.T[:, :, None], total, axis=2).astype(complex)  # (n, N, total)
+        big[np.arange(n), :, col + np.arange(n)] += 1j * h
+        args.append(big.reshape(n, N * total))
         col += n
     out = evaluate_complex(f, args)[0]
-    jac = np.imag(out) / h
-    result, col = [], 0
-    for n in sizes:
-        result.append(jac[:, col:col + n].copy())
-        col += n
-    return result
+    m = out.shape[0]
+    return np.transpose(np.imag(out.reshape(m, N, total)) / h, (1, 0, 2))

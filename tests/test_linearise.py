@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 import auv_symbolic as auv
-from auv_symbolic._complex_step import evaluate_complex
+from auv_symbolic._complex_step import complex_step_jacobians
 from auv_symbolic._model_cache import sx_function
 from auv_symbolic.errors import LinearisationError, NameSelectionError, ShapeError
 from auv_symbolic.linearise import (
@@ -64,19 +64,7 @@ def _random_points(model, count, seed):
 
 def _complex_step_batch(model, x, x_tau, u, w, h=1e-20):
     """d xdot / d [x, x_tau, u, w] at every point, by complex step (independent of CasADi AD)."""
-    f = sx_function(model)
-    pts = [x, x_tau, u, w]
-    sizes = [a.shape[1] for a in pts]
-    total, N = sum(sizes), x.shape[0]
-    args, col = [], 0
-    for a, n in zip(pts, sizes):
-        big = np.repeat(a.T[:, :, None], total, axis=2).astype(complex)  # (n, N, total)
-        big[np.arange(n), :, col + np.arange(n)] += 1j * h
-        args.append(big.reshape(n, N * total))
-        col += n
-    out = evaluate_complex(f, args)[0].reshape(12, N, total)
-    jac = np.imag(out) / h  # (12, N, total)
-    return np.transpose(jac, (1, 0, 2))  # (N, 12, total)
+    return complex_step_jacobians(sx_function(model), [x, x_tau, u, w], h=h)
 
 
 @pytest.mark.parametrize("which", ["nps", "nps_delayed", "remus"])

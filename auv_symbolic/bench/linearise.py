@@ -63,21 +63,10 @@ def _random_points(model, count: int, seed: int):
 
 def _reference(model, x, x_tau, u, w) -> np.ndarray:
     """Complex-step [A0 A1 B D] at each point, (N, n, 2n + p + m)."""
-    from .._complex_step import evaluate_complex
+    from .._complex_step import complex_step_jacobians
     from .._model_cache import sx_function
 
-    f = sx_function(model)
-    pts = [x, x_tau, u, w]
-    sizes = [a.shape[1] for a in pts]
-    total, N = sum(sizes), x.shape[0]
-    args, col = [], 0
-    for a, n in zip(pts, sizes):
-        big = np.repeat(a.T[:, :, None], total, axis=2).astype(complex)
-        big[np.arange(n), :, col + np.arange(n)] += 1e-20j
-        args.append(big.reshape(n, N * total))
-        col += n
-    out = evaluate_complex(f, args)[0].reshape(x.shape[1], N, total)
-    return np.transpose(np.imag(out) / 1e-20, (1, 0, 2))
+    return complex_step_jacobians(sx_function(model), [x, x_tau, u, w], h=1e-20)
 
 
 def _rel_error(J: np.ndarray, ref: np.ndarray) -> float:
