@@ -199,3 +199,22 @@ def test_default_history_is_the_trim_trajectory_in_a_turn():
     op = auv.trim(model, auv.SteadyTurn(speed=1.5, yaw_rate=0.05, depth=5.0))
     traj = auv.simulate(auv.NonlinearPlant(model, op), None, None, t_end=5.0, h=0.02)
     assert np.max(np.abs(traj.x_dev)) < 1e-9
+
+
+def test_path_frame_law_on_positions_is_rejected_by_the_nonlinear_plant():
+    """x_n, y_e deviations in the turning path frame are not the nonlinear plant's NED ones."""
+    import auv_symbolic as auv
+    from auv_symbolic.simulate.closed_loop import SimulationSetupError
+
+    model = auv.build_model("remus100")
+    op = auv.trim(model, auv.SteadyTurn(speed=1.5, yaw_rate=0.05, depth=5.0))
+    states = ["y_e", "psi", "v", "r"]
+    for frame, fails in (("path", True), ("ned", False)):
+        lin = auv.linearise(model, op, position_frame=frame).select(states=states, inputs=["delta_r"],
+                                                                    disturbances=[])
+        law = auv.design_law(auv.delay_free(lin), Q=np.eye(4), R=[[1.0]])
+        if fails:
+            with pytest.raises(SimulationSetupError, match="position_frame='path'"):
+                auv.simulate(auv.NonlinearPlant(model, op), law, None, t_end=0.2, h=0.02)
+        else:
+            auv.simulate(auv.NonlinearPlant(model, op), law, None, t_end=0.2, h=0.02)

@@ -354,6 +354,14 @@ def _indices(names, available, kind, who):
         raise NameSelectionError(f"{who}: {exc}") from None
 
 
+def _law_position_frame(law) -> str:
+    """``info["position_frame"]`` of the linear model the law was designed on ('ned' if unknown)."""
+    dfree = getattr(law, "delay_free_model", None)
+    model = getattr(dfree, "model", None)
+    info = getattr(model, "info", None) or {}
+    return str(info.get("position_frame", "ned"))
+
+
 def wire_law(plant, law) -> LawWiring | None:
     """Map the law's names onto the plant's; None for open loop."""
     if law is None:
@@ -369,6 +377,12 @@ def wire_law(plant, law) -> LawWiring | None:
     states = _names_or(law, "state_names", plant.state_names, n_l, "state")
     inputs = _names_or(law, "input_names", plant.input_names, p_l, "input")
     s_idx = _indices(states, plant.state_names, "state", "law state not in the plant")
+    frame = _law_position_frame(law)
+    if plant.kind == "nonlinear" and frame == "path" and {"x_n", "y_e"} & set(states):
+        raise SimulationSetupError(
+            "the law was designed on a linearisation with position_frame='path' (x_n, y_e deviations in "
+            "the turning path frame), but the nonlinear plant measures them in NED; design on "
+            "linearise(..., position_frame='ned') or leave x_n, y_e out of the law's states")
     u_idx = _indices(inputs, plant.input_names, "input", "law input not in the plant")
     tau = float(getattr(law, "tau", 0.0) or 0.0)
     for name, M in (("K", K), ("K_w", K_w), ("A", A), ("A1", A1)):
