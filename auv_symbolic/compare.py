@@ -299,7 +299,7 @@ def nonlinear_remainder_by_term(model, op, traj) -> dict[str, float]:
     W = np.asarray(op.w, dtype=float)[:, None] + np.asarray(traj.d, dtype=float)
     Z = np.vstack([X, U, W])
     z_ref = np.vstack([op.reference_state(traj.t), np.repeat(np.asarray(op.u)[:, None], traj.t.size, axis=1),
-                       np.repeat(W[:, :1] * 0 + np.asarray(op.w)[:, None], traj.t.size, axis=1)])
+                       np.repeat(np.asarray(op.w, dtype=float)[:, None], traj.t.size, axis=1)])
     m_inv = np.linalg.inv(model.mass_matrix())
     for name in groups:
         F = outs[name]
