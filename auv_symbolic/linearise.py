@@ -56,6 +56,7 @@ from typing import Any, Sequence
 import casadi as ca
 import numpy as np
 
+from ._casadi_lock import one_thread_in_casadi
 from ._model_cache import cached, sx_function
 from ._names import indices_of
 from .delay import LinearDelayModel
@@ -312,6 +313,7 @@ def _eval_block(kernel: _JacobianKernel, X, XT, U, W, chunk: int, progress=None,
 _WORKER_KERNELS: dict[int, _JacobianKernel] = {}
 
 
+@one_thread_in_casadi  # a thread-pool executor runs the chunks one at a time
 def _worker_eval(serialized: str, rows, cols, sizes, X, XT, U, W, chunk: int, jit: bool = False):
     """Executed in a worker: deserialize the Function once per process (and compile it
     there when ``jit``), evaluate a chunk."""
@@ -384,6 +386,8 @@ def linearise_arrays(model, x, u, w=None, x_tau=None, *, executor: Executor | No
         Splits the points into chunks evaluated by the executor's workers
         (``ProcessPoolExecutor``, or ``dask.distributed.Client.get_executor()``).
         Workers receive the serialized CasADi Function and rebuild it once.
+        Chunks that share a process run one at a time (CasADi is not
+        thread-safe; each chunk is still evaluated by CasADi's own threads).
     chunk_size : int, optional
         Points per executor task (default: N / (2 * workers)).
     progress : bool, optional
@@ -791,7 +795,8 @@ def linearise_many(model, ops: Sequence[OperatingPoint], executor: Executor | No
         ``dask.distributed.Client(...).get_executor()`` on a cluster. The
         points are split into chunks; each worker deserializes the CasADi
         Jacobian Function (``Function.serialize``) once. The matrices are
-        bit-identical to the serial call.
+        bit-identical to the serial call. Chunks that share a process (a
+        thread pool) run one at a time: CasADi is not thread-safe.
     outputs, position_frame
         As in :func:`linearise`.
     chunk_size : int, optional

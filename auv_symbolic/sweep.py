@@ -7,6 +7,12 @@ is a plain function of plain data, so it runs the same in this process, in a
 ``ProcessPoolExecutor`` or on a Dask cluster (``client.get_executor()``), and
 gives the same numbers: the computation is deterministic and nothing depends
 on where it runs.
+
+Parallel speed comes from processes. CasADi is not thread-safe, so threads
+of one process (a thread pool, a Dask worker with several threads) run the
+cells one after another (see ``_casadi_lock``); give Dask workers one
+thread each (``dask worker --nthreads 1``, as the local cluster of
+``auv-symbolic sweep --executor dask`` does) and as many processes as cores.
 """
 
 from __future__ import annotations
@@ -18,6 +24,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from ._casadi_lock import one_thread_in_casadi
 from .errors import AuvSymbolicError, ShapeError
 from .pipeline import DemoConfig, closed_loop_margin, design_on_subsystem, step_for
 
@@ -58,6 +65,7 @@ class SweepResult:
                 "error": self.error.tolist(), "messages": dict(self.messages)}
 
 
+@one_thread_in_casadi  # a threaded executor (a Dask worker) runs cells one at a time
 def sweep_cell(config: dict, amplitudes: Sequence[float]) -> dict[str, Any]:
     """One (speed, tau) cell of the sweep; plain data in and out (picklable).
 
@@ -118,7 +126,8 @@ def run_sweep(base: DemoConfig, speeds: Sequence[float], taus: Sequence[float], 
         Scale factors of the wave state, > 0.
     executor : concurrent.futures.Executor, optional
         Where the cells run (``ProcessPoolExecutor``, ``client.get_executor()``
-        of a Dask cluster, ...); serial in this process when omitted.
+        of a Dask cluster, ...); serial in this process when omitted. Cells
+        that share a process run one at a time (CasADi is not thread-safe).
     max_step : float
         Upper bound of the collocation step (s); the step divides each tau.
     progress : bool
