@@ -13,11 +13,16 @@ the garbage collector runs.
 So the package's own tasks that an executor may run in threads (a sweep cell,
 a chunk of ``linearise_many``) hold :data:`CASADI_LOCK` from start to end and
 collect their garbage before they let go: every CasADi object such a task
-creates is born and dies under the lock. Threads of one process therefore run
-those tasks one after another; parallel speed comes from processes (a
-``ProcessPoolExecutor``, Dask workers with one thread each, or several worker
-processes). Inside one call CasADi may still use its own threads (``map``
-with ``"thread"``), which it is built for.
+creates is born and dies under the lock. The callers that hand tasks to an
+executor first collect their own cyclic garbage under the lock
+(:func:`collect_garbage_under_lock`): an in-process Dask cluster runs its
+event loop in another thread, and a collection started there could otherwise
+free an old CasADi object (say, in a traceback's frames) while a task builds.
+
+Threads of one process therefore run those tasks one after another; parallel
+speed comes from processes (a ``ProcessPoolExecutor``, Dask workers with one
+thread each, or several worker processes). Inside one call CasADi may still
+use its own threads (``map`` with ``"thread"``), which it is built for.
 
 The rest of the library is not guarded: calling it from several threads at once
 is unsupported, exactly as for CasADi itself.
@@ -34,6 +39,12 @@ F = TypeVar("F", bound=Callable)
 
 #: re-entrant, so a locked task may call another
 CASADI_LOCK = threading.RLock()
+
+
+def collect_garbage_under_lock() -> None:
+    """``gc.collect()`` holding :data:`CASADI_LOCK` (before tasks go to an executor)."""
+    with CASADI_LOCK:
+        gc.collect()
 
 
 def one_thread_in_casadi(task: F) -> F:

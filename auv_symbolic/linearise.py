@@ -56,7 +56,7 @@ from typing import Any, Sequence
 import casadi as ca
 import numpy as np
 
-from ._casadi_lock import one_thread_in_casadi
+from ._casadi_lock import collect_garbage_under_lock, one_thread_in_casadi
 from ._model_cache import cached, sx_function
 from ._names import indices_of
 from .delay import LinearDelayModel
@@ -423,6 +423,7 @@ def linearise_arrays(model, x, u, w=None, x_tau=None, *, executor: Executor | No
         if executor is None:
             nzs, used = _eval_block(kernel, X, XT, U, W, DEFAULT_MAP_CHUNK, bar, jit=use_jit)
         else:
+            collect_garbage_under_lock()
             workers = int(getattr(executor, "_max_workers", 0) or 2)
             size = int(chunk_size) if chunk_size else max(1, math.ceil(N / (2 * workers)))
             futures = []
