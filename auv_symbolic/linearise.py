@@ -56,7 +56,7 @@ from typing import Any, Sequence
 import casadi as ca
 import numpy as np
 
-from ._casadi_lock import collect_garbage_under_lock, one_thread_in_casadi
+from ._casadi_lock import CASADI_LOCK, collect_garbage_under_lock, one_thread_in_casadi
 from ._model_cache import cached, sx_function
 from ._names import indices_of
 from .delay import LinearDelayModel
@@ -81,7 +81,6 @@ JIT_MIN_POINTS = 2000
 #: no fast-math and no FMA contraction: the compiled code performs the same IEEE
 #: operations in the same order as the SX virtual machine, so results are bit-identical
 JIT_FLAGS = ("-O2", "-fno-fast-math", "-ffp-contract=off")
-_JIT_LOCK = threading.Lock()
 
 
 def c_compiler() -> str | None:
@@ -159,7 +158,7 @@ class _JacobianKernel:
     def compiled(self, build: bool = True) -> ca.Function | None:
         """The JIT-compiled ``fn`` (built on first request), or None without a compiler."""
         if "jit" not in self.maps and build:
-            with _JIT_LOCK:
+            with CASADI_LOCK:  # compile once, even when two threads ask
                 if "jit" not in self.maps:
                     self.maps["jit"] = _jit(self.fn)
         return self.maps.get("jit")
