@@ -184,6 +184,27 @@ def design_on_subsystem(config: "DemoConfig", vehicle, model, op):
     return lin_full, lin, waves, law
 
 
+def simulator_pool(exosystem, w0, t_end: float, h: float):
+    """``run(plant, law, scale)``: the closed loop driven from ``w0 = scale * w0``.
+
+    One :class:`~auv_symbolic.simulate.Simulator` (one compiled step, 0.2-0.4 s
+    to build) per (plant, law) pair, reused for every scale: an amplitude only
+    changes the exosystem's initial state, not the step.
+    """
+    import auv_symbolic as auv
+
+    w0 = np.asarray(w0, dtype=float)
+    simulators: dict = {}
+
+    def run(plant, law, scale: float = 1.0):
+        key = (id(plant), id(law))
+        if key not in simulators:
+            # the pair is kept alive with its Simulator, so its id() cannot be reused meanwhile
+            simulators[key] = (auv.Simulator(plant, law, exosystem, t_end=t_end, h=h), plant, law)
+        return simulators[key][0].run(w0=scale * w0)
+    return run
+
+
 def closed_loop_margin(law, lin) -> float:
     """Real part of the rightmost root of the closed-loop delay system (1/s).
 
@@ -271,8 +292,7 @@ def run_demo(config: DemoConfig = DemoConfig(), progress: bool = True) -> DemoRe
     # show what leaving the other states out costs (a first-order difference).
     linear_plant = auv.LinearPlant(lin_full)
 
-    def sim(plant, law_or_none, scale=1.0):
-        return auv.simulate(plant, law_or_none, waves, w0=scale * w0, t_end=config.t_end, h=config.step)
+    sim = simulator_pool(waves, w0, config.t_end, config.step)
 
     with step("simulate"):
         trajectories = {

@@ -26,7 +26,7 @@ import numpy as np
 
 from ._casadi_lock import collect_garbage_under_lock, one_thread_in_casadi
 from .errors import AuvSymbolicError, ShapeError
-from .pipeline import DemoConfig, closed_loop_margin, design_on_subsystem, step_for
+from .pipeline import DemoConfig, closed_loop_margin, design_on_subsystem, simulator_pool, step_for
 
 
 @dataclass(frozen=True)
@@ -99,11 +99,11 @@ def sweep_cell(config: dict, amplitudes: Sequence[float]) -> dict[str, Any]:
     out["margin"] = closed_loop_margin(law, lin)
     linear_plant = auv.LinearPlant(lin_full)  # the law acts by name on the whole linearised vehicle
     nonlinear_plant = auv.NonlinearPlant(model, op, saturation=True if cfg.saturation else None)
-    w0 = np.asarray(waves.w0, dtype=float)
+    sim = simulator_pool(waves, waves.w0, cfg.t_end, cfg.step)
     for k, a in enumerate(amplitudes):
         try:
-            lin_traj = auv.simulate(linear_plant, law, waves, w0=a * w0, t_end=cfg.t_end, h=cfg.step)
-            nl_traj = auv.simulate(nonlinear_plant, law, waves, w0=a * w0, t_end=cfg.t_end, h=cfg.step)
+            lin_traj = sim(linear_plant, law, a)
+            nl_traj = sim(nonlinear_plant, law, a)
             out["error"][k] = compare(lin_traj, nl_traj, states=cfg.states, inputs=cfg.inputs).max_rel
         except AuvSymbolicError as exc:
             out["messages"][f"{a:g}"] = f"{type(exc).__name__}: {str(exc).splitlines()[0]}"
