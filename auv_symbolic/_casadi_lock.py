@@ -33,7 +33,8 @@ from __future__ import annotations
 import functools
 import gc
 import threading
-from typing import Callable, TypeVar
+from concurrent.futures import Future, wait
+from typing import Any, Callable, Iterator, Sequence, TypeVar
 
 F = TypeVar("F", bound=Callable)
 
@@ -45,6 +46,20 @@ def collect_garbage_under_lock() -> None:
     """``gc.collect()`` holding :data:`CASADI_LOCK` (before tasks go to an executor)."""
     with CASADI_LOCK:
         gc.collect()
+
+
+def results_in_order(futures: Sequence[Future]) -> Iterator[Any]:
+    """Each future's result, in order. If one raises, the others are cancelled and the
+    running ones waited for before the error goes on: in a thread pool they are inside
+    CasADi, and the caller must not touch it until they are done."""
+    try:
+        for fut in futures:
+            yield fut.result()
+    except BaseException:
+        for fut in futures:
+            fut.cancel()
+        wait(futures)
+        raise
 
 
 def one_thread_in_casadi(task: F) -> F:

@@ -56,7 +56,7 @@ from typing import Any, Sequence
 import casadi as ca
 import numpy as np
 
-from ._casadi_lock import CASADI_LOCK, collect_garbage_under_lock, one_thread_in_casadi
+from ._casadi_lock import CASADI_LOCK, collect_garbage_under_lock, one_thread_in_casadi, results_in_order
 from ._model_cache import cached, sx_function
 from ._names import indices_of
 from .delay import LinearDelayModel
@@ -403,6 +403,9 @@ def linearise_arrays(model, x, u, w=None, x_tau=None, *, executor: Executor | No
         Bit-identical with or without an executor; ``method`` says which
         evaluator ran ("casadi-sx-vm" or "casadi-jit-c").
     """
+    if chunk_size is not None and (isinstance(chunk_size, bool) or not isinstance(chunk_size, (int, np.integer))
+                                   or chunk_size < 1):
+        raise ShapeError(f"chunk_size must be a whole number of points >= 1, got {chunk_size!r}")
     kernel = _kernel(model)
     X = np.asarray(x, dtype=float)
     if X.ndim != 2 or X.shape[1] != kernel.n_x:
@@ -424,7 +427,7 @@ def linearise_arrays(model, x, u, w=None, x_tau=None, *, executor: Executor | No
         else:
             collect_garbage_under_lock()
             workers = int(getattr(executor, "_max_workers", 0) or 2)
-            size = int(chunk_size) if chunk_size else max(1, math.ceil(N / (2 * workers)))
+            size = chunk_size or max(1, math.ceil(N / (2 * workers)))
             futures = []
             for start in range(0, N, size):
                 sl = slice(start, min(start + size, N))
@@ -434,8 +437,7 @@ def linearise_arrays(model, x, u, w=None, x_tau=None, *, executor: Executor | No
                     use_jit)))
             nzs = np.empty((N, kernel.size))
             used = bool(futures)
-            for sl, fut in futures:
-                part, part_jit = fut.result()
+            for (sl, _), (part, part_jit) in zip(futures, results_in_order([f for _, f in futures])):
                 nzs[sl] = part
                 used = used and part_jit
                 if bar is not None:

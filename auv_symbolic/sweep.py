@@ -24,7 +24,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from ._casadi_lock import collect_garbage_under_lock, one_thread_in_casadi
+from ._casadi_lock import collect_garbage_under_lock, one_thread_in_casadi, results_in_order
 from .errors import AuvSymbolicError, ShapeError
 from .pipeline import DemoConfig, closed_loop_margin, design_on_subsystem, simulator_pool, step_for
 
@@ -156,7 +156,8 @@ def run_sweep(base: DemoConfig, speeds: Sequence[float], taus: Sequence[float], 
     else:
         collect_garbage_under_lock()
         futures = [executor.submit(sweep_cell, c, amps) for c in configs]
-        results = [f.result() for f in tqdm(futures, desc="sweep", unit="cell", disable=not progress)]
+        results = list(tqdm(results_in_order(futures), total=len(futures), desc="sweep", unit="cell",
+                            disable=not progress))
     margin = np.full((speeds.size, taus.size), np.nan)
     error = np.full((speeds.size, taus.size, amplitudes.size), np.nan)
     messages = {}

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import json
 import types
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
 
 import numpy as np
 import pytest
@@ -276,6 +276,14 @@ def test_process_pool_linearise_many(nps):
         par = linearise_many(nps, ops, executor=pool, chunk_size=2)
     for a, b in zip(serial, par):
         assert np.array_equal(a.A0, b.A0) and np.array_equal(a.B, b.B) and np.array_equal(a.D, b.D)
+
+
+@pytest.mark.parametrize("bad", [0, -1, 0.5, 2.0, True, "3"])
+def test_bad_chunk_size_is_refused_before_any_work(nps, bad):
+    # -1 once sent no task at all and returned uninitialised memory as Jacobians
+    x, u, w, x_tau = _sweep_arrays(nps, 10)
+    with ThreadPoolExecutor(2) as pool, pytest.raises(ShapeError, match="chunk_size"):
+        linearise_arrays(nps, x, u, w, x_tau, executor=pool, chunk_size=bad)
 
 
 @pytest.mark.slow

@@ -13,9 +13,13 @@ from __future__ import annotations
 
 import subprocess
 import sys
+import threading
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import pytest
+
+from auv_symbolic._casadi_lock import results_in_order
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -57,3 +61,25 @@ def test_thread_pool_runs_sweep_cells_and_linearise_chunks_without_crash_or_drif
     done = subprocess.run([sys.executable, "-c", STRESS], cwd=ROOT, capture_output=True, text=True, timeout=900)
     assert done.returncode == 0 and done.stdout.strip().endswith("ok"), (
         f"exit code {done.returncode} (negative: killed by a signal)\n{done.stderr[-3000:]}")
+
+
+def test_a_failing_task_is_reported_only_after_the_running_ones_finish():
+    # the tasks still running are inside CasADi: the caller must not go on before they end
+    release = threading.Event()
+    finished = []
+
+    def task(k):
+        if k == 0:
+            raise RuntimeError("task 0 failed")
+        release.wait(5.0)
+        finished.append(k)
+        return k
+
+    with ThreadPoolExecutor(2) as pool:
+        futures = [pool.submit(task, k) for k in range(6)]
+        threading.Timer(0.2, release.set).start()
+        with pytest.raises(RuntimeError, match="task 0 failed"):
+            list(results_in_order(futures))
+        assert all(f.done() for f in futures)
+        # every other task either ran to its end before the error came out, or never started
+        assert 1 in finished and len(finished) + sum(f.cancelled() for f in futures) == 5
