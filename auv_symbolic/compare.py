@@ -15,7 +15,6 @@ from dataclasses import dataclass, field
 from typing import Any, Callable, Iterable, Sequence
 
 import numpy as np
-from scipy.integrate import trapezoid
 
 from ._names import indices_of
 from .errors import ShapeError, SimulationError
@@ -103,6 +102,8 @@ def _difference(name, kind, ref, test, t) -> SignalDifference:
     diff = test - ref
     amplitude = float(np.max(np.abs(ref))) if ref.size else 0.0
     max_abs = float(np.max(np.abs(diff))) if diff.size else 0.0
+    from scipy.integrate import trapezoid  # here, not at import: scipy.integrate adds ~0.3 s to `import auv_symbolic`
+
     # RMS over time, with the trapezoidal rule so an uneven grid is weighted right
     span = float(t[-1] - t[0]) if t.size > 1 else 1.0
     rms_abs = float(np.sqrt(trapezoid(diff ** 2, t) / span)) if t.size > 1 else max_abs
@@ -149,6 +150,10 @@ def compare(linear_traj, nonlinear_traj, states: Sequence[str] | None = None,
     if t.size == 0 or t_nl.size == 0:
         raise ShapeError("compare() needs two non-empty trajectories")
     same_grid = t.shape == t_nl.shape and np.allclose(t, t_nl, rtol=0.0, atol=1e-12)
+    if not same_grid and (t_nl[0] > t[0] + 1e-12 or t_nl[-1] < t[-1] - 1e-12):
+        # np.interp would hold the end values and report a difference that was never simulated
+        raise ShapeError(f"the nonlinear run covers t = [{t_nl[0]:g}, {t_nl[-1]:g}] s but the linear one "
+                         f"[{t[0]:g}, {t[-1]:g}] s: simulate both over the same span")
     signals = []
     for kind, chosen in (("state", states), ("input", inputs)):
         ref_values, ref_names = _deviation(linear_traj, kind)
@@ -159,6 +164,8 @@ def compare(linear_traj, nonlinear_traj, states: Sequence[str] | None = None,
         for name, i, j in zip(names, ref_idx, test_idx):
             test_row = test_values[j] if same_grid else np.interp(t, t_nl, test_values[j])
             signals.append(_difference(name, kind, ref_values[i], test_row, t))
+    if not signals:
+        raise ShapeError("compare(): no signal chosen (states and inputs both empty)")
     return Comparison(tuple(signals), t)
 
 
@@ -223,8 +230,9 @@ def amplitude_sweep(run: Callable[[float], tuple[Any, Any]], amplitudes: Sequenc
         Show a tqdm bar.
     """
     amplitudes = np.asarray(amplitudes, dtype=float)
-    if amplitudes.ndim != 1 or amplitudes.size < 2 or np.any(amplitudes <= 0):
-        raise ShapeError("amplitude_sweep needs at least two positive amplitudes")
+    if amplitudes.ndim != 1 or amplitudes.size < 2 or np.any(amplitudes <= 0) or np.any(np.diff(amplitudes) <= 0):
+        raise ShapeError(f"amplitude_sweep needs at least two positive, increasing amplitudes, "
+                         f"got {amplitudes.tolist()}")
     iterator = amplitudes
     if progress:
         from tqdm.auto import tqdm

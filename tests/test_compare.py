@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from auv_symbolic.compare import amplitude_sweep, compare, loglog_slope
-from auv_symbolic.errors import NameSelectionError
+from auv_symbolic.errors import NameSelectionError, ShapeError
 
 
 def _traj(t, x, u, names=("a", "b"), inputs=("c",)):
@@ -49,3 +49,19 @@ def test_amplitude_sweep_recovers_quadratic_slope():
     sweep = amplitude_sweep(run, np.geomspace(1e-3, 1e-1, 5))
     assert sweep.slope == pytest.approx(2.0, abs=1e-6)
     assert loglog_slope([1, 10], [1, 1000]) == pytest.approx(3.0)
+
+
+def test_compare_refuses_a_shorter_run_and_an_empty_selection():
+    t = np.linspace(0.0, 10.0, 101)
+    short = np.linspace(0.0, 1.0, 11)
+    lin = _traj(t, np.vstack([t, t]), np.zeros((1, t.size)))
+    nl = _traj(short, np.vstack([short, short]), np.zeros((1, short.size)))
+    with pytest.raises(ShapeError, match="covers t = \\[0, 1\\] s"):
+        compare(lin, nl)  # interpolation would have held x(1) = 1 until t = 10
+    with pytest.raises(ShapeError, match="no signal chosen"):
+        compare(lin, lin, states=[], inputs=[])
+
+
+def test_amplitude_sweep_refuses_unordered_amplitudes():
+    with pytest.raises(ShapeError, match="increasing"):
+        amplitude_sweep(lambda a: None, [0.3, 0.1])
