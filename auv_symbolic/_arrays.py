@@ -55,9 +55,9 @@ def as_vector(value, name: str, size: int | None = None) -> np.ndarray:
     return arr
 
 
-def readonly(arr: np.ndarray) -> np.ndarray:
-    """A read-only copy of ``arr`` (result objects never share writable arrays)."""
-    out = np.array(arr, dtype=float, copy=True)
+def readonly(arr, dtype=float) -> np.ndarray:
+    """A read-only copy of ``arr`` as ``dtype`` (result objects never share writable arrays)."""
+    out = np.array(arr, dtype=dtype, copy=True)
     out.setflags(write=False)
     return out
 

@@ -997,8 +997,8 @@ def characteristic_roots(lin, count: int = 10, *, n_nodes: int | None = None,
     n = lin.n_states
     if tau == 0.0 or not np.any(A1 != 0.0):
         r = _sort_roots(np.linalg.eigvals(A0 + A1))[:count]
-        return CharacteristicRoots(readonly_c(r), readonly(_eig_check(r, A0, A1, tau)),
-                                   _ro(np.ones(len(r), bool)), tau, 0, "eig", count, float("-inf"))
+        return CharacteristicRoots(readonly(r, complex), readonly(_eig_check(r, A0, A1, tau)),
+                                   readonly(np.ones(len(r)), bool), tau, 0, "eig", count, float("-inf"))
     if right_of is not None:
         right_of = float(right_of)
         if math.isnan(right_of):
@@ -1041,7 +1041,7 @@ def characteristic_roots(lin, count: int = 10, *, n_nodes: int | None = None,
     ok = np.ones(len(roots), dtype=bool)
     if len(roots) >= count:
         line = float(roots[-1].real)  # complete up to the last root returned
-    return CharacteristicRoots(readonly_c(roots), readonly(_eig_check(roots, A0, A1, tau)), _ro(ok),
+    return CharacteristicRoots(readonly(roots, complex), readonly(_eig_check(roots, A0, A1, tau)), readonly(ok, bool),
                                tau, N, "chebyshev-generator+newton", count, line)
 
 
@@ -1246,16 +1246,3 @@ def scalar_roots_lambertw(a: float, b: float, tau: float, branches=range(-3, 4))
     """
     z = b * tau * math.exp(-a * tau)
     return _sort_roots(np.array([a + complex(_lambertw(z, k)) / tau for k in branches]))
-
-
-def readonly_c(arr) -> np.ndarray:
-    """A read-only complex copy."""
-    out = np.array(arr, dtype=complex, copy=True)
-    out.setflags(write=False)
-    return out
-
-
-def _ro(arr) -> np.ndarray:
-    out = np.array(arr, copy=True)
-    out.setflags(write=False)
-    return out

@@ -24,7 +24,7 @@ import numpy as np
 import scipy.linalg as sla
 
 from ._arrays import as_matrix, as_vector, readonly
-from .delay import CharacteristicRoots, DelayFreeModel, _match, characteristic_roots, readonly_c
+from .delay import CharacteristicRoots, DelayFreeModel, _match, characteristic_roots
 from .disturbance import Exosystem
 from .errors import DesignError, ShapeError
 
@@ -469,9 +469,9 @@ def design_law(dfree: DelayFreeModel, Q, R, exosystem: Exosystem | None = None, 
     return SuppressionLaw(
         K=readonly(K), K_w=readonly(K_w), P=readonly(P), P1=readonly(P1), A=readonly(A),
         A1=readonly(dfree.A1), B=readonly(B), DH=readonly(DH), tau=float(dfree.tau), Q=readonly(Q),
-        R=readonly(R), exosystem=exosystem, closed_loop_eigenvalues=readonly_c(_sort_roots(cl)),
-        uncontrolled_roots=readonly_c(unc), open_loop_roots=roots,
-        eigenvalue_root_index=readonly(idx).astype(int), care_residual=float(res_P),
+        R=readonly(R), exosystem=exosystem, closed_loop_eigenvalues=readonly(_sort_roots(cl), complex),
+        uncontrolled_roots=readonly(unc, complex), open_loop_roots=roots,
+        eigenvalue_root_index=readonly(idx, int), care_residual=float(res_P),
         sylvester_residual=float(res_P1), state_names=tuple(dfree.state_names),
         input_names=tuple(dfree.input_names), disturbance_names=dnames,
         exosystem_state_names=tuple(exosystem.state_names), delay_free_model=dfree,

@@ -297,3 +297,13 @@ def test_n12_default_roots_use_a_coarse_certified_discretisation():
 def test_non_numeric_weight_is_a_shape_error():
     with pytest.raises(ShapeError, match="R must be a numeric matrix"):
         auv.design_law(auv.delay_free(liu2022.model()), Q=1.0, R="a", exosystem=liu2022.exosystem())
+
+
+def test_every_array_of_the_law_and_its_roots_is_read_only(law):
+    # eigenvalue_root_index was once a writeable copy made by .astype(int)
+    arrays = {k: v for k, v in vars(law).items() if isinstance(v, np.ndarray)}
+    arrays.update({f"open_loop_roots.{k}": v for k, v in vars(law.open_loop_roots).items()
+                   if isinstance(v, np.ndarray)})
+    assert "eigenvalue_root_index" in arrays and "open_loop_roots.roots" in arrays
+    assert [k for k, v in arrays.items() if v.flags.writeable] == []
+    assert law.eigenvalue_root_index.dtype.kind == "i"
