@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from .errors import ShapeError
@@ -53,6 +55,24 @@ def as_vector(value, name: str, size: int | None = None) -> np.ndarray:
         raise ShapeError(f"{name} has a non-finite entry at index {bad}: {arr[bad]}")
     arr.setflags(write=False)
     return arr
+
+
+def positive_number(value, name: str, error: type[Exception] = ShapeError) -> float:
+    """``float(value)``, or ``error`` unless it is a finite number > 0."""
+    try:
+        out = float(value)
+    except (TypeError, ValueError):
+        out = math.nan
+    if isinstance(value, bool) or not math.isfinite(out) or out <= 0.0:
+        raise error(f"{name} must be a finite positive number, got {value!r}")
+    return out
+
+
+def whole_number(value, name: str, minimum: int, error: type[Exception] = ShapeError) -> int:
+    """``int(value)``, or ``error`` unless it is an integer >= ``minimum``."""
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
+        raise error(f"{name} must be a whole number >= {minimum}, got {value!r}")
+    return int(value)
 
 
 def readonly(arr, dtype=float) -> np.ndarray:

@@ -22,7 +22,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from ._arrays import as_matrix, as_vector
+from ._arrays import as_matrix, as_vector, positive_number
 from ._names import indices_of
 from .delay import _names
 from .errors import ShapeError
@@ -208,8 +208,8 @@ class PiersonMoskowitz:
     g: float = GRAVITY
 
     def __post_init__(self) -> None:
-        _positive(self.hs, "hs")
-        _positive(self.g, "g")
+        positive_number(self.hs, "hs")
+        positive_number(self.g, "g")
 
     @property
     def peak_frequency(self) -> float:
@@ -254,8 +254,8 @@ class Jonswap:
     gamma: float = 3.3
 
     def __post_init__(self) -> None:
-        _positive(self.hs, "hs")
-        _positive(self.tp, "tp")
+        positive_number(self.hs, "hs")
+        positive_number(self.tp, "tp")
         if not (math.isfinite(self.gamma) and 1.0 <= self.gamma <= 7.0):
             raise ShapeError(f"gamma must be in [1, 7], got {self.gamma!r}")
 
@@ -276,15 +276,6 @@ class Jonswap:
         peak = self.gamma ** np.exp(-((wq - wp) ** 2) / (2.0 * sigma**2 * wp**2))
         out[pos] = (1.0 - 0.287 * math.log(self.gamma)) * pm * peak
         return out
-
-
-def _positive(value, name) -> None:
-    try:
-        ok = math.isfinite(float(value)) and float(value) > 0.0
-    except (TypeError, ValueError):
-        ok = False
-    if not ok:
-        raise ShapeError(f"{name} must be a finite positive number, got {value!r}")
 
 
 # ---------------------------------------------------------------------------

@@ -56,6 +56,7 @@ from typing import Any, Sequence
 import casadi as ca
 import numpy as np
 
+from ._arrays import whole_number
 from ._casadi_lock import CASADI_LOCK, collect_garbage_under_lock, one_thread_in_casadi, results_in_order
 from ._model_cache import cached, sx_function
 from ._names import indices_of
@@ -403,9 +404,8 @@ def linearise_arrays(model, x, u, w=None, x_tau=None, *, executor: Executor | No
         Bit-identical with or without an executor; ``method`` says which
         evaluator ran ("casadi-sx-vm" or "casadi-jit-c").
     """
-    if chunk_size is not None and (isinstance(chunk_size, bool) or not isinstance(chunk_size, (int, np.integer))
-                                   or chunk_size < 1):
-        raise ShapeError(f"chunk_size must be a whole number of points >= 1, got {chunk_size!r}")
+    if chunk_size is not None:
+        chunk_size = whole_number(chunk_size, "chunk_size (points per executor task)", 1)
     kernel = _kernel(model)
     X = np.asarray(x, dtype=float)
     if X.ndim != 2 or X.shape[1] != kernel.n_x:

@@ -33,7 +33,7 @@ from typing import Any
 
 import numpy as np
 
-from .._arrays import as_vector
+from .._arrays import as_vector, positive_number, whole_number
 from ..errors import ShapeError, SimulationError
 from .closed_loop import (LinearPlant, NonlinearPlant, SimulationSetupError, StepProgram, build_step,
                           wire_exosystem, wire_law)
@@ -133,9 +133,9 @@ class Simulator:
         self.ew = wire_exosystem(plant, law, exosystem)
         self.t_end = t_end
         self.jit = bool(jit)
-        self.user_h = h is not None
-        self.max_step_reductions = int(max_step_reductions)
-        self.newton_tol = float(newton_tol)
+        self.max_step_reductions = whole_number(max_step_reductions, "max_step_reductions", 0, SimulationSetupError)
+        self.newton_tol = positive_number(newton_tol, "newton_tol", SimulationSetupError)
+        max_step = positive_number(max_step, "max_step (s)", SimulationSetupError)
         self.linear_fast_path = bool(linear_fast_path)
         if newton not in ("exact", "simplified", "frozen"):
             raise SimulationSetupError(f"newton must be 'exact', 'simplified' or 'frozen', got {newton!r}")
@@ -144,7 +144,7 @@ class Simulator:
         self.h0 = _choose_step(h, [plant.tau, law_tau], max_step)
         if newton_iterations is None:
             newton_iterations = 1 if plant.is_linear else {"exact": 3, "simplified": 3, "frozen": 4}[newton]
-        self.newton_iterations = int(newton_iterations)
+        self.newton_iterations = whole_number(newton_iterations, "newton_iterations", 1, SimulationSetupError)
         self._programs: dict[float, Any] = {}
         self.build_time = 0.0
         self.compile_time = 0.0
