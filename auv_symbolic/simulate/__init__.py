@@ -226,7 +226,7 @@ class Simulator:
             if fail is None:
                 traj.counters["step_reductions"] = reductions
                 return traj
-            if reductions >= self.max_step_reductions or fail[0] == "nonfinite-history":
+            if reductions >= self.max_step_reductions:
                 raise SimulationError(fail[1], t=fail[2], x=fail[3], trajectory=traj)
             reductions += 1
             h = h / 2.0
@@ -265,8 +265,6 @@ class Simulator:
                 for k in range(K):
                     np.dot(accs[k], PhiT, out=accs[k + 1])
                 small = entry["Psi"] @ accs[:-1].T
-            res = np.zeros(K)
-            small[-1] = res
         else:
             K_pad = entry["K_pad"]
             t_pad = h * np.arange(K_pad)

@@ -445,10 +445,7 @@ class StepProgram:
     n_x: int
     m: int
     p_law: int
-    n_law: int
     quadrature: DistributedDelayQuadrature | None
-    exp_Gh: np.ndarray
-    exp_Gc: np.ndarray
     iterations: int
     linear: bool
     newton: str = "exact"
@@ -601,6 +598,6 @@ def build_step(plant, lw: LawWiring | None, ew: ExoWiring, tab: RadauTableau, h:
     layout = {"Z": (0, n_z * s), "w": (n_z * s, n_z * s + m), "U": (n_z * s + m, n_z * s + m + p_l * s),
               "xt": (n_z * s + m + p_l * s, n_z * s + m + p_l * s + n_l), "res": (n_z * s + m + p_l * s + n_l,)}
     return StepProgram(step=step, tab=tab, h=h, n_plant_delay=n_plant_delay, n_law_delay=n_law_delay,
-                       n_window=n_window, n_z=n_z, n_x=n, m=m, p_law=p_l, n_law=n_l, quadrature=quad,
-                       exp_Gh=exp_Gh, exp_Gc=exp_Gc, iterations=iterations, newton=newton,
+                       n_window=n_window, n_z=n_z, n_x=n, m=m, p_law=p_l, quadrature=quad,
+                       iterations=iterations, newton=newton,
                        linear=bool(getattr(plant, "is_linear", False)), small_layout=layout)
