@@ -76,3 +76,11 @@ def test_demo_accepts_a_delay_that_is_no_multiple_of_the_default_step(tmp_path):
 
     cfg = DemoConfig(tau=0.15, t_end=2.0, amplitudes=(0.1, 1.0))
     assert cfg.tau / cfg.step == pytest.approx(round(cfg.tau / cfg.step), abs=1e-9) and cfg.step <= 0.02
+
+
+@pytest.mark.parametrize("argv", [["bench", "simulate", "--repeats", "-1"], ["bench", "simulate", "--repeats", "0"],
+                                  ["bench", "linearise", "--points", "10", "-5"], ["bench", "design", "--n", "0"]])
+def test_bench_counts_must_be_whole_numbers_of_at_least_one(argv, capsys):
+    # --repeats -1 once ended in a min([]) traceback after the setup had run
+    assert _exit_code(argv) == 2
+    assert "expected a whole number >= 1" in capsys.readouterr().err

@@ -37,9 +37,11 @@ import numpy as np
 
 
 def register(sub) -> None:
+    from ..cli import positive_int
+
     p = sub.add_parser("design", help="delay-free A and the full law design for n = 12")
-    p.add_argument("--repeat", type=int, default=50, help="timed repetitions per case (median reported)")
-    p.add_argument("--n", type=int, default=12, help="state dimension")
+    p.add_argument("--repeat", type=positive_int, default=50, help="timed repetitions per case (median reported)")
+    p.add_argument("--n", type=positive_int, default=12, help="state dimension")
     p.set_defaults(func=run)
 
 

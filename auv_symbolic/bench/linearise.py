@@ -243,15 +243,17 @@ def run(args) -> int:
 
 
 def register(sub) -> None:
+    from ..cli import positive_int
+
     p = sub.add_parser("linearise", help="exact linearisation vs python-control's control.linearize",
                        description=__doc__.split("\n\n")[0])
     p.add_argument("--vehicle", default="nps_auv2", help="vehicle (default nps_auv2)")
-    p.add_argument("--points", type=int, nargs="+", default=[1000, 10000], help="batch sizes (default 1000 10000)")
-    p.add_argument("--repeat", type=int, default=5,
+    p.add_argument("--points", type=positive_int, nargs="+", default=[1000, 10000], help="batch sizes (default 1000 10000)")
+    p.add_argument("--repeat", type=positive_int, default=5,
                    help="timed repetitions (at least 11 for the batches); the median is reported")
-    p.add_argument("--control-loop", type=int, default=1000,
+    p.add_argument("--control-loop", type=positive_int, default=1000,
                    help="points in the control.linearize loop (larger batches are extrapolated from it)")
-    p.add_argument("--error-points", type=int, default=200, help="points checked against the complex step")
+    p.add_argument("--error-points", type=positive_int, default=200, help="points checked against the complex step")
     p.add_argument("--tau", type=float, default=None, help="bench a model with every term delayed by tau (s)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--json", default=None, help="also write the figures to this JSON file")

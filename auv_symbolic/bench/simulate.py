@@ -475,12 +475,14 @@ def _problem_list(text: str) -> str:
 
 
 def register(sub) -> None:
+    from ..cli import positive_int
+
     parser = sub.add_parser("simulate", help="collocation simulator vs jitcdde and solve_ivp (work-precision)")
     parser.add_argument("--problems", default="a,b", type=_problem_list,
                         help="comma list of a (paper loop), b (NPS AUV II loop)")
     parser.add_argument("--quick", action="store_true", help="fewer settings and repeats")
     parser.add_argument("--no-jitcdde", action="store_true", help="skip the jitcdde peer")
-    parser.add_argument("--repeats", type=int, default=None, help="timing repeats per setting (best is reported)")
+    parser.add_argument("--repeats", type=positive_int, default=None, help="timing repeats per setting (best is reported)")
     parser.add_argument("--out", default=None, help="directory for bench_simulate.json and bench_simulate.md")
     parser.set_defaults(func=run)
 
