@@ -46,6 +46,13 @@ __all__ = ["Vehicle", "load_vehicle", "available_vehicles", "models_directory", 
 POLYNOMIAL_FACTORS = ("u_r", "v_r", "w_r", "p", "q", "r", "delta_r", "delta_s", "delta_b", "eps")
 _EQUATIONS = "XYZKMN"
 _ACCELERATIONS = "uvwpqr"
+#: the factors of a polynomial row that make it a fin row (owned by the control-surfaces delay group)
+FIN_FACTORS = ("delta_r", "delta_s", "delta_b")
+
+
+def term_factors(term: str) -> tuple[str, ...]:
+    """The factors of a coefficient row's ``term``, e.g. ``"u_r * delta_s"`` -> ``("u_r", "delta_s")``."""
+    return tuple(f.strip() for f in term.split("*"))
 
 
 # --------------------------------------------------------------------------------------
@@ -346,7 +353,7 @@ def _validate(data: Mapping[str, Any], where: str) -> None:
         table = data[section]
         forms = _FORMS[section]
         form = table.get("form")
-        if form not in forms:
+        if not isinstance(form, str) or form not in forms:
             chk.value(f"{section}.form", form, _choice(*forms))
         chk.keys(table, forms[form], f"{section}.")
     hyd = data["hydrodynamics"]
@@ -366,10 +373,16 @@ def _validate(data: Mapping[str, Any], where: str) -> None:
         raise chk.fail("actuators.inputs", f"invalid input list {list(act['inputs'])!r}",
                        "use one of " + "; ".join(str(list(a)) for a in allowed))
     if hyd["form"] == "healey_lienard":
-        uses_bow = any("delta_b" in str(c.get("term", "")).split("*") for c in hyd["coefficients"].values())
-        if uses_bow and "delta_bp" not in act["inputs"]:
+        factors = {f for c in hyd["coefficients"].values() for f in term_factors(c["term"])}
+        if "delta_b" in factors and "delta_bp" not in act["inputs"]:
             raise chk.fail("actuators.inputs", "bow-plane terms (delta_b) but no bow-plane inputs",
                            "add 'delta_bp', 'delta_bs' to the inputs")
+        if "eps" in factors and data["propulsion"]["form"] != "healey_eta":
+            raise chk.fail("propulsion.form", "coefficient rows use eps, the Healey propeller factor",
+                           "use propulsion.form = 'healey_eta', or drop the eps rows")
+    elif data["control_surfaces"]["form"] == "polynomial":
+        raise chk.fail("control_surfaces.form", "'polynomial' fins are rows of healey_lienard hydrodynamics; "
+                       "with fossen_mcd they would exert no force", "use control_surfaces.form = 'lift_fins'")
     if data["propulsion"]["form"] == "healey_eta" and hyd["form"] != "healey_lienard":
         raise chk.fail("propulsion.form", "'healey_eta' needs hydrodynamics.form = 'healey_lienard'",
                        "use propulsion.form = 'wageningen'")
@@ -378,8 +391,9 @@ def _validate(data: Mapping[str, Any], where: str) -> None:
                        "add `diameter = ...` in m")
     if data["crossflow"]["form"] != "none" and data["crossflow"]["n_stations"] < 2:
         raise chk.fail("crossflow.n_stations", "must be at least 2", "use e.g. 11 or 21")
-    if hyd["form"] == "fossen_mcd" and "diameter" not in phys:
-        raise chk.fail("physical.diameter", "missing key (fossen_mcd lift/drag needs it)", "add `diameter = ...` in m")
+    if hyd["form"] == "fossen_mcd" and phys["hull"] != "prolate_spheroid":
+        raise chk.fail("physical.hull", "fossen_mcd computes its added mass and lift from a spheroid hull",
+                       "set physical.hull = 'prolate_spheroid' (with its diameter)")
 
 
 def _validate_added_mass(chk: _Checker, table: Mapping[str, Any]) -> None:
@@ -398,23 +412,28 @@ def _validate_added_mass(chk: _Checker, table: Mapping[str, Any]) -> None:
 
 
 _COEF_SCHEMA = {"value": _num(), "term": _Field("text"), "scale": _Field("count", doc="k of r_k = rho/2 L^k")}
+#: r_k = rho/2 L^k exists for these k (prime_scales)
+_SCALES = range(1, 6)
 
 
 def _validate_coefficients(chk: _Checker, table: Mapping[str, Any]) -> None:
     for name, entry in table.items():
         key = f"hydrodynamics.coefficients.{name}"
-        if name[:1] not in _EQUATIONS:
+        if not name or name[0] not in _EQUATIONS:
             raise chk.fail(key, "a coefficient name must start with its equation letter",
                            "rename it X..., Y..., Z..., K..., M... or N...")
         if not isinstance(entry, Mapping):
             raise chk.fail(key, f"expected an inline table, got {entry!r}",
                            '{ value = ..., term = "u_r*v_r", scale = 2 }')
         chk.keys(entry, _COEF_SCHEMA, key + ".")
-        for factor in entry["term"].split("*"):
-            if factor.strip() not in POLYNOMIAL_FACTORS:
-                close = difflib.get_close_matches(factor.strip(), POLYNOMIAL_FACTORS, n=1)
+        if entry["scale"] not in _SCALES:
+            raise chk.fail(key + ".scale", f"r_k exists for k = 1..5, got {entry['scale']!r}",
+                           "use the power of L of the prime coefficient (2 to 5)")
+        for factor in term_factors(entry["term"]):
+            if factor not in POLYNOMIAL_FACTORS:
+                close = difflib.get_close_matches(factor, POLYNOMIAL_FACTORS, n=1)
                 hint = f"did you mean {close[0]!r}? " if close else ""
-                raise chk.fail(key + ".term", f"unknown factor {factor.strip()!r}",
+                raise chk.fail(key + ".term", f"unknown factor {factor!r}",
                                f"{hint}factors: {', '.join(POLYNOMIAL_FACTORS)}, joined by '*'")
 
 

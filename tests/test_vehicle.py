@@ -144,7 +144,61 @@ BAD_FILES = [
     ("boolean for number", "remus100", r"^z_g = 0\.02", "z_g = true", ["physical.z_g", "expected a number"]),
     ("missing section", "remus100", r"^\[crossflow\]", "[crossflo]", ["crossflo", "unknown key", "did you mean 'crossflow'"]),
     ("bad added-mass name", "nps_auv2", r"^Xudot = ", "Xuudot = ", ["Xuudot", "did you mean 'Xudot'"]),
+    # the next three once escaped as a raw KeyError, IndexError and TypeError
+    ("scale out of range", "nps_auv2", r"^(Zds    = .*scale = )2", r"\g<1>6", ["Zds.scale", "k = 1..5"]),
+    ("empty coefficient name", "nps_auv2", r"^(Zds    = .*)$", r'\1\n"" = { value = 1.0, term = "u_r", scale = 2 }',
+     ["hydrodynamics.coefficients.", "equation letter"]),
+    ("form not a string", "remus100", r'^form = "hoerner"', 'form = ["hoerner"]', ["crossflow.form"]),
 ]
+
+
+def _section(text: str, name: str) -> str:
+    """The ``[name]`` table of a vehicle file, up to the next table."""
+    return re.search(rf"^\[{re.escape(name)}\]\n(?:(?!^\[).*\n?)*", text, re.M).group(0)
+
+
+def _swap_section(tmp_path, vehicle: str, donor: str, name: str) -> Path:
+    text = (MODELS / f"{vehicle}.toml").read_text()
+    tmp_path.mkdir(exist_ok=True)
+    path = tmp_path / "bad.toml"
+    path.write_text(text.replace(_section(text, name), _section((MODELS / f"{donor}.toml").read_text(), name)))
+    return path
+
+
+def test_form_combinations_that_cannot_work_are_refused(tmp_path):
+    # each built, then failed at build time (raw NotImplementedError, KeyError) or silently (fins without force)
+    cases = [
+        (_swap_section(tmp_path / "a", "nps_auv2", "remus100", "propulsion"), ["propulsion.form", "eps"]),
+        (_swap_section(tmp_path / "b", "remus100", "nps_auv2", "control_surfaces"),
+         ["control_surfaces.form", "no force", "lift_fins"]),
+    ]
+    text = (MODELS / "remus100.toml").read_text()
+    for old, new in [('mass = "displacement"', "mass = 31.0"), ('hull = "prolate_spheroid"', 'hull = "unspecified"'),
+                     ('Ix = "solid_spheroid"', "Ix = 0.1"), ('Iy = "solid_spheroid"', "Iy = 3.5"),
+                     ('Iz = "solid_spheroid"', "Iz = 3.5")]:
+        assert old in text
+        text = text.replace(old, new)
+    (tmp_path / "c").mkdir()
+    cases.append((tmp_path / "c" / "bad.toml", ["physical.hull", "fossen_mcd", "prolate_spheroid"]))
+    cases[-1][0].write_text(text)
+    for path, fragments in cases:
+        with pytest.raises(ModelFileError) as exc_info:
+            auv.load_vehicle(path)
+        check(exc_info, str(path), *fragments)
+
+
+def test_a_bow_plane_term_written_with_spaces_still_needs_the_bow_plane_inputs(tmp_path):
+    # the check split terms on '*' without stripping, so "u_r*u_r * delta_b" slipped past it
+    text = (MODELS / "nps_auv2.toml").read_text()
+    text = text.replace('inputs = ["delta_r", "delta_s", "delta_bp", "delta_bs", "n_rpm"]',
+                        'inputs = ["delta_r", "delta_s", "n_rpm"]')
+    text = text.replace('"u_r*u_r*delta_b"', '"u_r*u_r * delta_b"').replace('"u_r*q*delta_b"', '"u_r*q * delta_b"')
+    text = text.replace('"u_r*w_r*delta_b"', '"u_r*w_r * delta_b"')
+    path = tmp_path / "bad.toml"
+    path.write_text(text)
+    with pytest.raises(ModelFileError) as exc_info:
+        auv.load_vehicle(path)
+    check(exc_info, "actuators.inputs", "bow-plane terms")
 
 
 @pytest.mark.parametrize("case,vehicle,old,new,fragments", BAD_FILES, ids=[c[0] for c in BAD_FILES])

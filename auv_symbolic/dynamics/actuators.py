@@ -74,9 +74,6 @@ class WageningenPropeller:
         self.p = vehicle.section("propulsion")
         self.rho = vehicle.derived["rho"]
 
-    def eps(self, flow: Flow):  # pragma: no cover - not a Healey propeller
-        raise NotImplementedError
-
     def thrust_torque(self, flow: Flow):
         p = self.p
         dp = p["diameter"]

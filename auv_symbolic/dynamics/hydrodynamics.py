@@ -23,12 +23,7 @@ import casadi as ca
 import numpy as np
 
 from ..errors import ModelFileError
-from ..vehicle import Vehicle
-
-_EQ = "XYZKMN"
-_ACC = "uvwpqr"
-#: the polynomial rows a delay group owns: eps rows -> propulsion, fin rows -> control surfaces
-_FIN_FACTORS = ("delta_r", "delta_s", "delta_b")
+from ..vehicle import _ACCELERATIONS, _EQUATIONS, FIN_FACTORS, Vehicle, term_factors
 
 
 def safe_sqrt(s):
@@ -109,21 +104,22 @@ class HealeyLienard:
         self.rows: dict[str, list[tuple[int, float, tuple[str, ...]]]] = {
             "hydrodynamics": [], "control_surfaces": [], "propulsion": []}
         for name, row in table["coefficients"].items():
-            factors = tuple(f.strip() for f in row["term"].split("*"))
+            factors = term_factors(row["term"])
+            # the polynomial rows a delay group owns: eps rows -> propulsion, fin rows -> control surfaces
             if "eps" in factors:
                 group = "propulsion"
-            elif any(f in _FIN_FACTORS for f in factors):
+            elif any(f in FIN_FACTORS for f in factors):
                 group = "control_surfaces"
             else:
                 group = "hydrodynamics"
-            self.rows[group].append((_EQ.index(name[0]), self.r[row["scale"]] * row["value"], factors))
+            self.rows[group].append((_EQUATIONS.index(name[0]), self.r[row["scale"]] * row["value"], factors))
         self._added_mass = self._prime_added_mass(table["added_mass"])
 
     def _prime_added_mass(self, table: Mapping[str, float]) -> np.ndarray:
         """M_A = -r3 T A' T with T = diag(1, 1, 1, L, L, L) (reference §1.3)."""
         a_prime = np.zeros((6, 6))
         for key, value in table.items():
-            a_prime[_EQ.index(key[0]), _ACC.index(key[1])] = value
+            a_prime[_EQUATIONS.index(key[0]), _ACCELERATIONS.index(key[1])] = value
         t = np.array([1.0, 1.0, 1.0, self.length, self.length, self.length])
         # elementwise (T_i T_j) A'_ij keeps M_A exactly symmetric when A' is (Yrdot = Nvdot, ...)
         return -self.r[3] * (np.outer(t, t) * a_prime)
