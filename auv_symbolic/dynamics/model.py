@@ -337,23 +337,32 @@ def build_model(vehicle: "Vehicle | str", delay: StateDelay | None = None) -> Ve
     if delayed:
         flows["tau"] = _flow(x_tau, u, input_names, current)
 
-    def flow_for(term: str) -> Flow:
-        return flows["tau" if term in delayed else "now"]
+    # every term at x(t), built once: the outputs of `forces`, and the undelayed terms of f
+    now = flows["now"]
+    now_terms = {term: physics.group(term, now) for term in DELAY_TERMS[1:]}
+    now_terms["kinematics"] = (kin.eta_dot(now.eta, now.nu), kin.body_current_rate(now.nu, now.nu_c))
+
+    def term_value(term: str):
+        if term not in delayed:
+            return now_terms[term]
+        late = flows["tau"]
+        if term == "kinematics":
+            return kin.eta_dot(late.eta, late.nu), kin.body_current_rate(late.nu, late.nu_c)
+        return physics.group(term, late)
 
     tau_sum = w[0:6]
     for term in DELAY_TERMS[1:]:
-        tau_sum = tau_sum + physics.group(term, flow_for(term))
+        tau_sum = tau_sum + term_value(term)
     m_inv = np.linalg.inv(physics.mass_matrix)
-    kf = flow_for("kinematics")
-    nu_dot = ca.DM(m_inv) @ tau_sum + kin.body_current_rate(kf.nu, kf.nu_c)
-    xdot = ca.vertcat(kin.eta_dot(kf.eta, kf.nu), nu_dot)
+    eta_dot, current_rate = term_value("kinematics")
+    nu_dot = ca.DM(m_inv) @ tau_sum + current_rate
+    xdot = ca.vertcat(eta_dot, nu_dot)
     f = ca.Function("f", [x, x_tau, u, w], [xdot], ["x", "x_tau", "u", "w"], ["xdot"])
 
-    now = flows["now"]
-    group_out = [physics.group(term, now) for term in DELAY_TERMS[1:]]
     forces = ca.Function(
         "forces", [x, u, w],
-        [*group_out, w[0:6], kin.body_current_rate(now.nu, now.nu_c), kin.eta_dot(now.eta, now.nu)],
+        [*(now_terms[term] for term in DELAY_TERMS[1:]), w[0:6], now_terms["kinematics"][1],
+         now_terms["kinematics"][0]],
         ["x", "u", "w"], [*DELAY_TERMS[1:], "external", "current_rate", "eta_dot"])
 
     act = vehicle.section("actuators")
