@@ -66,7 +66,9 @@ from typing import Any, Mapping
 import casadi as ca
 import numpy as np
 
+from ._arrays import as_vector, positive_number
 from ._model_cache import cached, sx_function
+from ._names import indices_of
 from .errors import ShapeError, TrimError
 from .operating_point import OperatingPoint
 
@@ -243,13 +245,11 @@ class _Problem:
     free_states: list[int]
     n_inputs: int
     fixed: dict[int, int]            # state index -> parameter index
-    growing: list[int]
     equations: list[str]
     F: ca.Function                   # (z, P, w) -> residual
     J: ca.Function                   # (z, P, w) -> dF/dz
     assemble: ca.Function            # (z, P, w) -> (x, x_tau, u, xdot)
     state_names: tuple[str, ...] = ()
-    input_names: tuple[str, ...] = ()
     solvers: dict = field(default_factory=dict)
 
     @property
@@ -339,11 +339,11 @@ def _build_problem(model, cond: TrimCondition) -> _Problem:
     for k in growing:
         xdot_traj[k] = grow_rate[k]
     return _Problem(
-        kind=cond.kind, free_states=free_states, n_inputs=nu, fixed=fixed, growing=growing, equations=eqs,
+        kind=cond.kind, free_states=free_states, n_inputs=nu, fixed=fixed, equations=eqs,
         F=ca.Function("trim_residual", [z, P, w], [F]),
         J=ca.Function("trim_residual_jacobian", [z, P, w], [ca.jacobian(F, z)]),
         assemble=ca.Function("trim_assemble", [z, P, w], [x, x_tau, u, xdot, xdot_traj]),
-        state_names=names, input_names=tuple(model.input_names),
+        state_names=names,
     )
 
 
@@ -605,23 +605,15 @@ def _fail(model, prob, cond, P, w, z_try, scale, fin_mask, reason: str, residual
 
 
 def _as_disturbance(model, w) -> np.ndarray:
-    nw = int(model.n_disturbances)
+    names = tuple(model.disturbance_names)
     if w is None:
-        return np.zeros(nw)
+        return np.zeros(len(names))
     if isinstance(w, Mapping):
-        out = np.zeros(nw)
-        names = tuple(model.disturbance_names)
-        from ._names import indices_of
+        out = np.zeros(len(names))
         for name, value in w.items():
-            out[indices_of([name], names, "disturbance")[0]] = float(value)
+            out[indices_of([name], names, "disturbance")[0]] = as_vector(value, f"trim: w[{name!r}]", 1)[0]
         w = out
-    arr = np.asarray(w, dtype=float).reshape(-1)
-    if arr.size != nw:
-        raise ShapeError(f"trim: w has {arr.size} entries, the model has {nw} disturbance channels "
-                         f"({', '.join(model.disturbance_names)})")
-    if not np.all(np.isfinite(arr)):
-        raise ShapeError(f"trim: w holds a non-finite value: {arr}")
-    return arr
+    return as_vector(w, f"trim: w (one value per disturbance channel: {', '.join(names)})", len(names))
 
 
 def trim(model, condition: TrimCondition, *, w=None, tol: float = DEFAULT_TOL) -> OperatingPoint:
@@ -661,6 +653,7 @@ def trim(model, condition: TrimCondition, *, w=None, tol: float = DEFAULT_TOL) -
     if not isinstance(condition, TrimCondition):
         raise TrimError(f"trim: condition must be StraightLevel, SteadyTurn or Dive, got {condition!r}")
     w = _as_disturbance(model, w)
+    tol = positive_number(tol, "trim: tol (residual bound)")
     cur = _current_indices(model)
     if isinstance(condition, SteadyTurn) and cur is not None and np.any(w[cur[:2]] != 0.0):
         raise TrimError(f"{condition!r}: a horizontal current makes a turn unsteady (the body-frame "
@@ -685,8 +678,8 @@ def trim(model, condition: TrimCondition, *, w=None, tol: float = DEFAULT_TOL) -
     elif prob.n_free < prob.n_eq:
         raise TrimError(f"{condition!r}: {prob.n_eq} trim equations but only {prob.n_free} unknowns "
                         f"for {getattr(model, 'name', 'this model')}; the condition over-constrains it.")
-    if z is not None and _bound_violations(model, z[len(prob.free_states):]):
-        viol = _bound_violations(model, z[len(prob.free_states):])
+    viol = _bound_violations(model, z[len(prob.free_states):]) if z is not None else []
+    if viol:
         reason = "; ".join(f"it needs {n} = {v:.6g}, beyond its {side} limit {b:g}" for n, v, b, side in viol)
         rn = float(np.max(np.abs(_residual(prob, z, P, w))))
         raise _fail(model, prob, condition, P, w, z, scale, fin_mask, reason, rn)

@@ -244,6 +244,14 @@ def test_bad_condition_and_disturbance(remus):
         trim(remus, StraightLevel(1.5), w=np.zeros(3))
     with pytest.raises(AuvSymbolicError):
         trim(remus, StraightLevel(1.5), w={"current_x": 1.0})
+    # these three escaped as raw ValueError / TypeError
+    with pytest.raises(ShapeError, match="trim: w"):
+        trim(remus, StraightLevel(1.5), w="abc")
+    with pytest.raises(ShapeError, match="current_n"):
+        trim(remus, StraightLevel(1.5), w={"current_n": "x"})
+    for tol in ("a", float("nan"), -1e-9):  # NaN once ran a needless limit search, then "cannot be trimmed"
+        with pytest.raises(ShapeError, match="tol"):
+            trim(remus, StraightLevel(1.5), tol=tol)
 
 
 def test_public_names(remus):
