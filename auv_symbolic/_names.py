@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Sequence
 
-from .errors import NameSelectionError
+from .errors import NameSelectionError, ShapeError
 
 #: State order of every 6-DOF model (DESIGN.md): NED position, ZYX Euler
 #: angles, body linear velocity, body angular velocity.
@@ -22,6 +22,22 @@ DISTURBANCE_NAMES_6DOF: tuple[str, ...] = (
 def default_names(prefix: str, count: int) -> tuple[str, ...]:
     """``('x1', 'x2', ...)``: names for matrices given without names."""
     return tuple(f"{prefix}{i + 1}" for i in range(count))
+
+
+def checked_names(given: Sequence[str] | str | None, prefix: str, count: int, kind: str) -> tuple[str, ...]:
+    """``count`` distinct names for a matrix axis (``default_names`` when ``given`` is None).
+
+    A single string is one name, never its characters.
+    """
+    if given is None:
+        return default_names(prefix, count)
+    names = (given,) if isinstance(given, str) else tuple(str(n) for n in given)
+    if len(names) != count:
+        raise ShapeError(f"{len(names)} {kind} names given for {count} {kind}s: {names}")
+    if len(set(names)) != len(names):
+        dupes = sorted({n for n in names if names.count(n) > 1})
+        raise ShapeError(f"duplicate {kind} names: {dupes}")
+    return names
 
 
 def indices_of(requested: Iterable[str], available: Sequence[str], kind: str) -> list[int]:

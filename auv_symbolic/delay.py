@@ -18,20 +18,8 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from ._arrays import as_matrix, readonly, restore_frozen
-from ._names import default_names, indices_of
+from ._names import checked_names, indices_of
 from .errors import ShapeError
-
-
-def _names(given: Sequence[str] | None, prefix: str, count: int, kind: str) -> tuple[str, ...]:
-    if given is None:
-        return default_names(prefix, count)
-    names = tuple(str(n) for n in given)
-    if len(names) != count:
-        raise ShapeError(f"{len(names)} {kind} names given for {count} {kind}s: {names}")
-    if len(set(names)) != len(names):
-        dupes = sorted({n for n in names if names.count(n) > 1})
-        raise ShapeError(f"duplicate {kind} names: {dupes}")
-    return names
 
 
 @dataclass(frozen=True, eq=False)
@@ -96,13 +84,13 @@ class LinearDelayModel:
             raise ShapeError(f"tau must be a number of seconds, got {self.tau!r}") from None
         if not math.isfinite(tau) or tau < 0.0:
             raise ShapeError(f"tau must be finite and >= 0 s, got {self.tau!r}")
-        states = _names(self.state_names, "x", n, "state")
-        inputs = _names(self.input_names, "u", B.shape[1], "input")
-        disturbances = _names(self.disturbance_names, "w", D.shape[1], "disturbance")
+        states = checked_names(self.state_names, "x", n, "state")
+        inputs = checked_names(self.input_names, "u", B.shape[1], "input")
+        disturbances = checked_names(self.disturbance_names, "w", D.shape[1], "disturbance")
         if self.output_names is None and identity_C:
             outputs = states
         else:
-            outputs = _names(self.output_names, "y", C.shape[0], "output")
+            outputs = checked_names(self.output_names, "y", C.shape[0], "output")
         for name, value in (("A0", A0), ("A1", A1), ("B", B), ("D", D), ("C", C), ("tau", tau),
                             ("state_names", states), ("input_names", inputs),
                             ("disturbance_names", disturbances), ("output_names", outputs),

@@ -23,8 +23,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from ._arrays import as_matrix, as_vector, positive_number
-from ._names import indices_of
-from .delay import _names
+from ._names import checked_names, indices_of
 from .errors import ShapeError
 
 #: the body-axis generalised force channels a wave exosystem drives
@@ -75,9 +74,9 @@ class Exosystem:
         if G.shape != (k, k):
             raise ShapeError(f"G must be square, got shape {G.shape}")
         H = as_matrix(np.eye(k) if self.H is None else self.H, "H", (None, k))
-        names = None if self.disturbance_names is None else _names(
+        names = None if self.disturbance_names is None else checked_names(
             self.disturbance_names, "d", H.shape[0], "disturbance channel")
-        states = _names(self.state_names, "w", k, "exosystem state")
+        states = checked_names(self.state_names, "w", k, "exosystem state")
         w0 = None if self.w0 is None else as_vector(self.w0, "w0", k)
         for key, value in (("G", G), ("H", H), ("disturbance_names", names), ("state_names", states),
                            ("w0", w0), ("info", dict(self.info))):

@@ -69,3 +69,11 @@ def test_pickled_operating_point_stays_immutable():
 def test_select_takes_a_single_name_as_one_name():
     lin = LinearDelayModel(**PAPER, state_names=["theta", "q"])
     assert lin.select(states="theta").state_names == ("theta",)
+
+
+def test_a_single_string_is_one_name_when_naming_axes():
+    # "uv" was split into the states ('u', 'v'), and "Z_ext" into five letters
+    with pytest.raises(ShapeError, match="1 state names given for 2 states"):
+        LinearDelayModel(**PAPER, state_names="uv")
+    from auv_symbolic.disturbance import Exosystem
+    assert Exosystem(G=[[0.0]], H=[[1.0]], disturbance_names="Z_ext").disturbance_names == ("Z_ext",)
