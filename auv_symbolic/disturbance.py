@@ -23,11 +23,11 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from ._arrays import as_matrix, as_vector, positive_number
-from ._names import checked_names, indices_of
+from ._names import DISTURBANCE_NAMES_6DOF, checked_names, indices_of
 from .errors import ShapeError
 
 #: the body-axis generalised force channels a wave exosystem drives
-FORCE_CHANNELS: tuple[str, ...] = ("X_ext", "Y_ext", "Z_ext", "K_ext", "M_ext", "N_ext")
+FORCE_CHANNELS: tuple[str, ...] = DISTURBANCE_NAMES_6DOF[:6]
 
 
 @dataclass(frozen=True, eq=False)

@@ -23,13 +23,11 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from ._names import DISTURBANCE_NAMES_6DOF
+from .disturbance import FORCE_CHANNELS
 from .errors import ShapeError
 
 #: heave-pitch subsystem driven by the stern plane (DESIGN.md's example)
 HEAVE_PITCH_STATES = ("w", "q", "z_d", "theta")
-#: the external force and moment channels (the first six disturbances of every 6-DOF model)
-FORCE_CHANNELS = DISTURBANCE_NAMES_6DOF[:6]
 
 
 def step_for(tau: float, max_step: float) -> float:

@@ -1,0 +1,21 @@
+"""Benchmarks: each prints figures and ratios against a peer measured in the same run."""
+
+from __future__ import annotations
+
+import time
+from typing import Any, Callable
+
+import numpy as np
+
+
+def _timed(fn: Callable[[], Any], repeat: int, min_time: float = 0.0) -> tuple[float, float]:
+    """(median, best) wall time (s) of ``fn`` over at least ``repeat`` runs and ``min_time`` seconds,
+    after one warm-up call."""
+    fn()  # warm-up
+    times = []
+    start = time.perf_counter()
+    while len(times) < repeat or (time.perf_counter() - start) < min_time:
+        t = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t)
+    return float(np.median(times)), min(times)

@@ -30,10 +30,10 @@ from __future__ import annotations
 
 import ctypes
 import inspect
-import statistics
-import time
 
 import numpy as np
+
+from . import _timed
 
 
 def register(sub) -> None:
@@ -65,17 +65,6 @@ def _single_thread_blas() -> str:
                 done.append(sym)
                 break
     return f"1 ({', '.join(done)})" if done else "unchanged (no OpenBLAS found)"
-
-
-def _time(fn, repeat: int) -> tuple[float, float]:
-    """Median and minimum wall time (s) of ``repeat`` calls after one warm-up call."""
-    fn()
-    samples = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        samples.append(time.perf_counter() - t0)
-    return statistics.median(samples), min(samples)
 
 
 def bench_model(n: int = 12, seed: int = 12):
@@ -114,8 +103,8 @@ def run(args) -> int:
         return X, 500
 
     X_fp, k_fp = fixed_point()
-    t_ours_A = _time(lambda: delay_free(lin), rep)
-    t_fp = _time(fixed_point, rep)
+    t_ours_A = _timed(lambda: delay_free(lin), rep)
+    t_fp = _timed(fixed_point, rep)
 
     law = design_law(dfree, Q, R, exo)
     DH = exo.channel_matrix(lin.disturbance_names, lin.D)
@@ -132,13 +121,13 @@ def run(args) -> int:
         return P, P1
 
     margin = inspect.signature(design_law).parameters["stability_margin"].default
-    t_ours_law = _time(lambda: design_law(dfree, Q, R, exo), rep)
-    t_roots = _time(lambda: characteristic_roots(lin, count=n + 1, right_of=-margin), rep)
-    t_core = _time(lambda: _solve_equations(dfree.A, lin.B, Q, R, exo.G, DH), rep)
-    t_roots_full = _time(lambda: characteristic_roots(lin, count=n + 1), rep)
+    t_ours_law = _timed(lambda: design_law(dfree, Q, R, exo), rep)
+    t_roots = _timed(lambda: characteristic_roots(lin, count=n + 1, right_of=-margin), rep)
+    t_core = _timed(lambda: _solve_equations(dfree.A, lin.B, Q, R, exo.G, DH), rep)
+    t_roots_full = _timed(lambda: characteristic_roots(lin, count=n + 1), rep)
     r_law, r_full = law.open_loop_roots, characteristic_roots(lin, count=n + 1)
-    t_scipy = _time(scipy_design, rep)
-    t_control = _time(control_design, rep)
+    t_scipy = _timed(scipy_design, rep)
+    t_control = _timed(control_design, rep)
     P_s, P1_s = scipy_design()
 
     ms = 1e3

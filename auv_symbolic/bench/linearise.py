@@ -21,24 +21,14 @@ from typing import Any, Callable
 
 import numpy as np
 
+from . import _timed
+
 TARGETS = {
     "one_point_ratio": 30.0,        # linearise vs control.linearize
     "thousand_ratio": 300.0,        # batch of 1000 vs a control.linearize loop
     "ten_thousand_seconds": 0.050,  # batch of 10 000 points on 2 cores
     "relative_error": 1e-12,        # ours against the complex-step reference
 }
-
-
-def _timed(fn: Callable[[], Any], repeat: int, min_time: float = 0.0) -> tuple[float, float]:
-    """(median, best) wall time of ``fn`` over at least ``repeat`` runs and ``min_time`` seconds."""
-    fn()  # warm-up
-    times = []
-    start = time.perf_counter()
-    while len(times) < repeat or (time.perf_counter() - start) < min_time:
-        t = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t)
-    return float(np.median(times)), min(times)
 
 
 def _median(fn: Callable[[], Any], repeat: int, min_time: float = 0.0) -> float:

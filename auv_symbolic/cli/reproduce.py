@@ -8,10 +8,6 @@ and P1 against what eqs (24)-(25) give.
 
 from __future__ import annotations
 
-#: exosystem initial values of the paper's five curves (w(0) = c [1, 1])
-PAPER_INITIAL_VALUES = (-10.0, -2.0, 1.0, 10.0, 30.0)
-
-
 def register(subparsers) -> None:
     parser = subparsers.add_parser("reproduce-paper", help="the example of Liu et al. (2022): Figs 3-6 and the "
                                                            "P/P1 discrepancy table")
@@ -40,8 +36,8 @@ def run(args) -> int:
     law = liu2022.design()
     plant = LinearPlant(liu2022.model())
     runs = [simulate(plant, law, law.exosystem, w0=c * np.ones(2), t_end=args.t_end)
-            for c in tqdm(PAPER_INITIAL_VALUES, desc="paper runs", unit="run", disable=args.quiet)]
-    labels = [f"w(0) = {c:g}·[1, 1]" for c in PAPER_INITIAL_VALUES]
+            for c in tqdm(liu2022.W0_VALUES, desc="paper runs", unit="run", disable=args.quiet)]
+    labels = [f"w(0) = {c:g}·[1, 1]" for c in liu2022.W0_VALUES]
 
     directory = ensure_output_dir(args.out)
     figures = {"figs3-6_closed_loop.png": plot_trajectory(
@@ -49,7 +45,7 @@ def run(args) -> int:
         "roots.png": plot_law_spectrum(law, title="paper example: roots, eig(A), eig(A - BK)")}
     for name, fig in figures.items():
         atomic_savefig(fig, directory / name)
-    atomic_save_npz(directory / "runs.npz", t=runs[0].t, initial_values=np.array(PAPER_INITIAL_VALUES),
+    atomic_save_npz(directory / "runs.npz", t=runs[0].t, initial_values=np.array(liu2022.W0_VALUES),
                     x=np.stack([r.x for r in runs]), u=np.stack([r.u for r in runs]),
                     y=np.stack([r.y for r in runs]), w=np.stack([r.w for r in runs]))
     summary = {k: v for k, v in out.items() if k not in ("best_consistent_A",)}
