@@ -57,13 +57,21 @@ def as_vector(value, name: str, size: int | None = None) -> np.ndarray:
     return arr
 
 
-def positive_number(value, name: str, error: type[Exception] = ShapeError) -> float:
-    """``float(value)``, or ``error`` unless it is a finite number > 0."""
+def finite_number(value, name: str, error: type[Exception] = ShapeError) -> float:
+    """``float(value)``, or ``error`` unless it is a finite number."""
     try:
         out = float(value)
     except (TypeError, ValueError):
         out = math.nan
-    if isinstance(value, bool) or not math.isfinite(out) or out <= 0.0:
+    if isinstance(value, bool) or not math.isfinite(out):
+        raise error(f"{name} must be a finite number, got {value!r}")
+    return out
+
+
+def positive_number(value, name: str, error: type[Exception] = ShapeError) -> float:
+    """``float(value)``, or ``error`` unless it is a finite number > 0."""
+    out = finite_number(value, name, error)
+    if out <= 0.0:
         raise error(f"{name} must be a finite positive number, got {value!r}")
     return out
 

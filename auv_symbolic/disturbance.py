@@ -22,7 +22,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from ._arrays import as_matrix, as_vector, positive_number
+from ._arrays import as_matrix, as_vector, finite_number, positive_number
 from ._names import DISTURBANCE_NAMES_6DOF, checked_names, indices_of
 from .errors import ShapeError
 
@@ -255,7 +255,7 @@ class Jonswap:
     def __post_init__(self) -> None:
         positive_number(self.hs, "hs")
         positive_number(self.tp, "tp")
-        if not (math.isfinite(self.gamma) and 1.0 <= self.gamma <= 7.0):
+        if not 1.0 <= finite_number(self.gamma, "gamma") <= 7.0:
             raise ShapeError(f"gamma must be in [1, 7], got {self.gamma!r}")
 
     @property
@@ -304,6 +304,13 @@ class SlenderBody:
     added_mass_transverse: float = 1.0
     added_mass_axial: float = 0.02
     rho: float = 1000.0
+
+    def __post_init__(self) -> None:
+        for name in ("length", "volume", "rho"):
+            positive_number(getattr(self, name), f"SlenderBody.{name}")
+        for name in ("added_mass_transverse", "added_mass_axial"):
+            if finite_number(getattr(self, name), f"SlenderBody.{name}") < 0.0:
+                raise ShapeError(f"SlenderBody.{name} must be >= 0, got {getattr(self, name)!r}")
 
 
 def wave_force_map(omega: float, depth: float, relative_direction: float, body: SlenderBody = SlenderBody(),
@@ -536,10 +543,9 @@ def wave_exosystem(spectrum, n_components: int = 8, seed: int | None = None, *, 
     >>> waves.n_states, waves.disturbance_names[:3]
     (4, ('X_ext', 'Y_ext', 'Z_ext'))
     """
-    for value, name in ((heading, "heading"), (wave_direction, "wave_direction"), (speed, "speed")):
-        if not math.isfinite(float(value)):
-            raise ShapeError(f"{name} must be finite, got {value!r}")
-    if not (math.isfinite(float(depth)) and depth >= 0.0):
+    heading, wave_direction, speed = (finite_number(value, name) for value, name in (
+        (heading, "heading (rad)"), (wave_direction, "wave_direction (rad)"), (speed, "speed (m/s)")))
+    if finite_number(depth, "depth (m)") < 0.0:
         raise ShapeError(f"depth must be finite and >= 0 m, got {depth!r}")
     comp = wave_components(spectrum, n_components, seed, frequency_range, spacing)
     g = getattr(spectrum, "g", GRAVITY)

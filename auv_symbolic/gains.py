@@ -23,7 +23,7 @@ from typing import Any, Mapping
 import numpy as np
 import scipy.linalg as sla
 
-from ._arrays import as_matrix, as_vector, readonly
+from ._arrays import as_matrix, as_vector, finite_number, readonly, whole_number
 from .delay import CharacteristicRoots, DelayFreeModel, _match, characteristic_roots
 from .disturbance import Exosystem
 from .errors import DesignError, ShapeError
@@ -256,6 +256,8 @@ class SuppressionLaw:
         True
         """
         exo = self.exosystem
+        if exo.n_states == 0:
+            return 0.0  # no disturbance: x_tilde and u decay, so their average cost is zero
         if not exo.marginally_stable:
             raise DesignError("the average index (22) needs Re eig(G) <= 0 with semisimple imaginary-axis "
                               f"eigenvalues; eig G = {np.round(exo.eigenvalues, 6)}")
@@ -440,11 +442,14 @@ def design_law(dfree: DelayFreeModel, Q, R, exosystem: Exosystem | None = None, 
 
     P, P1, K, K_w, cl, res_P, res_P1 = _solve_equations(A, B, Q, R, G, DH, refine)
 
+    stability_margin = finite_number(stability_margin, "stability_margin (1/s)")
+    if stability_margin < 0.0:
+        raise ShapeError(f"stability_margin must be >= 0 (1/s), got {stability_margin!r}")
     if root_count is None:
         # the n + 1 rightmost roots, resolved only as deep as the warning needs
         roots = characteristic_roots(dfree.model, count=n + 1, right_of=-stability_margin)
     else:
-        roots = characteristic_roots(dfree.model, count=int(root_count))
+        roots = characteristic_roots(dfree.model, count=whole_number(root_count, "root_count", 1))
     idx = _match(dfree.eigenvalues, np.asarray(roots.roots), 1e-7)
     mask = np.ones(len(roots.roots), dtype=bool)
     mask[idx[idx >= 0]] = False

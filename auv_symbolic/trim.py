@@ -66,7 +66,7 @@ from typing import Any, Mapping
 import casadi as ca
 import numpy as np
 
-from ._arrays import as_vector, positive_number
+from ._arrays import as_vector, finite_number, positive_number
 from ._model_cache import cached, sx_function
 from ._names import indices_of
 from .errors import ShapeError, TrimError
@@ -83,13 +83,7 @@ _P_NAMES = ("speed", "yaw_rate", "pitch", "depth", "heading")
 
 
 def _finite(value, what: str, cond_repr: str) -> float:
-    try:
-        out = float(value)
-    except (TypeError, ValueError):
-        raise TrimError(f"{cond_repr}: {what} must be a number, got {value!r}") from None
-    if not math.isfinite(out):
-        raise TrimError(f"{cond_repr}: {what} must be finite, got {value!r}")
-    return out
+    return finite_number(value, f"{cond_repr}: {what}", TrimError)
 
 
 class TrimCondition:

@@ -174,3 +174,16 @@ def test_round_trip_dict():
     np.testing.assert_array_equal(back.G, waves.G)
     np.testing.assert_array_equal(back.H, waves.H)
     assert back.disturbance_names == waves.disturbance_names
+
+
+def test_bad_numbers_are_shape_errors_not_raw_python_errors():
+    # each escaped as ZeroDivisionError, TypeError or ValueError
+    from auv_symbolic.disturbance import Jonswap, SlenderBody, wave_exosystem
+    for make, fragment in [(lambda: SlenderBody(length=0.0), "SlenderBody.length"),
+                           (lambda: SlenderBody(volume=-1.0), "SlenderBody.volume"),
+                           (lambda: SlenderBody(added_mass_axial=-0.1), "added_mass_axial"),
+                           (lambda: Jonswap(hs=2.0, tp=8.0, gamma="a"), "gamma"),
+                           (lambda: wave_exosystem(Jonswap(hs=2.0, tp=8.0), 2, heading="a"), "heading"),
+                           (lambda: wave_exosystem(Jonswap(hs=2.0, tp=8.0), 2, depth=None), "depth")]:
+        with pytest.raises(ShapeError, match=fragment):
+            make()

@@ -307,3 +307,11 @@ def test_every_array_of_the_law_and_its_roots_is_read_only(law):
     assert "eigenvalue_root_index" in arrays and "open_loop_roots.roots" in arrays
     assert [k for k, v in arrays.items() if v.flags.writeable] == []
     assert law.eigenvalue_root_index.dtype.kind == "i"
+
+
+def test_bad_root_options_are_shape_errors_and_no_exosystem_costs_nothing(dfree):
+    for options in ({"root_count": "x"}, {"root_count": 0}, {"stability_margin": "x"}, {"stability_margin": -1.0}):
+        with pytest.raises(ShapeError, match=next(iter(options))):
+            auv.design_law(dfree, Q=np.eye(2), R=np.eye(1), **options)
+    # without an exosystem the average index (22) is zero (it raised LinAlgError)
+    assert auv.design_law(dfree, Q=np.eye(2), R=np.eye(1)).average_cost() == 0.0
