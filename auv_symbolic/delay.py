@@ -22,6 +22,13 @@ from ._names import checked_names, indices_of
 from .errors import ShapeError
 
 
+def _is_empty(value) -> bool:
+    try:
+        return np.size(value) == 0
+    except ValueError:  # ragged: not empty, and the constructor says what is wrong with it
+        return False
+
+
 @dataclass(frozen=True, eq=False)
 class LinearDelayModel:
     """Linear system with one state delay, ``x' = A0 x + A1 x(t - tau) + B u + D w``.
@@ -223,21 +230,24 @@ class LinearDelayModel:
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> "LinearDelayModel":
-        """Inverse of :meth:`to_dict`; empty matrices keep their shapes."""
-        n = len(data["A0"])
-        def mat(key, rows, cols_key):
-            value = np.asarray(data[key], dtype=float)
-            if value.size == 0:
-                return np.zeros((rows, len(data[cols_key])))
-            return value
-        return cls(
-            A0=data["A0"], A1=data.get("A1"), B=mat("B", n, "input_names"),
-            D=mat("D", n, "disturbance_names"),
-            C=(np.zeros((0, n)) if len(data["C"]) == 0 else data["C"]), tau=data["tau"],
-            state_names=data.get("state_names"), input_names=data.get("input_names"),
-            disturbance_names=data.get("disturbance_names"), output_names=data.get("output_names"),
-            info=data.get("info", {}),
-        )
+        """Inverse of :meth:`to_dict`; empty matrices keep their shapes.
+
+        ``A0`` and ``B`` are required; every other key takes the constructor's
+        default when absent. Raises ``KeyError`` for a missing ``A0``/``B`` and
+        :class:`ShapeError` for values that are no matrices.
+        """
+        A0 = as_matrix(data["A0"], "A0")
+        n = A0.shape[0]
+        fields = {k: data[k] for k in ("A1", "D", "C", "tau", "state_names", "input_names", "disturbance_names",
+                                       "output_names", "info") if k in data}
+        fields["B"] = data["B"]
+        # an empty matrix read back from a file has lost its shape: rebuild it from the names
+        for key, names_key in (("B", "input_names"), ("D", "disturbance_names")):
+            if key in fields and _is_empty(fields[key]):
+                fields[key] = np.zeros((n, len(fields.get(names_key) or ())))
+        if "C" in fields and _is_empty(fields["C"]):
+            fields["C"] = np.zeros((0, n))
+        return cls(A0=A0, **fields)
 
     def with_matrices(self, **changes: Any) -> "LinearDelayModel":
         """A copy with some fields replaced (validated again)."""

@@ -911,51 +911,86 @@ def save_linear_model(lin: LinearDelayModel, path: str | os.PathLike) -> Path:
 
 
 def load_linear_model(path: str | os.PathLike) -> LinearDelayModel:
-    """Read a file written by :func:`save_linear_model` (.npz, .json, .mat)."""
+    """Read a linear model from ``.npz``, ``.json`` or ``.mat``.
+
+    Reads what :func:`save_linear_model` writes, and also the plain
+    ``LinearDelayModel.to_dict()`` layout as ``.json`` or ``.npz`` (names as
+    string arrays, ``info`` as JSON text under ``info`` or ``info_json``),
+    optionally under a ``linear_model``, ``model`` or ``lin`` key.
+
+    Raises
+    ------
+    ModelFileError
+        A missing file, an unknown suffix, unreadable content or missing keys.
+    ShapeError
+        Matrices of inconsistent shapes.
+    """
     import json
 
     path = Path(path)
     suffix = path.suffix.lower()
     if not path.is_file():
-        raise ModelFileError(f"linear-model file {str(path)!r} does not exist")
+        raise ModelFileError(f"linear model file {str(path)!r} does not exist; write one with "
+                             "`auv-symbolic linearise --out DIR`")
     try:
         if suffix == ".json":
-            return LinearDelayModel.from_dict(json.loads(path.read_text(encoding="utf-8")))
-        if suffix == ".npz":
-            with np.load(path, allow_pickle=False) as z:
-                data = {k: z[k] for k in _MAT_KEYS}
-                data.update({k: [str(s) for s in z[k].tolist()] for k in _NAME_KEYS})
-                data["tau"] = float(z["tau"])
-                data["info"] = json.loads(str(z["info_json"]))
+            data: Any = json.loads(path.read_text(encoding="utf-8"))
+        elif suffix == ".npz":
+            data = _npz_fields(path)
         elif suffix == ".mat":
-            import scipy.io
-
-            z = scipy.io.loadmat(path, squeeze_me=False, chars_as_strings=True)
-            data = {}
-            for k in _NAME_KEYS:
-                cell = z[k]
-                data[k] = [str(np.asarray(e).reshape(-1)[0]) for e in cell.reshape(-1)] if cell.size else []
-            n = len(data["state_names"])
-            shapes = {"A0": (n, n), "A1": (n, n), "B": (n, len(data["input_names"])),
-                      "D": (n, len(data["disturbance_names"])), "C": (len(data["output_names"]), n)}
-            for k in _MAT_KEYS:
-                arr = np.asarray(z[k], dtype=float)
-                data[k] = arr.reshape(shapes[k]) if arr.size == 0 else arr
-            data["tau"] = float(np.asarray(z["tau"]).reshape(-1)[0])
-            data["info"] = json.loads(str(np.asarray(z["info_json"]).reshape(-1)[0]))
+            data = _mat_fields(path)
         else:
-            raise ShapeError(f"unknown linear-model file type {suffix!r}; use .npz, .json or .mat")
+            raise ModelFileError(f"{str(path)!r}: unknown suffix {suffix!r}; expected .npz, .json or .mat")
     except (KeyError, ValueError, OSError) as exc:
-        if isinstance(exc, (ShapeError, NameSelectionError)):
+        if isinstance(exc, (ModelFileError, ShapeError, NameSelectionError)):
             raise
         raise ModelFileError(f"cannot read linear model from {str(path)!r}: {exc}") from None
-    return LinearDelayModel(
-        A0=data["A0"], A1=data["A1"], B=np.asarray(data["B"], dtype=float).reshape(len(data["state_names"]), -1)
-        if np.asarray(data["B"]).size == 0 else data["B"],
-        D=np.asarray(data["D"], dtype=float).reshape(len(data["state_names"]), len(data["disturbance_names"]))
-        if np.asarray(data["D"]).size == 0 else data["D"],
-        C=np.asarray(data["C"], dtype=float).reshape(len(data["output_names"]), len(data["state_names"]))
-        if np.asarray(data["C"]).size == 0 else data["C"],
-        tau=data["tau"], state_names=data["state_names"], input_names=data["input_names"],
-        disturbance_names=data["disturbance_names"], output_names=data["output_names"], info=data["info"])
+    for wrapper in ("linear_model", "model", "lin"):
+        if isinstance(data, dict) and "A0" not in data and isinstance(data.get(wrapper), dict):
+            data = data[wrapper]
+    if not isinstance(data, dict) or "A0" not in data or "B" not in data:
+        raise ModelFileError(f"{str(path)!r} holds no linear model (keys A0, B, ... of LinearDelayModel.to_dict)")
+    if not isinstance(data.get("info", {}), dict):
+        data = {**data, "info": {}}
+    return LinearDelayModel.from_dict(data)
+
+
+def _npz_fields(path: Path) -> dict[str, Any]:
+    """An ``.npz`` as ``to_dict()`` fields: string arrays become names, JSON text the info."""
+    import json
+
+    data: dict[str, Any] = {}
+    with np.load(path, allow_pickle=False) as z:
+        for key in z.files:
+            value = z[key]
+            data[key] = [str(v) for v in value.tolist()] if value.dtype.kind in "US" and value.ndim else value
+    for key in ("info_json", "info"):  # save_linear_model writes info_json; a plain to_dict() dump, info
+        if key in data and isinstance(data[key], np.ndarray) and data[key].dtype.kind in "US":
+            text = str(data.pop(key))
+            data["info"] = json.loads(text) if text else {}
+    if "tau" in data:
+        data["tau"] = float(data["tau"])
+    return data
+
+
+def _mat_fields(path: Path) -> dict[str, Any]:
+    """A ``.mat`` written by :func:`save_linear_model` as ``to_dict()`` fields (MATLAB keeps no empty shapes)."""
+    import json
+
+    import scipy.io
+
+    z = scipy.io.loadmat(path, squeeze_me=False, chars_as_strings=True)
+    data: dict[str, Any] = {}
+    for k in _NAME_KEYS:
+        cell = z[k]
+        data[k] = [str(np.asarray(e).reshape(-1)[0]) for e in cell.reshape(-1)] if cell.size else []
+    n = len(data["state_names"])
+    shapes = {"A0": (n, n), "A1": (n, n), "B": (n, len(data["input_names"])),
+              "D": (n, len(data["disturbance_names"])), "C": (len(data["output_names"]), n)}
+    for k in _MAT_KEYS:
+        arr = np.asarray(z[k], dtype=float)
+        data[k] = arr.reshape(shapes[k]) if arr.size == 0 else arr
+    data["tau"] = float(np.asarray(z["tau"]).reshape(-1)[0])
+    data["info"] = json.loads(str(np.asarray(z["info_json"]).reshape(-1)[0]))
+    return data
 

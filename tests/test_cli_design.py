@@ -10,8 +10,8 @@ import pytest
 import auv_symbolic as auv
 from auv_symbolic._names import DISTURBANCE_NAMES_6DOF
 from auv_symbolic.cli import main
-from auv_symbolic.cli.design import load_linear_model
-from auv_symbolic.errors import ModelFileError
+from auv_symbolic.linearise import load_linear_model
+from auv_symbolic.errors import ModelFileError, ShapeError
 
 
 def _vehicle_like_model() -> auv.LinearDelayModel:
@@ -124,3 +124,15 @@ def test_bench_design_runs(capsys):
     assert main(["bench", "design", "--repeat", "1"]) == 0
     out = capsys.readouterr().out
     assert "delay_free" in out and "solve_continuous_are" in out and "control.care" in out
+
+
+def test_a_model_file_with_only_A0_and_B_loads_with_the_constructor_defaults(tmp_path):
+    # from_dict once required D, C, tau and the names; the CLI patched C and tau in itself
+    path = tmp_path / "min.json"
+    path.write_text(json.dumps({"A0": [[-1.0, 0.0], [0.0, -2.0]], "B": [[1.0], [0.0]]}))
+    lin = load_linear_model(path)
+    assert lin.tau == 0.0 and lin.D.shape == (2, 0) and np.array_equal(lin.C, np.eye(2))
+    ragged = tmp_path / "ragged.json"
+    ragged.write_text(json.dumps({"A0": [[1.0, 2.0], [3.0]], "B": [[1.0], [0.0]]}))
+    with pytest.raises(ShapeError, match="A0"):
+        load_linear_model(ragged)

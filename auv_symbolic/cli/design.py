@@ -14,15 +14,10 @@ Examples
 
 from __future__ import annotations
 
-from . import name_list
-
-import json
-from pathlib import Path
-from typing import Any
-
 import numpy as np
 
 from ..errors import ModelFileError, ShapeError
+from . import name_list
 
 
 def register(subparsers) -> None:
@@ -69,67 +64,6 @@ def _weight(text: str, size: int, name: str) -> np.ndarray:
     return np.diag(vals)
 
 
-def load_linear_model(path: str | Path):
-    """A :class:`~auv_symbolic.LinearDelayModel` from a ``.json`` or ``.npz`` file of its ``to_dict()``.
-
-    Both the plain ``to_dict()`` layout and that of
-    ``auv_symbolic.linearise.save_linear_model`` (``info`` as JSON text under
-    ``info_json``) are read; ``.mat`` files are passed to that module's reader.
-
-    Raises
-    ------
-    ModelFileError
-        Missing file, unknown suffix, unreadable content or missing keys.
-    """
-    from ..delay import LinearDelayModel
-
-    path = Path(path)
-    if not path.is_file():
-        raise ModelFileError(f"linear model file {str(path)!r} does not exist; write one with "
-                             "`auv-symbolic linearise --out DIR` or use --paper")
-    try:
-        if path.suffix == ".json":
-            data: Any = json.loads(path.read_text(encoding="utf-8"))
-        elif path.suffix == ".npz":
-            with np.load(path, allow_pickle=False) as z:
-                data = {}
-                for key in z.files:
-                    value = z[key]
-                    if value.dtype.kind in "US":
-                        value = value.tolist()
-                        if isinstance(value, str) and key == "info":
-                            value = json.loads(value) if value else {}
-                    data[key] = value
-            if "info_json" in data:  # the layout of linearise.save_linear_model
-                text = data.pop("info_json")
-                data["info"] = json.loads(text) if text else {}
-        elif path.suffix == ".mat":
-            try:
-                from ..linearise import load_linear_model as _load_mat
-            except ModuleNotFoundError:
-                raise ModelFileError(f"{str(path)!r}: reading .mat needs auv_symbolic.linearise") from None
-            return _load_mat(path)
-        else:
-            raise ModelFileError(f"{str(path)!r}: unknown suffix {path.suffix!r}; expected .json, .npz or .mat")
-    except (OSError, ValueError) as exc:
-        raise ModelFileError(f"cannot read linear model {str(path)!r}: {exc}") from None
-    for wrapper in ("linear_model", "model", "lin"):
-        if isinstance(data, dict) and "A0" not in data and isinstance(data.get(wrapper), dict):
-            data = data[wrapper]
-    if not isinstance(data, dict) or "A0" not in data or "B" not in data:
-        raise ModelFileError(f"{str(path)!r} holds no linear model (keys A0, B, ... of LinearDelayModel.to_dict)")
-    data = dict(data)
-    data.setdefault("C", np.eye(len(data["A0"])).tolist())
-    data.setdefault("tau", 0.0)
-    for key in ("info",):
-        if not isinstance(data.get(key, {}), dict):
-            data[key] = {}
-    try:
-        return LinearDelayModel.from_dict(data)
-    except KeyError as exc:
-        raise ModelFileError(f"{str(path)!r} lacks the key {exc} of LinearDelayModel.to_dict()") from None
-
-
 def build(args):
     """Model, weights and exosystem from the parsed arguments (no files written)."""
     from ..disturbance import Exosystem, Jonswap, wave_exosystem
@@ -140,6 +74,8 @@ def build(args):
     if args.paper:
         lin = liu2022.model()
     elif args.model:
+        from ..linearise import load_linear_model
+
         lin = load_linear_model(args.model)
     else:
         raise ModelFileError("no model: give a linear model file (from `linearise --out`) or --paper")
