@@ -8,6 +8,7 @@ import io
 import json
 import os
 import tempfile
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -103,7 +104,7 @@ def to_jsonable(value: Any) -> Any:
 
     Complex numbers become ``{"re": .., "im": ..}``; arrays become nested lists.
     """
-    if isinstance(value, dict):
+    if isinstance(value, Mapping):  # dict, and the read-only MappingProxyType of frozen results
         return {str(k): to_jsonable(v) for k, v in value.items()}
     if isinstance(value, (list, tuple)):
         return [to_jsonable(v) for v in value]

@@ -292,6 +292,21 @@ def test_xdot_shape_errors_are_package_errors():
         model.xdot(np.zeros(12), np.zeros(5))
     with pytest.raises(AuvSymbolicError):
         model.xdot(np.zeros(12), np.zeros(3), w=np.zeros(6))
+    # these two escaped as a raw numpy ValueError and a CasADi "Degenerate map"
+    with pytest.raises(AuvSymbolicError):
+        model.xdot([[0.0] * 3, [0.0] * 2], np.zeros(3))
+    with pytest.raises(AuvSymbolicError, match="no points"):
+        model.xdot(np.zeros((12, 0)), np.zeros(3))
+
+
+def test_frozen_mappings_of_results_are_written_as_json():
+    import json
+    from auv_symbolic.io import to_jsonable
+    model = auv.build_model("remus100")
+    # Vehicle.changes and VehicleModel.info are read-only MappingProxyType: json.dumps refused them
+    text = json.dumps(to_jsonable({"changes": model.vehicle.with_parameters(rho=1025.0).changes,
+                                   "info": {"form": model.info["hydrodynamics_form"]}}))
+    assert json.loads(text)["changes"] == {"rho": 1025.0}
 
 
 def test_cli_model_command_and_its_errors():

@@ -208,8 +208,14 @@ class VehicleModel:
         >>> model.xdot([0, 0, 0, 0, 0, 0, 1.5, 0, 0, 0, 0, 0], [0, 0, 0]).shape
         (12,)
         """
-        columns = np.ndim(x) == 2
-        count = np.shape(x)[1] if columns else 1
+        try:
+            x = np.asarray(x, dtype=float)
+        except (TypeError, ValueError) as exc:
+            raise ShapeError(f"x must be numeric with {self.n_states} entries, got {x!r} ({exc})") from None
+        columns = x.ndim == 2
+        count = x.shape[1] if columns else 1
+        if count == 0:
+            raise ShapeError(f"x has shape {x.shape}: no points to evaluate")
         x = _points(x, "x", self.n_states, count)
         u = _points(u, "u", self.n_inputs, count)
         w = np.zeros((self.n_disturbances, count)) if w is None else _points(w, "w", self.n_disturbances, count)
