@@ -309,13 +309,13 @@ def nonlinear_remainder_by_term(model, op, traj) -> dict[str, float]:
     z_ref = np.vstack([op.reference_state(traj.t), np.repeat(np.asarray(op.u)[:, None], traj.t.size, axis=1),
                        np.repeat(np.asarray(op.w, dtype=float)[:, None], traj.t.size, axis=1)])
     m_inv = np.linalg.inv(model.mass_matrix())
-    for name in groups:
-        F = outs[name]
-        value_and_jacobian = ca.Function("term_and_jacobian", [z], [F, ca.jacobian(F, z)])
-        batch = value_and_jacobian.map(traj.t.size)
-        F_now = np.asarray(batch(Z)[0])
-        F_ref, J = value_and_jacobian(z_ref[:, 0])
-        F_ref, J = np.asarray(F_ref), np.asarray(J)
+    # the terms along the run in one mapped call; their Jacobians only at the operating point
+    values = ca.Function("terms", [z], [outs[name] for name in groups]).map(traj.t.size)(Z)
+    at_op = ca.Function("terms_and_jacobians", [z], [v for name in groups
+                                                      for v in (outs[name], ca.jacobian(outs[name], z))])(z_ref[:, 0])
+    for k, name in enumerate(groups):
+        F_now = np.asarray(values[k])
+        F_ref, J = np.asarray(at_op[2 * k]), np.asarray(at_op[2 * k + 1])
         # the point moves along the trim trajectory (x_n, y_e grow) but no force depends on that
         r = F_now - F_ref - J @ (Z - z_ref)
         remainder[name] = float(np.max(np.abs(m_inv @ r)))
