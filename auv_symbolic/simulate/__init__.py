@@ -159,16 +159,19 @@ class Simulator:
         N_p = _delay_steps(self.plant.tau, h, "plant delay")
         N_l = _delay_steps(self.lw.tau, h, "law delay") if self.lw is not None else 0
         t0 = time.perf_counter()
-        prog = build_step(self.plant, self.lw, self.ew, self.tab, h, N_p, N_l, self.newton_iterations,
-                          newton=self.newton)
+        linear_mode = self.plant.is_linear and self.linear_fast_path
+        if linear_mode:
+            # the step is linear in the accumulator: its matrix is the step applied to the identity
+            # (two exact Newton iterations: the second polishes the round-off of the first solve)
+            prog = build_step(self.plant, self.lw, self.ew, self.tab, h, N_p, N_l, 2)
+        else:
+            prog = build_step(self.plant, self.lw, self.ew, self.tab, h, N_p, N_l, self.newton_iterations,
+                              newton=self.newton)
         K = max(1, math.ceil(self.t_end / h - 1e-9))
         entry: dict[str, Any] = {"prog": prog, "K": K}
-        if prog.linear and self.linear_fast_path:
-            # the step is linear in the accumulator: its matrix is the step applied to the identity
-            # (two Newton iterations: the second polishes the round-off of the first solve)
-            polish = build_step(self.plant, self.lw, self.ew, self.tab, h, N_p, N_l, 2)
+        if linear_mode:
             D = prog.acc_size
-            acc_next, small = polish.step.map(D + 1)(np.hstack([np.eye(D), np.zeros((D, 1))]), np.zeros((1, D + 1)))
+            acc_next, small = prog.step.map(D + 1)(np.hstack([np.eye(D), np.zeros((D, 1))]), np.zeros((1, D + 1)))
             acc_next, small = np.array(acc_next), np.array(small)
             P = acc_next[:, :D] - acc_next[:, D:]
             S = small[:, :D] - small[:, D:]
