@@ -31,8 +31,10 @@ HEAVE_PITCH_STATES = ("w", "q", "z_d", "theta")
 
 
 def step_for(tau: float, max_step: float) -> float:
-    """Largest collocation step ``tau / N`` not above ``max_step`` (s)."""
-    return tau / math.ceil(tau / max_step - 1e-12)
+    """Largest collocation step ``tau / N`` not above ``max_step`` (s): the simulator's own choice."""
+    from .simulate import _choose_step
+
+    return _choose_step(None, [tau], max_step)
 
 
 @dataclass(frozen=True)
