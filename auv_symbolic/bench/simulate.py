@@ -228,17 +228,14 @@ def _jitcdde_system(prob: Problem):
     from jitcdde import t as t_sym
     from jitcdde import y
 
-    plant, law = prob.plant, prob.law
-    A, A1, E = _aug_matrices(prob)
-    G = np.asarray(prob.exo.G)
-    H = np.eye(G.shape[0]) if prob.exo.H is None else np.asarray(prob.exo.H)
-    K, Kw = np.asarray(law.K), np.asarray(law.K_w)
-    n, tau = prob.n, prob.tau
-    nl, m = A.shape[0], G.shape[0]
     from ..simulate.closed_loop import wire_exosystem, wire_law
 
-    lw = wire_law(plant, law)
-    ew = wire_exosystem(plant, law, prob.exo)
+    plant, law = prob.plant, prob.law
+    A, A1, E = _aug_matrices(prob)
+    lw, ew = wire_law(plant, law), wire_exosystem(plant, law, prob.exo)  # as the method of steps wires it
+    G, H = ew.G, ew.H
+    K, Kw = lw.K, lw.K_w
+    n, tau, nl, m = prob.n, prob.tau, A.shape[0], G.shape[0]
     z = [y(i) for i in range(n)]
     zt = [y(i, t_sym - tau) for i in range(n)]
     I = [y(n + i) for i in range(nl)]
@@ -352,7 +349,7 @@ def jitcdde_rows(prob: Problem, rtols, repeats: int) -> list[dict]:
         rows.append({"problem": prob.name, "method": "jitcdde (compiled, adaptive)", "setting": f"rtol = {rtol:.0e}",
                      "error": _err(out[:prob.n], prob.reference), "run_ms": 1e3 * best, "run_ms_median": 1e3 * med,
                      "build_s": build, "compile_s": compile_s, "steps": None, "nfev": None, "mode": "C",
-                     "_x": out[:prob.n]})
+                     "_x": out[:prob.n]})  # the final state, for the peer test; dropped from the report
     return rows
 
 
