@@ -99,10 +99,8 @@ class Trajectory:
         on_grid = (np.abs(theta) < 1e-12) & (k > 0)
         k = np.where(on_grid, k - 1, k)
         theta = np.where(on_grid, 1.0, theta)
-        out = np.empty((self.blocks.shape[2], tt.size))
-        for j in range(tt.size):
-            L = lagrange_matrix(self.nodes, theta[j])[0]
-            out[:, j] = L @ self.blocks[k[j]]
+        # every time at once: the basis at each theta (M, q) against its step's block (M, q, n)
+        out = np.einsum("mq,mqn->nm", lagrange_matrix(self.nodes, theta), self.blocks[k])
         if absolute and self.reference is not None:
             out = out + self.reference(tt)
         return out[:, 0] if scalar else out
