@@ -90,13 +90,15 @@ def readonly(arr, dtype=float) -> np.ndarray:
     return out
 
 
-def restore_frozen(obj, state: dict) -> None:
-    """``__setstate__`` body of a frozen dataclass holding arrays.
+class FrozenArrays:
+    """Base of the frozen result dataclasses that hold arrays: they unpickle read-only.
 
     Unpickled arrays come back writeable (always with protocol 5), so each is
-    frozen again before it is set.
+    frozen again, with its dtype, before it is set.
     """
-    for key, value in state.items():
-        if isinstance(value, np.ndarray) and value.flags.writeable:
-            value = readonly(value)
-        object.__setattr__(obj, key, value)
+
+    def __setstate__(self, state: dict) -> None:
+        for key, value in state.items():
+            if isinstance(value, np.ndarray) and value.flags.writeable:
+                value = readonly(value, value.dtype)
+            object.__setattr__(self, key, value)

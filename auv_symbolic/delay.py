@@ -17,7 +17,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from ._arrays import as_matrix, readonly, restore_frozen
+from ._arrays import FrozenArrays, as_matrix, readonly
 from ._names import checked_names, indices_of
 from .errors import ShapeError
 
@@ -30,7 +30,7 @@ def _is_empty(value) -> bool:
 
 
 @dataclass(frozen=True, eq=False)
-class LinearDelayModel:
+class LinearDelayModel(FrozenArrays):
     """Linear system with one state delay, ``x' = A0 x + A1 x(t - tau) + B u + D w``.
 
     Parameters
@@ -104,8 +104,6 @@ class LinearDelayModel:
                             ("info", dict(self.info))):
             object.__setattr__(self, name, value)
 
-    def __setstate__(self, state: dict) -> None:
-        restore_frozen(self, state)
 
     # -- sizes -------------------------------------------------------------
     @property
@@ -426,7 +424,7 @@ def _newton_step(X: np.ndarray, F: np.ndarray, A1: np.ndarray, tau: float) -> tu
 
 
 @dataclass(frozen=True, eq=False)
-class DelayFreeModel:
+class DelayFreeModel(FrozenArrays):
     """The delay-free form of a :class:`LinearDelayModel` (paper eq. 20).
 
     ``x~' = A x~ + B u + D w`` with ``A = A0 + expm(-tau A) A1`` and
@@ -827,7 +825,7 @@ def generator_matrix(A0, A1, tau: float, n_nodes: int) -> np.ndarray:
 
 
 @dataclass(frozen=True, eq=False)
-class CharacteristicRoots:
+class CharacteristicRoots(FrozenArrays):
     """Rightmost roots of ``det(s I - A0 - A1 e^{-s tau}) = 0``.
 
     Array-like: ``np.asarray(roots)``, ``len(roots)``, ``roots[0]`` (the

@@ -22,7 +22,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from ._arrays import as_matrix, as_vector, finite_number, positive_number
+from ._arrays import FrozenArrays, as_matrix, as_vector, finite_number, positive_number
 from ._names import DISTURBANCE_NAMES_6DOF, checked_names, indices_of
 from .errors import ShapeError
 
@@ -31,7 +31,7 @@ FORCE_CHANNELS: tuple[str, ...] = DISTURBANCE_NAMES_6DOF[:6]
 
 
 @dataclass(frozen=True, eq=False)
-class Exosystem:
+class Exosystem(FrozenArrays):
     """Linear disturbance generator ``w' = G w``, disturbance ``d = H w``.
 
     Parameters

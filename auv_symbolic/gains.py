@@ -23,7 +23,7 @@ from typing import Any, Mapping
 import numpy as np
 import scipy.linalg as sla
 
-from ._arrays import as_matrix, as_vector, finite_number, readonly, whole_number
+from ._arrays import FrozenArrays, as_matrix, as_vector, finite_number, readonly, whole_number
 from .delay import CharacteristicRoots, DelayFreeModel, _match, characteristic_roots
 from .disturbance import Exosystem
 from .errors import DesignError, ShapeError
@@ -69,7 +69,7 @@ def sylvester_residual(Acl, G, P, DH, P1) -> float:
 
 
 @dataclass(frozen=True, eq=False)
-class SuppressionLaw:
+class SuppressionLaw(FrozenArrays):
     """The designed law ``u = -K x~ - K_w w`` and everything it was built from.
 
     Attributes

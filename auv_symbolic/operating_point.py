@@ -7,11 +7,11 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from ._arrays import as_vector, restore_frozen
+from ._arrays import FrozenArrays, as_vector
 
 
 @dataclass(frozen=True, eq=False)
-class OperatingPoint:
+class OperatingPoint(FrozenArrays):
     """A trim trajectory ``x*(t) = x + xdot * t`` with constant ``u`` and ``w``.
 
     At trim every velocity and attitude is constant; only the states that grow
@@ -66,8 +66,6 @@ class OperatingPoint:
             object.__setattr__(self, name, tuple(getattr(self, name)))
         object.__setattr__(self, "info", dict(self.info))
 
-    def __setstate__(self, state: dict) -> None:
-        restore_frozen(self, state)
 
     def reference_state(self, t) -> np.ndarray:
         """The trim trajectory ``x*(t)``: (12,) for a scalar t, (12, len(t)) for an array.

@@ -315,3 +315,15 @@ def test_bad_root_options_are_shape_errors_and_no_exosystem_costs_nothing(dfree)
             auv.design_law(dfree, Q=np.eye(2), R=np.eye(1), **options)
     # without an exosystem the average index (22) is zero (it raised LinAlgError)
     assert auv.design_law(dfree, Q=np.eye(2), R=np.eye(1)).average_cost() == 0.0
+
+
+@pytest.mark.parametrize("protocol", [2, 5])
+def test_unpickled_results_stay_read_only_with_their_dtypes(law, protocol):
+    import pickle
+    back = pickle.loads(pickle.dumps(law, protocol=protocol))
+    # DelayFreeModel, CharacteristicRoots, SuppressionLaw and Exosystem came back writeable
+    for obj in (back, back.delay_free_model, back.open_loop_roots, back.exosystem):
+        arrays = {k: v for k, v in vars(obj).items() if isinstance(v, np.ndarray)}
+        assert arrays and not [k for k, v in arrays.items() if v.flags.writeable], type(obj).__name__
+    assert back.open_loop_roots.roots.dtype.kind == "c" and back.eigenvalue_root_index.dtype.kind == "i"
+    np.testing.assert_array_equal(back.open_loop_roots.roots, law.open_loop_roots.roots)
