@@ -128,32 +128,27 @@ def _care(A, Bm, Qm, Rm):
     return sla.solve_continuous_are(A, Bm, Qm, Rm)
 
 
+#: readings of eq. (25), ``L P1 + P1 M + sign P D = 0``: (L = (A - BK)^T?, M = G^T?, sign)
+_SYLVESTER_READINGS = {"paper": (True, False, 1.0), "no-transpose": (False, False, 1.0),
+                       "sign": (True, False, -1.0), "G^T": (True, True, 1.0)}
+
+
+def _sylvester_terms(A, Bm, Rm, P, conv: str):
+    if conv not in _SYLVESTER_READINGS:
+        raise ValueError(f"unknown reading {conv!r} of eq. (25); one of {sorted(_SYLVESTER_READINGS)}")
+    transpose_acl, transpose_g, sign = _SYLVESTER_READINGS[conv]
+    Acl = A - Bm @ np.linalg.solve(Rm, Bm.T @ P)
+    return (Acl.T if transpose_acl else Acl), (G.T if transpose_g else G), sign * (P @ D)
+
+
 def _sylvester(A, Bm, Rm, P, conv: str = "paper"):
-    K = np.linalg.solve(Rm, Bm.T @ P)
-    Acl = A - Bm @ K
-    if conv == "paper":
-        return sla.solve_sylvester(Acl.T, G, -P @ D)
-    if conv == "no-transpose":
-        return sla.solve_sylvester(Acl, G, -P @ D)
-    if conv == "sign":
-        return sla.solve_sylvester(Acl.T, G, P @ D)
-    if conv == "G^T":
-        return sla.solve_sylvester(Acl.T, G.T, -P @ D)
-    raise ValueError(conv)
+    L, M, PD = _sylvester_terms(A, Bm, Rm, P, conv)
+    return sla.solve_sylvester(L, M, -PD)
 
 
 def _sylvester_res(A, Bm, Rm, P, P1, conv: str = "paper") -> float:
-    K = np.linalg.solve(Rm, Bm.T @ P)
-    Acl = A - Bm @ K
-    if conv == "paper":
-        r = Acl.T @ P1 + P1 @ G + P @ D
-    elif conv == "no-transpose":
-        r = Acl @ P1 + P1 @ G + P @ D
-    elif conv == "sign":
-        r = Acl.T @ P1 + P1 @ G - P @ D
-    else:
-        r = Acl.T @ P1 + P1 @ G.T + P @ D
-    return float(np.abs(r).max())
+    L, M, PD = _sylvester_terms(A, Bm, Rm, P, conv)
+    return float(np.abs(L @ P1 + P1 @ M + PD).max())
 
 
 def _care_res(A, Bm, Qm, Rm, P) -> float:
