@@ -814,3 +814,16 @@ def reference_xdot(name: str, x, inp, w=None, p: dict | None = None) -> np.ndarr
     if name == "remus100":
         return remus_xdot(x, inp, w, p)
     raise ValueError(f"no reference model for {name!r}")
+
+
+def fd_jacobian(f, x0, h=1e-6):
+    """Central finite differences of ``f`` at ``x0``, relative step ``h`` (a test helper)."""
+    x0 = np.asarray(x0, dtype=float)
+    f0 = f(x0)
+    J = np.zeros((f0.size, x0.size))
+    for j in range(x0.size):
+        step = h * max(1.0, abs(x0[j]))
+        e = np.zeros_like(x0)
+        e[j] = step
+        J[:, j] = (f(x0 + e) - f(x0 - e)) / (2.0 * step)
+    return J

@@ -23,21 +23,12 @@ import math
 import numpy as np
 import pytest
 
-import auv_symbolic as auv  # noqa
+import auv_symbolic as auv
 from tests import reference_models as rm
 
 RTOL = 1e-12
 N_POINTS = 60
 DEG = math.pi / 180.0
-FALLBACK_DELAY_TERMS = (
-    "kinematics",
-    "rigid_body",
-    "hydrodynamics",
-    "crossflow",
-    "restoring",
-    "control_surfaces",
-    "propulsion",
-)
 
 # Envelope per vehicle: (low, high) of each sampled quantity.
 ENVELOPE = {
@@ -108,19 +99,13 @@ def report(label: str, err: np.ndarray, state_names) -> float:
     return worst
 
 
-def _delay_terms():
-    return tuple(getattr(auv, "DELAY_TERMS", FALLBACK_DELAY_TERMS))
-
-
 @pytest.fixture(scope="module")
 def models():
     return {name: auv.build_model(auv.load_vehicle(name)) for name in ENVELOPE}
 
 
 def reference(name: str, params=None):
-    if name == "nps_auv2":
-        return lambda x, u, w: rm.nps_xdot(x, u, w, params)
-    return lambda x, u, w: rm.remus_xdot(x, u, w, params)
+    return lambda x, u, w: rm.reference_xdot(name, x, u, w, params)
 
 
 def evaluate(fun, X, U, W):
@@ -200,7 +185,7 @@ def test_delayed_model_on_the_diagonal_agrees(name):
     """build_model(vehicle, delay=StateDelay(0.1, terms=...)): f(x, x, u, w) equals
     the reference, with every delay term at once and with each term alone."""
     vehicle = auv.load_vehicle(name)
-    terms_all = _delay_terms()
+    terms_all = tuple(auv.DELAY_TERMS)
     X, U, W = sample_points(name, 20, seed=55)
     ref = evaluate(reference(name), X, U, W)
     for terms in [terms_all] + [(t,) for t in terms_all]:
@@ -231,17 +216,6 @@ def exact_jacobian(model):
     return lambda x, u, w: np.array(fun(x, u, w), dtype=float)
 
 
-def fd_jacobian(f, x0, h=1e-6):
-    x0 = np.asarray(x0, dtype=float)
-    cols = []
-    for j in range(x0.size):
-        step = h * max(1.0, abs(x0[j]))
-        e = np.zeros_like(x0)
-        e[j] = step
-        cols.append((f(x0 + e) - f(x0 - e)) / (2.0 * step))
-    return np.column_stack(cols)
-
-
 def level_point(name: str):
     """Straight-and-level u = 1.5 m/s: NPS n = u/0.012 rad/s (§1.6), REMUS 896.243 rpm (§3.3)."""
     x = np.zeros(12)
@@ -270,7 +244,7 @@ def test_exact_jacobian_agrees_with_reference_differences(models, name):
     for k, (x, u, w) in enumerate(points):
         Jp = jac(x, u, w)
         assert np.isfinite(Jp).all(), k
-        Jf = fd_jacobian(lambda xx: ref(xx, u, w), x, h=1e-8 if k == 0 else 1e-6)
+        Jf = rm.fd_jacobian(lambda xx: ref(xx, u, w), x, h=1e-8 if k == 0 else 1e-6)
         scale = np.maximum(np.abs(Jf), np.abs(Jf).max(axis=1, keepdims=True))
         scale[scale == 0.0] = 1.0
         worst = (np.abs(Jp - Jf) / scale).max()

@@ -27,19 +27,6 @@ def printed(value: float, decimals: int) -> float:
     return 0.5 * 10.0 ** (-decimals) + 1e-12 * abs(value)
 
 
-def fd_jacobian(f, x0, h=1e-6):
-    """Central finite differences, relative step h."""
-    x0 = np.asarray(x0, dtype=float)
-    f0 = f(x0)
-    J = np.zeros((f0.size, x0.size))
-    for j in range(x0.size):
-        step = h * max(1.0, abs(x0[j]))
-        e = np.zeros_like(x0)
-        e[j] = step
-        J[:, j] = (f(x0 + e) - f(x0 - e)) / (2.0 * step)
-    return J
-
-
 def nps_level(speed, params=HEAD):
     """Straight-and-level NPS point: only u nonzero, n = u/0.012 rad/s (§1.6)."""
     x = np.zeros(12)
@@ -230,7 +217,7 @@ def test_nps_speed_cap_at_1500_rpm():
 
 def _nps_jacobian(params, **variant):
     x0, inp = nps_level(1.5, params)
-    return fd_jacobian(lambda x: rm.nps_xdot(x, inp, None, params, **variant), x0)
+    return rm.fd_jacobian(lambda x: rm.nps_xdot(x, inp, None, params, **variant), x0)
 
 
 def test_nps_dwdot_dq_fixed_and_mss():
