@@ -24,13 +24,6 @@ def cross(a, b):
     return ca.vertcat(a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
 
 
-def transformation_h(r) -> np.ndarray:
-    """System transformation matrix H(r) = [[I, S(r)^T], [0, I]] (Fossen eq. 3.42), numeric."""
-    h = np.eye(6)
-    h[:3, 3:] = skew(r).T
-    return h
-
-
 def rzyx(phi, theta, psi):
     """Rotation BODY -> NED for ZYX Euler angles (Fossen eq. 2.18)."""
     cphi, sphi = ca.cos(phi), ca.sin(phi)
