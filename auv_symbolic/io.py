@@ -66,6 +66,15 @@ def check_output_dir(path: str | os.PathLike) -> Path:
 
 
 def _umask() -> int:
+    """The process umask. Read from /proc where there is one: setting it to 0 and back,
+    the only portable way, would open a moment in which another thread's files get mode 0666."""
+    try:
+        with open("/proc/self/status", encoding="ascii") as status:
+            for line in status:
+                if line.startswith("Umask:"):
+                    return int(line.split()[1], 8)
+    except (OSError, ValueError):
+        pass
     mask = os.umask(0)
     os.umask(mask)
     return mask

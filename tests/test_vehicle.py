@@ -375,3 +375,16 @@ def test_vehicle_files_are_package_data():
     """auv_symbolic/models/*.toml is what a wheel ships (pyproject package-data)."""
     package_models = Path(auv.__file__).resolve().parent / "models"
     assert sorted(p.name for p in package_models.glob("*.toml")) == ["nps_auv2.toml", "remus100.toml"]
+
+
+@pytest.mark.parametrize("mask", [0o022, 0o077, 0o002])
+def test_atomic_writes_follow_the_umask_read_without_changing_it(tmp_path, mask):
+    import os
+    from auv_symbolic.io import _umask, atomic_write_text
+    old = os.umask(mask)
+    try:
+        assert _umask() == mask  # read from /proc/self/status where it exists
+        path = atomic_write_text(tmp_path / "out.txt", "x")
+        assert os.stat(path).st_mode & 0o777 == 0o666 & ~mask
+    finally:
+        os.umask(old)
