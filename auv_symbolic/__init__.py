@@ -16,6 +16,8 @@ from __future__ import annotations
 import importlib
 
 from .errors import (
+    ArgumentTypeError,
+    ArgumentValueError,
     AuvSymbolicError,
     DelaySpecError,
     DesignError,
@@ -87,6 +89,8 @@ _LAZY = {
 __all__ = sorted(
     [
         *_LAZY,
+        "ArgumentTypeError",
+        "ArgumentValueError",
         "AuvSymbolicError",
         "DelaySpecError",
         "DesignError",

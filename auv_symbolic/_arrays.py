@@ -1,12 +1,21 @@
-"""Validation of user-supplied arrays: shape, finiteness, immutability."""
+"""Validation of user-supplied values: type, shape, finiteness, immutability.
+
+One vocabulary for the whole package, on the builtin split: a value of the
+wrong type raises :class:`ArgumentTypeError` (a ``TypeError``), a wrong shape
+:class:`ShapeError`, a number out of range or not finite
+:class:`ArgumentValueError` (both ``ValueError``), or the caller's own
+``ValueError`` subclass where one names the context better
+(``SimulationSetupError``, ``TrimError``...).
+"""
 
 from __future__ import annotations
 
 import math
+import numbers
 
 import numpy as np
 
-from .errors import ShapeError
+from .errors import ArgumentTypeError, ArgumentValueError, ShapeError
 
 
 def as_matrix(value, name: str, shape: tuple[int | None, int | None] | None = None) -> np.ndarray:
@@ -17,13 +26,14 @@ def as_matrix(value, name: str, shape: tuple[int | None, int | None] | None = No
 
     Raises
     ------
+    ArgumentTypeError
+        If ``value`` is not numeric.
     ShapeError
-        If the array is not 2-D, has the wrong shape, or holds NaN/inf.
+        If the array is not 2-D or has the wrong shape (a ragged nesting included).
+    ArgumentValueError
+        If it holds NaN or inf.
     """
-    try:
-        arr = np.array(value, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise ShapeError(f"{name} must be a numeric matrix, got {value!r} ({exc})") from None
+    arr = _float_array(value, name, "matrix")
     if arr.ndim == 0:
         arr = arr.reshape(1, 1)
     elif arr.ndim == 1:
@@ -37,50 +47,95 @@ def as_matrix(value, name: str, shape: tuple[int | None, int | None] | None = No
             raise ShapeError(f"{name} has shape {arr.shape}, expected {want}")
     if not np.all(np.isfinite(arr)):
         bad = np.argwhere(~np.isfinite(arr))[0]
-        raise ShapeError(f"{name} has a non-finite entry at {tuple(int(i) for i in bad)}: {arr[tuple(bad)]}")
+        raise ArgumentValueError(f"{name} has a non-finite entry at {tuple(int(i) for i in bad)}: "
+                                 f"{arr[tuple(bad)]}")
     arr.setflags(write=False)
     return arr
 
 
 def as_vector(value, name: str, size: int | None = None) -> np.ndarray:
-    """Return ``value`` as a read-only finite 1-D float array of ``size`` entries."""
-    try:
-        arr = np.array(value, dtype=float).reshape(-1)
-    except (TypeError, ValueError) as exc:
-        raise ShapeError(f"{name} must be a numeric vector, got {value!r} ({exc})") from None
+    """Return ``value`` as a read-only finite 1-D float array of ``size`` entries.
+
+    Raises ``ArgumentTypeError`` (not numeric), ``ShapeError`` (ragged or the wrong
+    number of entries) or ``ArgumentValueError`` (NaN or inf).
+    """
+    arr = _float_array(value, name, "vector").reshape(-1)
     if size is not None and arr.size != size:
         raise ShapeError(f"{name} has {arr.size} entries, expected {size}")
     if not np.all(np.isfinite(arr)):
         bad = int(np.argwhere(~np.isfinite(arr))[0][0])
-        raise ShapeError(f"{name} has a non-finite entry at index {bad}: {arr[bad]}")
+        raise ArgumentValueError(f"{name} has a non-finite entry at index {bad}: {arr[bad]}")
     arr.setflags(write=False)
     return arr
 
 
-def finite_number(value, name: str, error: type[Exception] = ShapeError) -> float:
-    """``float(value)``, or ``error`` unless it is a finite number."""
+def _float_array(value, name: str, what: str) -> np.ndarray:
+    """``np.array(value, dtype=float)``: ArgumentTypeError for non-numbers, ShapeError for ragged nesting."""
+    if value is None or isinstance(value, (str, bytes)):
+        raise ArgumentTypeError(f"{name} must be a numeric {what}, got {value!r}")
     try:
-        out = float(value)
-    except (TypeError, ValueError):
-        out = math.nan
-    if isinstance(value, bool) or not math.isfinite(out):
+        return np.array(value, dtype=float)
+    except TypeError as exc:
+        raise ArgumentTypeError(f"{name} must be a numeric {what}, got {type(value).__name__} ({exc})") from None
+    except ValueError as exc:
+        if "inhomogeneous" in str(exc) or "sequence" in str(exc):
+            raise ShapeError(f"{name} must be a numeric {what} with rows of equal length, got {value!r}") from None
+        raise ArgumentTypeError(f"{name} must be a numeric {what}, got {value!r} ({exc})") from None
+
+
+def _is_number(value) -> bool:
+    return not isinstance(value, bool) and isinstance(value, numbers.Real)
+
+
+def finite_number(value, name: str, error: type[Exception] = ArgumentValueError) -> float:
+    """``float(value)`` for a finite real number.
+
+    Raises :class:`ArgumentTypeError` for anything that is no real number (a
+    string, None, True) and ``error`` for NaN or inf.
+    """
+    if not _is_number(value):
+        if isinstance(value, np.ndarray) and value.ndim == 0 and value.dtype.kind in "iuf":
+            value = value.item()
+        else:
+            raise ArgumentTypeError(f"{name} must be a finite number, got {type(value).__name__} {value!r}")
+    out = float(value)
+    if not math.isfinite(out):
         raise error(f"{name} must be a finite number, got {value!r}")
     return out
 
 
-def positive_number(value, name: str, error: type[Exception] = ShapeError) -> float:
-    """``float(value)``, or ``error`` unless it is a finite number > 0."""
+def positive_number(value, name: str, error: type[Exception] = ArgumentValueError) -> float:
+    """``float(value)`` for a finite number > 0 (``ArgumentTypeError`` for a non-number, else ``error``)."""
     out = finite_number(value, name, error)
     if out <= 0.0:
         raise error(f"{name} must be a finite positive number, got {value!r}")
     return out
 
 
-def whole_number(value, name: str, minimum: int, error: type[Exception] = ShapeError) -> int:
-    """``int(value)``, or ``error`` unless it is an integer >= ``minimum``."""
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
+def whole_number(value, name: str, minimum: int, error: type[Exception] = ArgumentValueError) -> int:
+    """``int(value)`` for an integer >= ``minimum`` (``ArgumentTypeError`` for a non-integer, else ``error``)."""
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+        raise ArgumentTypeError(f"{name} must be a whole number >= {minimum}, got {type(value).__name__} "
+                                f"{value!r}")
+    if value < minimum:
         raise error(f"{name} must be a whole number >= {minimum}, got {value!r}")
     return int(value)
+
+
+def delay_seconds(value, name: str = "tau", *, positive: bool = False,
+                  error: type[Exception] = ArgumentValueError) -> float:
+    """A state delay (s) as a float: finite and >= 0 (> 0 with ``positive=True``).
+
+    The one place the package validates a delay: ``LinearDelayModel``,
+    ``StateDelay``, ``delay_free(tau=...)`` and the simulator's plants call it.
+    Raises :class:`ArgumentTypeError` for a non-number and ``error`` for a
+    negative, zero (when ``positive``) or non-finite value.
+    """
+    out = finite_number(value, f"{name} (s)", error)
+    if out < 0.0 or (positive and out == 0.0):
+        bound = "> 0" if positive else ">= 0"
+        raise error(f"{name} must be a finite delay {bound} s, got {value!r}")
+    return out
 
 
 def readonly(arr, dtype=float) -> np.ndarray:

@@ -17,9 +17,9 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from ._arrays import FrozenArrays, as_matrix, readonly
+from ._arrays import FrozenArrays, as_matrix, delay_seconds, readonly
 from ._names import checked_names, indices_of
-from .errors import ShapeError
+from .errors import ArgumentTypeError, ShapeError
 
 
 def _is_empty(value) -> bool:
@@ -85,12 +85,7 @@ class LinearDelayModel(FrozenArrays):
         D = as_matrix(np.zeros((n, 0)) if self.D is None else self.D, "D", (n, None))
         identity_C = self.C is None
         C = as_matrix(np.eye(n) if identity_C else self.C, "C", (None, n))
-        try:
-            tau = float(self.tau)
-        except (TypeError, ValueError):
-            raise ShapeError(f"tau must be a number of seconds, got {self.tau!r}") from None
-        if not math.isfinite(tau) or tau < 0.0:
-            raise ShapeError(f"tau must be finite and >= 0 s, got {self.tau!r}")
+        tau = delay_seconds(self.tau)
         states = checked_names(self.state_names, "x", n, "state")
         inputs = checked_names(self.input_names, "u", B.shape[1], "input")
         disturbances = checked_names(self.disturbance_names, "w", D.shape[1], "disturbance")
@@ -284,7 +279,8 @@ def _resolve_tau(lin: LinearDelayModel, tau: float | None) -> float:
 
 def _check_model(lin: Any) -> LinearDelayModel:
     if not isinstance(lin, LinearDelayModel):
-        raise ShapeError(f"expected a LinearDelayModel, got {type(lin).__name__}")
+        raise ArgumentTypeError(f"expected a LinearDelayModel, got {type(lin).__name__}; build one with "
+                                "auv.linearise(model, op) or auv.LinearDelayModel(A0=..., B=..., ...)")
     return lin
 
 

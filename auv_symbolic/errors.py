@@ -11,6 +11,15 @@ class AuvSymbolicError(Exception):
     """Base class of every error this package raises on purpose."""
 
 
+class ArgumentTypeError(AuvSymbolicError, TypeError):
+    """An argument of the wrong type: a string where a number belongs, a model where an
+    operating point belongs. The message names the argument, what it got and what it needs."""
+
+
+class ArgumentValueError(AuvSymbolicError, ValueError):
+    """An argument of the right type and a wrong value: NaN, a negative step, a count of zero."""
+
+
 class ModelFileError(AuvSymbolicError, ValueError):
     """A vehicle file is missing, unreadable, or holds a bad parameter.
 
@@ -22,7 +31,7 @@ class UnknownVehicleError(ModelFileError, LookupError):
     """A vehicle name that is neither a file under ``models/`` nor a path."""
 
 
-class DelaySpecError(AuvSymbolicError, ValueError):
+class DelaySpecError(ArgumentValueError):
     """A bad :class:`StateDelay`: unknown term name, or tau not positive and finite."""
 
 
@@ -41,8 +50,8 @@ class NameSelectionError(AuvSymbolicError, KeyError):
         return str(self.args[0]) if self.args else ""
 
 
-class ShapeError(AuvSymbolicError, ValueError):
-    """An array of the wrong shape, or with non-finite entries."""
+class ShapeError(ArgumentValueError):
+    """An array of the wrong shape (rows, columns, number of entries or of names)."""
 
 
 class DesignError(AuvSymbolicError):

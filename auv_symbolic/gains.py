@@ -26,7 +26,7 @@ import scipy.linalg as sla
 from ._arrays import FrozenArrays, as_matrix, as_vector, finite_number, readonly, whole_number
 from .delay import CharacteristicRoots, DelayFreeModel, _match, characteristic_roots
 from .disturbance import Exosystem
-from .errors import DesignError, ShapeError
+from .errors import ArgumentTypeError, DesignError, ShapeError
 
 
 class UncontrolledRootWarning(UserWarning):
@@ -424,7 +424,8 @@ def design_law(dfree: DelayFreeModel, Q, R, exosystem: Exosystem | None = None, 
     True
     """
     if not isinstance(dfree, DelayFreeModel):
-        raise ShapeError(f"design_law needs a DelayFreeModel (from delay_free), got {type(dfree).__name__}")
+        raise ArgumentTypeError(f"design_law needs a DelayFreeModel, got {type(dfree).__name__}; "
+                                "make one with auv.delay_free(lin)")
     A, B = np.asarray(dfree.A), np.asarray(dfree.B)
     n, p = B.shape
     if p == 0:

@@ -127,13 +127,15 @@ def test_tau_override_must_be_positive(paper):
 
 
 def test_bad_model_inputs():
-    with pytest.raises(ShapeError):
+    with pytest.raises(auv.ArgumentValueError, match="non-finite"):
         auv.LinearDelayModel(A0=[[1.0, np.nan], [0, 1]], B=[1, 0], tau=0.1)
     with pytest.raises(ShapeError):
         auv.LinearDelayModel(A0=np.eye(2), A1=np.eye(3), B=[1, 0], tau=0.1)
-    with pytest.raises(ShapeError):
+    with pytest.raises(auv.ArgumentValueError, match="tau"):
         auv.LinearDelayModel(A0=np.eye(2), B=[1, 0], tau=-0.1)
-    with pytest.raises(ShapeError):
+    with pytest.raises(auv.ArgumentTypeError, match="tau"):
+        auv.LinearDelayModel(A0=np.eye(2), B=[1, 0], tau="0.1")
+    with pytest.raises(auv.ArgumentTypeError):
         auv.delay_free("not a model")
 
 

@@ -151,13 +151,13 @@ def test_exosystem_validation():
         auv.Exosystem(G=np.eye(2), disturbance_names=["a"])
     with pytest.raises(ShapeError):
         auv.Exosystem(G=np.eye(2), w0=[1.0, 2.0, 3.0])
-    with pytest.raises(ShapeError):
+    with pytest.raises(auv.ArgumentValueError):
         auv.Jonswap(hs=-1.0, tp=8.0)
-    with pytest.raises(ShapeError):
+    with pytest.raises(auv.ArgumentValueError):
         auv.PiersonMoskowitz(hs=float("nan"))
-    with pytest.raises(ShapeError):
+    with pytest.raises(auv.ArgumentValueError):
         auv.wave_exosystem(auv.PiersonMoskowitz(hs=2.0), n_components=0)
-    with pytest.raises(ShapeError):
+    with pytest.raises(auv.ArgumentValueError):
         auv.wave_exosystem(auv.PiersonMoskowitz(hs=2.0), depth=-1.0)
 
 
@@ -176,14 +176,15 @@ def test_round_trip_dict():
     assert back.disturbance_names == waves.disturbance_names
 
 
-def test_bad_numbers_are_shape_errors_not_raw_python_errors():
-    # each escaped as ZeroDivisionError, TypeError or ValueError
+def test_bad_numbers_are_package_errors_not_raw_python_errors():
+    # each escaped as ZeroDivisionError, TypeError or ValueError; now a value error or a type error by cause
     from auv_symbolic.disturbance import Jonswap, SlenderBody, wave_exosystem
-    for make, fragment in [(lambda: SlenderBody(length=0.0), "SlenderBody.length"),
-                           (lambda: SlenderBody(volume=-1.0), "SlenderBody.volume"),
-                           (lambda: SlenderBody(added_mass_axial=-0.1), "added_mass_axial"),
-                           (lambda: Jonswap(hs=2.0, tp=8.0, gamma="a"), "gamma"),
-                           (lambda: wave_exosystem(Jonswap(hs=2.0, tp=8.0), 2, heading="a"), "heading"),
-                           (lambda: wave_exosystem(Jonswap(hs=2.0, tp=8.0), 2, depth=None), "depth")]:
-        with pytest.raises(ShapeError, match=fragment):
+    for make, fragment, error in [
+            (lambda: SlenderBody(length=0.0), "SlenderBody.length", auv.ArgumentValueError),
+            (lambda: SlenderBody(volume=-1.0), "SlenderBody.volume", auv.ArgumentValueError),
+            (lambda: SlenderBody(added_mass_axial=-0.1), "added_mass_axial", auv.ArgumentValueError),
+            (lambda: Jonswap(hs=2.0, tp=8.0, gamma="a"), "gamma", auv.ArgumentTypeError),
+            (lambda: wave_exosystem(Jonswap(hs=2.0, tp=8.0), 2, heading="a"), "heading", auv.ArgumentTypeError),
+            (lambda: wave_exosystem(Jonswap(hs=2.0, tp=8.0), 2, depth=None), "depth", auv.ArgumentTypeError)]:
+        with pytest.raises(error, match=fragment):
             make()

@@ -169,13 +169,13 @@ def test_wrong_shapes_and_nonfinite(dfree):
         auv.design_law(dfree, Q=np.eye(3), R=1.0)
     with pytest.raises(ShapeError):
         auv.design_law(dfree, Q=np.eye(2), R=np.eye(2))
-    with pytest.raises(ShapeError):
+    with pytest.raises(auv.ArgumentValueError, match="non-finite"):
         auv.design_law(dfree, Q=[[1.0, 0.0], [0.0, np.inf]], R=1.0)
     with pytest.raises(ShapeError):
         auv.design_law(dfree, Q=np.eye(2), R=1.0, exosystem=auv.Exosystem(G=np.eye(3) * -1.0))
-    with pytest.raises(ShapeError):
+    with pytest.raises(auv.ArgumentValueError, match="non-finite"):
         auv.Exosystem(G=[[np.nan]])
-    with pytest.raises(ShapeError):
+    with pytest.raises(auv.ArgumentTypeError, match="DelayFreeModel"):
         auv.design_law(liu2022.model(), Q=np.eye(2), R=1.0)  # not a DelayFreeModel
 
 
@@ -294,8 +294,8 @@ def test_n12_default_roots_use_a_coarse_certified_discretisation():
     assert np.all(law.eigenvalue_root_index >= 0)
 
 
-def test_non_numeric_weight_is_a_shape_error():
-    with pytest.raises(ShapeError, match="R must be a numeric matrix"):
+def test_non_numeric_weight_is_a_type_error():
+    with pytest.raises(auv.ArgumentTypeError, match="R must be a numeric matrix"):
         auv.design_law(auv.delay_free(liu2022.model()), Q=1.0, R="a", exosystem=liu2022.exosystem())
 
 
@@ -309,9 +309,11 @@ def test_every_array_of_the_law_and_its_roots_is_read_only(law):
     assert law.eigenvalue_root_index.dtype.kind == "i"
 
 
-def test_bad_root_options_are_shape_errors_and_no_exosystem_costs_nothing(dfree):
-    for options in ({"root_count": "x"}, {"root_count": 0}, {"stability_margin": "x"}, {"stability_margin": -1.0}):
-        with pytest.raises(ShapeError, match=next(iter(options))):
+def test_bad_root_options_are_package_errors_and_no_exosystem_costs_nothing(dfree):
+    for options, error in (({"root_count": "x"}, auv.ArgumentTypeError), ({"root_count": 0}, auv.ArgumentValueError),
+                           ({"stability_margin": "x"}, auv.ArgumentTypeError),
+                           ({"stability_margin": -1.0}, auv.ArgumentValueError)):
+        with pytest.raises(error, match=next(iter(options))):
             auv.design_law(dfree, Q=np.eye(2), R=np.eye(1), **options)
     # without an exosystem the average index (22) is zero (it raised LinAlgError)
     assert auv.design_law(dfree, Q=np.eye(2), R=np.eye(1)).average_cost() == 0.0

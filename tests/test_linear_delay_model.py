@@ -5,6 +5,7 @@ import pickle
 import numpy as np
 import pytest
 
+import auv_symbolic as auv
 from auv_symbolic.delay import LinearDelayModel
 from auv_symbolic.errors import NameSelectionError, ShapeError
 
@@ -25,14 +26,15 @@ def test_pickled_copy_stays_immutable(protocol):
     (dict(A0=[[1.0, 2.0]]), "square"),
     (dict(A1=np.eye(3)), "A1 has shape"),
     (dict(B=[[0.0], [1.0], [2.0]]), "B has shape"),
-    (dict(tau=-0.1), "tau must be finite and >= 0"),
-    (dict(tau=float("nan")), "tau must be finite"),
+    (dict(tau=-0.1), "tau must be a finite delay >= 0"),
+    (dict(tau=float("nan")), "tau .s. must be a finite number"),
     (dict(A0=[[np.nan, 0.0], [0.0, 1.0]]), "non-finite"),
     (dict(state_names=["a"]), "1 state names given for 2"),
     (dict(state_names=["a", "a"]), "duplicate state names"),
 ])
 def test_bad_matrices_are_named(change, match):
-    with pytest.raises(ShapeError, match=match):
+    # ShapeError for shapes and names, ArgumentValueError (its base) for values
+    with pytest.raises(auv.ArgumentValueError, match=match):
         LinearDelayModel(**{**PAPER, **change})
 
 

@@ -219,7 +219,7 @@ def test_errors(nps, nps_op, remus, nps_delayed):
         getattr(bad, field)[0] = np.nan
         with pytest.raises(LinearisationError, match="NaN"):
             linearise(nps, bad)
-    with pytest.raises(ShapeError):  # an OperatingPoint cannot even hold NaN
+    with pytest.raises(auv.ArgumentValueError, match="non-finite"):  # an OperatingPoint cannot even hold NaN
         OperatingPoint(x=np.full(12, np.nan), u=nps_op.u, w=nps_op.w, xdot=np.zeros(12))
     x = np.tile(nps_op.x, (3, 1))
     u = np.tile(nps_op.u, (3, 1))
@@ -278,11 +278,13 @@ def test_process_pool_linearise_many(nps):
         assert np.array_equal(a.A0, b.A0) and np.array_equal(a.B, b.B) and np.array_equal(a.D, b.D)
 
 
-@pytest.mark.parametrize("bad", [0, -1, 0.5, 2.0, True, "3"])
-def test_bad_chunk_size_is_refused_before_any_work(nps, bad):
+@pytest.mark.parametrize("bad, error", [(0, auv.ArgumentValueError), (-1, auv.ArgumentValueError),
+                                        (0.5, auv.ArgumentTypeError), (2.0, auv.ArgumentTypeError),
+                                        (True, auv.ArgumentTypeError), ("3", auv.ArgumentTypeError)])
+def test_bad_chunk_size_is_refused_before_any_work(nps, bad, error):
     # -1 once sent no task at all and returned uninitialised memory as Jacobians
     x, u, w, x_tau = _sweep_arrays(nps, 10)
-    with ThreadPoolExecutor(2) as pool, pytest.raises(ShapeError, match="chunk_size"):
+    with ThreadPoolExecutor(2) as pool, pytest.raises(error, match="chunk_size"):
         linearise_arrays(nps, x, u, w, x_tau, executor=pool, chunk_size=bad)
 
 

@@ -43,9 +43,8 @@ def test_t_end_not_positive(plant, law, t_end):
 
 
 @pytest.mark.parametrize("option, value", [
-    ("max_step", 0.0), ("max_step", -0.01), ("max_step", float("nan")), ("max_step", "x"),
-    ("newton_tol", "x"), ("newton_tol", 0.0), ("max_step_reductions", None), ("max_step_reductions", -1),
-    ("newton_iterations", 0), ("newton_iterations", 2.5)])
+    ("max_step", 0.0), ("max_step", -0.01), ("max_step", float("nan")), ("newton_tol", 0.0),
+    ("max_step_reductions", -1), ("newton_iterations", 0)])
 def test_bad_numeric_options_are_setup_errors(option, value):
     # max_step = 0 was a ZeroDivisionError; a negative one on an undelayed plant ran with h < 0
     undelayed = LinearPlant(auv.LinearDelayModel(A0=[[-1.0]], B=[[1.0]]))
@@ -53,6 +52,14 @@ def test_bad_numeric_options_are_setup_errors(option, value):
         simulate(undelayed, None, t_end=1.0, **{option: value})
     with pytest.raises(SimulationSetupError, match=option):
         simulate(LinearPlant(liu2022.model()), None, t_end=1.0, **{option: value})
+
+
+@pytest.mark.parametrize("option, value", [
+    ("max_step", "x"), ("newton_tol", "x"), ("max_step_reductions", None), ("newton_iterations", 2.5)])
+def test_options_of_the_wrong_type_are_type_errors(option, value):
+    undelayed = LinearPlant(auv.LinearDelayModel(A0=[[-1.0]], B=[[1.0]]))
+    with pytest.raises(auv.ArgumentTypeError, match=option):
+        simulate(undelayed, None, t_end=1.0, **{option: value})
 
 
 def test_setup_errors_are_simulation_errors_and_value_errors():

@@ -179,9 +179,15 @@ def test_toy_bow_planes_use_ipopt_square_toy_uses_rootfinder():
 
 
 # -- bad input: TrimError naming the condition, the residual and the limit -----
-@pytest.mark.parametrize("speed", [0.0, -1.0, float("nan"), float("inf"), "fast"])
+@pytest.mark.parametrize("speed", [0.0, -1.0, float("nan"), float("inf")])
 def test_bad_speed(speed):
     with pytest.raises(TrimError, match="speed"):
+        StraightLevel(speed=speed)
+
+
+@pytest.mark.parametrize("speed", ["fast", "1.5", None, True])
+def test_speed_that_is_no_number_is_a_type_error(speed):
+    with pytest.raises(auv.ArgumentTypeError, match="speed"):
         StraightLevel(speed=speed)
 
 
@@ -238,19 +244,21 @@ def test_turn_in_horizontal_current_is_not_a_trim(remus):
 def test_bad_condition_and_disturbance(remus):
     with pytest.raises(TrimError):
         trim(remus, {"speed": 1.5})
-    with pytest.raises(ShapeError):
+    with pytest.raises(auv.ArgumentValueError, match="non-finite"):
         trim(remus, StraightLevel(1.5), w=np.full(9, np.nan))
     with pytest.raises(ShapeError):
         trim(remus, StraightLevel(1.5), w=np.zeros(3))
     with pytest.raises(AuvSymbolicError):
         trim(remus, StraightLevel(1.5), w={"current_x": 1.0})
     # these three escaped as raw ValueError / TypeError
-    with pytest.raises(ShapeError, match="trim: w"):
+    with pytest.raises(auv.ArgumentTypeError, match="trim: w"):
         trim(remus, StraightLevel(1.5), w="abc")
-    with pytest.raises(ShapeError, match="current_n"):
+    with pytest.raises(auv.ArgumentTypeError, match="current_n"):
         trim(remus, StraightLevel(1.5), w={"current_n": "x"})
-    for tol in ("a", float("nan"), -1e-9):  # NaN once ran a needless limit search, then "cannot be trimmed"
-        with pytest.raises(ShapeError, match="tol"):
+    with pytest.raises(auv.ArgumentTypeError, match="tol"):
+        trim(remus, StraightLevel(1.5), tol="a")
+    for tol in (float("nan"), -1e-9):  # NaN once ran a needless limit search, then "cannot be trimmed"
+        with pytest.raises(auv.ArgumentValueError, match="tol"):
             trim(remus, StraightLevel(1.5), tol=tol)
 
 
@@ -274,5 +282,5 @@ def test_delayed_kinematics_turn_position_rates_use_the_lagged_heading():
 
 
 def test_condition_fields_are_stored_as_floats():
-    cond = StraightLevel(speed="1.5", depth=2)
-    assert isinstance(cond.speed, float) and cond.speed == 1.5 and isinstance(cond.depth, float)
+    cond = StraightLevel(speed=np.float32(1.5), depth=2)
+    assert type(cond.speed) is float and cond.speed == 1.5 and type(cond.depth) is float
