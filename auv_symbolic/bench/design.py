@@ -37,7 +37,7 @@ from . import _timed
 
 
 def register(sub) -> None:
-    from ..cli import positive_int
+    from ..app.arguments import positive_int
 
     p = sub.add_parser("design", help="delay-free A and the full law design for n = 12")
     p.add_argument("--repeat", type=positive_int, default=50, help="timed repetitions per case (median reported)")

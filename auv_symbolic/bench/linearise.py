@@ -233,7 +233,7 @@ def run(args) -> int:
 
 
 def register(sub) -> None:
-    from ..cli import positive_int
+    from ..app.arguments import positive_int
 
     p = sub.add_parser("linearise", help="exact linearisation vs python-control's control.linearize",
                        description=__doc__.split("\n\n")[0])

@@ -472,7 +472,7 @@ def _problem_list(text: str) -> str:
 
 
 def register(sub) -> None:
-    from ..cli import positive_int
+    from ..app.arguments import positive_int
 
     parser = sub.add_parser("simulate", help="collocation simulator vs jitcdde and solve_ivp (work-precision)")
     parser.add_argument("--problems", default="a,b", type=_problem_list,

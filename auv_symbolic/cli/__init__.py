@@ -2,22 +2,20 @@
 
 Each sub-command lives in its own module of this package and exposes
 ``register(subparsers)``; ``bench`` sub-commands live in
-``auv_symbolic.bench``. Any :class:`AuvSymbolicError` (a user mistake) ends in
-one line on stderr and exit code 2, never a traceback.
+``auv_symbolic.bench`` (imported by :mod:`.bench` only, to run one). The
+argument types the commands share with the benchmarks are in
+:mod:`auv_symbolic.app.arguments`. Any :class:`AuvSymbolicError` (a user
+mistake) ends in one line on stderr and exit code 2, never a traceback.
 """
 
 from __future__ import annotations
 
 import argparse
-import importlib
 import os
 import sys
 from typing import Sequence
 
 from ..errors import AuvSymbolicError
-
-#: command modules, in the order ``--help`` lists them
-COMMAND_MODULES = ("demo", "model", "linearise", "design", "reproduce", "sweep", "bench")
 
 
 class _Parser(argparse.ArgumentParser):
@@ -27,28 +25,10 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
-def name_list(values) -> list[str] | None:
-    """``--states w q`` or ``--states w,q`` -> ``['w', 'q']``; None when not given."""
-    if not values:
-        return None
-    out: list[str] = []
-    for v in values:
-        out.extend(s for s in str(v).replace(",", " ").split() if s)
-    return out
-
-
-def positive_int(text: str) -> int:
-    """argparse type: an integer >= 1."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {value}")
-    return value
-
-
 def build_parser() -> argparse.ArgumentParser:
+    """The ``auv-symbolic`` parser with every sub-command registered."""
+    from . import bench, demo, design, linearise, model, reproduce, sweep
+
     parser = _Parser(
         prog="auv-symbolic",
         description="Symbolic 6-DOF AUV models with state delay: trim, exact linearisation, "
@@ -56,13 +36,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")
-    for name in COMMAND_MODULES:
-        try:
-            module = importlib.import_module(f"{__name__}.{name}")
-        except ModuleNotFoundError as exc:  # a command not built yet
-            if exc.name == f"{__name__}.{name}":
-                continue
-            raise
+    for module in (demo, model, linearise, design, reproduce, sweep, bench):  # the order --help lists them
         module.register(subparsers)
     return parser
 
@@ -70,7 +44,6 @@ def build_parser() -> argparse.ArgumentParser:
 def _version() -> str:
     from .. import __version__
     return __version__
-
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -1,26 +1,18 @@
 """``auv-symbolic bench {linearise,design,simulate}``: benchmarks that print
-figures and ratios against a peer measured in the same run."""
+figures and ratios against a peer measured in the same run.
+
+The one module of the command line that imports :mod:`auv_symbolic.bench`:
+each benchmark module registers its own sub-command and runs it.
+"""
 
 from __future__ import annotations
 
-import importlib
-
-BENCHMARKS = {
-    "linearise": "auv_symbolic.bench.linearise",
-    "design": "auv_symbolic.bench.design",
-    "simulate": "auv_symbolic.bench.simulate",
-}
-
 
 def register(subparsers) -> None:
+    from ..bench import design, linearise, simulate
+
     parser = subparsers.add_parser("bench", help="benchmarks against peer libraries")
     sub = parser.add_subparsers(dest="benchmark", metavar="BENCHMARK")
-    for name, module_name in BENCHMARKS.items():
-        try:
-            module = importlib.import_module(module_name)
-        except ModuleNotFoundError as exc:
-            if exc.name == module_name:
-                continue
-            raise
+    for module in (linearise, design, simulate):
         module.register(sub)
     parser.set_defaults(func=lambda args: parser.print_help() or 2)

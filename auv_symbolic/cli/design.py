@@ -17,7 +17,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import ModelFileError, ShapeError
-from . import name_list
+from ..app.arguments import name_list
 
 
 def register(subparsers) -> None:

@@ -12,7 +12,7 @@ Examples
 
 from __future__ import annotations
 
-from . import name_list
+from ..app.arguments import name_list
 
 import json
 from pathlib import Path

@@ -6,7 +6,7 @@ from __future__ import annotations
 import contextlib
 
 from ..errors import AuvSymbolicError
-from . import positive_int
+from ..app.arguments import positive_int
 
 
 class ExecutorError(AuvSymbolicError):
