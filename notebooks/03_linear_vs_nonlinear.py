@@ -30,16 +30,15 @@
 import numpy as np
 
 import auv_symbolic as auv
+from auv_symbolic.app.case import CaseConfig, build_case
 from auv_symbolic.compare import amplitude_sweep, loglog_slope, nonlinear_remainder_by_term
-from auv_symbolic.pipeline import DemoConfig, design_on_subsystem
 from auv_symbolic.plotting.compare import plot_amplitude_sweep, plot_responses
 from auv_symbolic.plotting.spectra import plot_law_spectrum
 
-cfg = DemoConfig(t_end=30.0)
-vehicle = auv.load_vehicle("nps_auv2")
-model = auv.build_model(vehicle, delay=auv.StateDelay(tau=cfg.tau, terms=cfg.delay_terms))
-op = auv.trim(model, auv.StraightLevel(speed=cfg.speed, depth=cfg.depth))
-lin_full, lin, waves, law = design_on_subsystem(cfg, vehicle, model, op)
+# the demo's design case (vehicle, delay, trim, subsystem, weights, sea), set up as the demo does
+cfg = CaseConfig(t_end=30.0)
+case = build_case(cfg)
+model, op, lin_full, lin, waves, law = case.model, case.op, case.linear_full, case.linear, case.waves, case.law
 print(op.u, op.residual)
 print(lin)
 print("K =", law.K)
@@ -57,8 +56,8 @@ plot_law_spectrum(law)
 # ## Linear against nonlinear at the nominal sea
 
 # %%
-plant_linear = auv.LinearPlant(lin_full)
-plant_nonlinear = auv.NonlinearPlant(model, op, saturation=True)
+plant_linear = case.linear_plant()        # auv.LinearPlant(lin_full)
+plant_nonlinear = case.nonlinear_plant()  # auv.NonlinearPlant(model, op, saturation=True)
 w0 = waves.w0
 runs = {
     "linear": auv.simulate(plant_linear, law, waves, w0=w0, t_end=cfg.t_end, h=cfg.step),

@@ -7,16 +7,16 @@ import numpy as np
 import pytest
 
 from auv_symbolic.cli import main
-from auv_symbolic.pipeline import DemoConfig
-from auv_symbolic.sweep import run_sweep
+from auv_symbolic.app.case import CaseConfig
+from auv_symbolic.app.sweep import run_sweep
 
 
 @pytest.mark.parametrize("argv, expected", [
     (["demo", "--vehicle", "no_such_auv"], "unknown vehicle 'no_such_auv'"),
-    (["demo", "--speed", "-1"], "speed must be a positive finite number"),
+    (["demo", "--speed", "-1"], "speed must be a finite positive number"),
     (["demo", "--speed", "fast"], "invalid float value"),
     (["demo", "--delay-terms", "hydrodynamic"], "unknown delay term"),
-    (["demo", "--tau", "0"], "tau must be a positive"),
+    (["demo", "--tau", "0"], "tau must be a finite delay > 0 s"),
     (["sweep", "--taus", "-0.1"], "tau must be positive"),
     (["sweep", "--vehicle", "nope"], "unknown vehicle"),
     (["sweep", "--executor", "process", "--workers", "0"], "expected a whole number >= 1"),
@@ -61,7 +61,7 @@ def _exit_code(argv) -> int:
 @pytest.mark.slow
 def test_sweep_serial_and_dask_give_identical_results():
     distributed = pytest.importorskip("distributed")
-    base = DemoConfig(t_end=10.0)
+    base = CaseConfig(t_end=10.0)
     serial = run_sweep(base, [1.5], [0.1, 0.2], [0.3], progress=False)
     with distributed.Client(processes=False, n_workers=1, threads_per_worker=2, dashboard_address=None) as client:
         dask = run_sweep(base, [1.5], [0.1, 0.2], [0.3], executor=client.get_executor(), progress=False)
@@ -72,9 +72,7 @@ def test_sweep_serial_and_dask_give_identical_results():
 
 
 def test_demo_accepts_a_delay_that_is_no_multiple_of_the_default_step(tmp_path):
-    from auv_symbolic.pipeline import DemoConfig
-
-    cfg = DemoConfig(tau=0.15, t_end=2.0, amplitudes=(0.1, 1.0))
+    cfg = CaseConfig(tau=0.15, t_end=2.0, amplitudes=(0.1, 1.0))
     assert cfg.tau / cfg.step == pytest.approx(round(cfg.tau / cfg.step), abs=1e-9) and cfg.step <= 0.02
 
 

@@ -30,13 +30,13 @@ from concurrent.futures import ThreadPoolExecutor
 import numpy as np
 
 import auv_symbolic as auv
-from auv_symbolic.pipeline import DemoConfig
-from auv_symbolic.sweep import run_sweep
+from auv_symbolic.app.case import CaseConfig
+from auv_symbolic.app.sweep import run_sweep
 
 warnings.simplefilter("ignore")
 # short runs and many amplitudes: many collocation steps built, little time integrating
 grid = dict(speeds=[1.2, 1.5], taus=[0.1, 0.2], amplitudes=[0.1, 0.3, 0.5, 1.0])
-base = DemoConfig(t_end=0.4)
+base = CaseConfig(t_end=0.4)
 serial = run_sweep(base, **grid, progress=False)
 with ThreadPoolExecutor(4) as pool:
     threaded = run_sweep(base, **grid, executor=pool, progress=False)

@@ -26,14 +26,16 @@ def register(subparsers) -> None:
 
 
 def run(args) -> int:
+    from ..app.case import CaseConfig
+    from ..app.demo import run_demo
+    from ..app.report import write_demo_outputs
     from ..dynamics.model import StateDelay
     from ..io import check_output_dir
-    from ..pipeline import default_config_for, run_demo, write_demo_outputs
     from ..vehicle import load_vehicle
 
-    config = default_config_for(args.vehicle, speed=args.speed, tau=args.tau,
-                                delay_terms=tuple(args.delay_terms) if args.delay_terms else None,
-                                hs=args.hs, tp=args.tp, t_end=args.t_end)
+    config = CaseConfig.for_vehicle(args.vehicle, speed=args.speed, tau=args.tau,
+                                    delay_terms=tuple(args.delay_terms) if args.delay_terms else None,
+                                    hs=args.hs, tp=args.tp, t_end=args.t_end)
     # fail on a bad vehicle, delay or --out before the work, and before any file exists
     load_vehicle(config.vehicle)
     StateDelay(tau=config.tau, terms=tuple(config.delay_terms))
@@ -41,10 +43,10 @@ def run(args) -> int:
     start = time.perf_counter()
     result = run_demo(config, progress=not args.quiet)
     written = write_demo_outputs(result, args.out)
-    law, sweep = result.law, result.sweep
+    op, law, sweep = result.case.op, result.case.law, result.sweep
     print(f"{config.vehicle} at {config.speed:g} m/s, tau = {config.tau:g} s on {', '.join(config.delay_terms)}")
-    print(f"  trim: {', '.join(f'{n}={v:.4g}' for n, v in zip(result.op.input_names, result.op.u))} "
-          f"(residual {result.op.residual:.1e})")
+    print(f"  trim: {', '.join(f'{n}={v:.4g}' for n, v in zip(op.input_names, op.u))} "
+          f"(residual {op.residual:.1e})")
     print(f"  K = {law.K.round(4).tolist()}")
     print(f"  linear vs nonlinear at nominal sea: max relative difference {result.comparison.max_rel:.3g} "
           f"({result.comparison.worst.name}); amplitude slope {sweep.slope:.3f}")

@@ -64,14 +64,15 @@ def open_executor(kind: str, workers: int = 2, scheduler: str | None = None):
 
 
 def run(args) -> int:
+    from ..app.case import CaseConfig
+    from ..app.report import SWEEP_FILES, write_sweep_outputs
+    from ..app.sweep import run_sweep
     from ..dynamics.model import StateDelay
-    from ..io import atomic_save_npz, atomic_savefig, atomic_write_json, check_output_dir, ensure_output_dir
+    from ..io import check_output_dir
     from ..vehicle import load_vehicle
-    from ..pipeline import default_config_for
-    from ..sweep import plot_sweep, run_sweep
 
-    base = default_config_for(args.vehicle, t_end=args.t_end,
-                              delay_terms=tuple(args.delay_terms) if args.delay_terms else None)
+    base = CaseConfig.for_vehicle(args.vehicle, t_end=args.t_end,
+                                  delay_terms=tuple(args.delay_terms) if args.delay_terms else None)
     load_vehicle(base.vehicle)
     for tau in args.taus:
         StateDelay(tau=tau, terms=tuple(base.delay_terms))
@@ -79,11 +80,7 @@ def run(args) -> int:
     with open_executor(args.executor, args.workers, args.scheduler) as executor:
         result = run_sweep(base, args.speeds, args.taus, args.amplitudes, executor=executor,
                            progress=not args.quiet)
-    out = ensure_output_dir(args.out)
-    atomic_write_json(out / "sweep.json", {"config": base.to_dict(), **result.to_dict()})
-    atomic_save_npz(out / "sweep.npz", speeds=result.speeds, taus=result.taus, amplitudes=result.amplitudes,
-                    margin=result.margin, error=result.error)
-    atomic_savefig(plot_sweep(result), out / "sweep.png")
+    written = write_sweep_outputs(result, args.out)
     print(f"margin (rightmost closed-loop root, 1/s), rows speed {result.speeds.tolist()}, "
           f"columns tau {result.taus.tolist()}:")
     print(result.margin.round(4))
@@ -92,5 +89,5 @@ def run(args) -> int:
         print(result.error[:, :, k].round(4))
     for key, message in result.messages.items():
         print(f"  failed {key}: {message}")
-    print(f"wrote sweep.json, sweep.npz, sweep.png to {out}")
+    print(f"wrote {', '.join(SWEEP_FILES)} to {written[0].parent}")
     return 0
