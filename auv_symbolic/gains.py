@@ -145,6 +145,11 @@ class SuppressionLaw(FrozenArrays):
     info: Mapping[str, Any] = field(default_factory=dict)
 
     @property
+    def position_frame(self) -> str:
+        """Frame of the x_n, y_e deviations of the design model: ``'ned'`` or ``'path'``."""
+        return str(self.delay_free_model.model.info.get("position_frame", "ned"))
+
+    @property
     def closed_loop_spectrum(self) -> np.ndarray:
         """``eig(A - B K)`` together with :attr:`uncontrolled_roots`, sorted (1/s)."""
         from .delay import _sort_roots
