@@ -32,9 +32,9 @@ HEAVE_PITCH_STATES = ("w", "q", "z_d", "theta")
 
 def step_for(tau: float, max_step: float) -> float:
     """Largest collocation step ``tau / N`` not above ``max_step`` (s): the simulator's own choice."""
-    from .simulate import _choose_step
+    from .simulate import collocation_step
 
-    return _choose_step(None, [tau], max_step)
+    return collocation_step(tau, max_step)
 
 
 @dataclass(frozen=True)

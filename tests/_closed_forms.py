@@ -39,7 +39,7 @@ def delay_free_A(A0, A1, tau, tol=1e-14):
 
 
 def make_law(A0=A0, A1=A1, B=B, D=D, tau=TAU, G=G, Q=None, R=None, state_names=None, input_names=None):
-    """The paper's law, duck-typed like SuppressionLaw (K, K_w, A, A1, tau, names, exosystem)."""
+    """The paper's law, duck-typed like SuppressionLaw (the attributes of simulate.base.LawProtocol)."""
     n = A0.shape[0]
     Q = np.eye(n) if Q is None else Q
     R = np.eye(B.shape[1]) if R is None else R
@@ -48,9 +48,10 @@ def make_law(A0=A0, A1=A1, B=B, D=D, tau=TAU, G=G, Q=None, R=None, state_names=N
     K = np.linalg.solve(R, B.T @ P)
     P1 = sl.solve_sylvester((A - B @ K).T, G, -P @ D)
     K_w = np.linalg.solve(R, B.T @ P1)
-    exo = SimpleNamespace(G=G, H=None, disturbance_names=None)
+    exo = SimpleNamespace(G=G, H=None, disturbance_names=None, w0=None)
     return SimpleNamespace(K=K, K_w=K_w, A=A, A1=A1, tau=tau, P=P, P1=P1, exosystem=exo,
-                           state_names=state_names, input_names=input_names, disturbance_names=None)
+                           state_names=state_names, input_names=input_names, disturbance_names=None,
+                           position_frame="ned")
 
 
 def closed_form_xtilde(law, B, D, G, w0, t):

@@ -75,8 +75,9 @@ def test_history_of_the_wrong_shape(plant, law, history):
 @pytest.mark.parametrize("history", [np.array([0.0, np.nan]),
                                      lambda t: np.where(t < -0.05, np.nan, 0.0)[None, :].repeat(2, 0)])
 def test_nan_in_the_history(plant, law, history):
-    with pytest.raises(ShapeError, match="non-finite"):
+    with pytest.raises(auv.ArgumentValueError, match="non-finite") as info:
         simulate(plant, law, t_end=1.0, history=history)
+    assert not isinstance(info.value, ShapeError)  # a NaN is no shape problem
 
 
 def test_w0_of_the_wrong_shape(plant, law):
@@ -155,8 +156,9 @@ def test_history_function_that_raises(plant, law):
     def bad(t):
         raise ValueError("no data before the run")
 
-    with pytest.raises(ShapeError, match="history function failed at t = -0.1 s"):
+    with pytest.raises(auv.ArgumentValueError, match="history function failed at t = -0.1 s") as info:
         simulate(plant, law, t_end=0.5, history=bad)
+    assert not isinstance(info.value, ShapeError)
 
 
 def test_casadi_evaluation_failure_becomes_simulation_error_with_the_run_so_far():

@@ -96,7 +96,8 @@ def test_linear_plant_actuator_lag_matches_augmented_closed_form():
     lin = auv.LinearDelayModel(A0=[[-1.0]], B=[[1.0]], tau=0.0)
     k, T = 2.0, 0.3
     law = SimpleNamespace(K=np.array([[k]]), K_w=None, A=np.array([[-1.0]]), A1=np.zeros((1, 1)), tau=0.0,
-                          state_names=None, input_names=None, exosystem=None)
+                          state_names=None, input_names=None, disturbance_names=None, exosystem=None,
+                          position_frame="ned")
     traj = simulate(LinearPlant(lin, actuator_time_constant=T), law, t_end=5.0, h=0.01, x0=[1.0])
     from scipy.linalg import expm
     M = np.array([[-1.0, 1.0], [-k / T, -1.0 / T]])
@@ -204,7 +205,7 @@ def test_default_history_is_the_trim_trajectory_in_a_turn():
 def test_path_frame_law_on_positions_is_rejected_by_the_nonlinear_plant():
     """x_n, y_e deviations in the turning path frame are not the nonlinear plant's NED ones."""
     import auv_symbolic as auv
-    from auv_symbolic.simulate.closed_loop import SimulationSetupError
+    from auv_symbolic.simulate import SimulationSetupError
 
     model = auv.build_model("remus100")
     op = auv.trim(model, auv.SteadyTurn(speed=1.5, yaw_rate=0.05, depth=5.0))

@@ -61,7 +61,8 @@ def test_nonlinear_run_shows_the_law_states_input_and_disturbance():
     model = SimpleNamespace(f=f, tau=0.1, state_names=names, input_names=("u",), disturbance_names=("w",), model_id="")
     op = OperatingPoint(x=np.zeros(5), u=[0.0], w=[0.0], xdot=np.zeros(5))
     law = SimpleNamespace(K=np.array([[1.0, 0.0]]), K_w=np.array([[0.5]]), A=-np.eye(2), A1=0.1 * np.eye(2), tau=0.1,
-                          state_names=("a", "b"), input_names=("u",))
+                          state_names=("a", "b"), input_names=("u",), disturbance_names=None, exosystem=None,
+                          position_frame="ned")
     exo = auv.Exosystem(G=[[-0.1]], disturbance_names=("w",))
     traj = simulate(NonlinearPlant(model, op), law, exo, w0=[1.0], t_end=2.0)
     fig = plot_trajectory(traj, deviation=True)

@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pytest
 
-from auv_symbolic.errors import ShapeError
+from auv_symbolic.errors import ArgumentValueError
 from auv_symbolic.examples import liu2022
 from auv_symbolic.simulate import LinearPlant, simulate
 
@@ -36,7 +36,7 @@ def test_dense_output_between_grid_points(run):
 def test_dense_output_covers_the_history(run):
     _, traj, _ = run
     assert np.allclose(traj(np.linspace(-0.1, 0.0, 7)), 0.0)
-    with pytest.raises(ShapeError, match="dense output covers"):
+    with pytest.raises(ArgumentValueError, match="dense output covers"):
         traj(5.0)
 
 

@@ -130,6 +130,7 @@ def _method_of_steps(prob: Problem, rtol, atol, method="DOP853"):
     from scipy.integrate import solve_ivp
 
     from ..simulate.closed_loop import wire_exosystem, wire_law
+    from ..simulate.plants import LinearPlant
 
     plant, law = prob.plant, prob.law
     A, A1, E = _aug_matrices(prob)
@@ -140,16 +141,16 @@ def _method_of_steps(prob: Problem, rtol, atol, method="DOP853"):
     sidx, uidx, didx = lw.state_idx, lw.input_idx, ew.channel_idx
     pieces = []
     nfev = 0
-    if plant.kind == "linear":
+    if isinstance(plant, LinearPlant):
         A0, A1p, B, D = plant.A0, plant.A1, plant.B, plant.D
 
         def plant_rhs(t, z, zt, u, d):
             return A0 @ z + A1p @ zt + B @ u + D @ d
     else:
-        if plant.turn is not None:
+        if plant.trim_trajectory.turn is not None:
             raise NotImplementedError("the benchmark peers use a straight reference trajectory (no turn)")
         f = plant.f
-        x0, xd, u_ref, w_ref = plant.x_ref0, plant.xdot_ref, plant.u_ref, plant.w_ref
+        x0, xd, u_ref, w_ref = plant.trim_trajectory.x0, plant.trim_trajectory.xdot, plant.u_ref, plant.w_ref
 
         def plant_rhs(t, z, zt, u, d):
             out = f(x0 + xd * t + z, x0 + xd * (t - tau) + zt, u_ref + u, w_ref + d)
@@ -229,6 +230,7 @@ def _jitcdde_system(prob: Problem):
     from jitcdde import y
 
     from ..simulate.closed_loop import wire_exosystem, wire_law
+    from ..simulate.plants import LinearPlant
 
     plant, law = prob.plant, prob.law
     A, A1, E = _aug_matrices(prob)
@@ -250,14 +252,14 @@ def _jitcdde_system(prob: Problem):
     d_dev = [se.Integer(0)] * plant.n_disturbances
     for r, j in enumerate(ew.channel_idx):
         d_dev[int(j)] = d_dev[int(j)] + sum(H[r, c] * w[c] for c in range(m))
-    if plant.kind == "linear":
+    if isinstance(plant, LinearPlant):
         xdot = [sum(plant.A0[i, j] * z[j] + plant.A1[i, j] * zt[j] for j in range(n))
                 + sum(plant.B[i, j] * u_dev[j] for j in range(plant.n_inputs))
                 + sum(plant.D[i, j] * d_dev[j] for j in range(plant.n_disturbances)) for i in range(n)]
     else:
-        if plant.turn is not None:
+        if plant.trim_trajectory.turn is not None:
             raise NotImplementedError("the benchmark peers use a straight reference trajectory (no turn)")
-        x0, xd = plant.x_ref0, plant.xdot_ref
+        x0, xd = plant.trim_trajectory.x0, plant.trim_trajectory.xdot
         x_abs = [x0[i] + xd[i] * t_sym + z[i] for i in range(n)]
         xt_abs = [x0[i] + xd[i] * (t_sym - tau) + zt[i] for i in range(n)]
         u_abs = [plant.u_ref[i] + u_dev[i] for i in range(plant.n_inputs)]

@@ -1,316 +1,58 @@
-"""Plant + law wiring: the plants, saturation, actuator dynamics, and the
-CasADi step function of the closed loop.
+"""Plant + law wiring and the CasADi step function of the closed loop.
 
 Integration coordinates are always deviations ``z = x - x*(t)`` from the
-plant's reference trajectory (zero for a linear plant, the trim trajectory
-``op.reference_state(t)`` for a nonlinear one: positions that grow along the
-path stay small numbers). With first-order actuators the integrated state is
-``z = [x_dev, a]``, ``a`` the actual positions of the law's inputs (deviation).
+plant's reference trajectory (see :mod:`.plants`). With first-order
+actuators the integrated state is ``z = [x_dev, a]``, ``a`` the actual
+positions of the law's inputs (deviation).
 
 The law acts on its own states, inputs and disturbance channels, chosen by
 NAME in the plant's: a heave-pitch law on ``[w, q, z_d, theta]`` driving
 ``delta_s`` runs on the full 12-state model, the other inputs held at trim.
+What the wiring reads of a law and an exosystem is declared in
+:mod:`.base` (:class:`~.base.LawProtocol`, :class:`~.base.ExosystemProtocol`).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-from typing import Any, Mapping
+from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
+from .._arrays import _float_array, delay_seconds, readonly
 from .._names import indices_of
-from ..errors import NameSelectionError, ShapeError, SimulationError
+from ..errors import ArgumentValueError, NameSelectionError, ShapeError
+from .base import ExosystemProtocol, LawProtocol, PlantProtocol, SimulationSetupError, require
 from .history import DistributedDelayQuadrature
 from .radau import RadauTableau, lagrange_matrix, newton_stages
 
+__all__ = ["LawWiring", "ExoWiring", "wire_law", "wire_exosystem", "OutputLayout", "StepOutputs", "StepProgram",
+           "build_step"]
 
-class SimulationSetupError(SimulationError, ValueError):
-    """A simulation set up wrongly (t_end, step, delay grid): nothing was run."""
-
-
-# --------------------------------------------------------------------------
-# plant options
-def _per_input(value, names, kind: str, allow_inf: bool = False) -> np.ndarray:
-    """A per-input array from a scalar, a sequence or a {name: value} mapping."""
-    p = len(names)
-    if isinstance(value, Mapping):
-        out = np.full(p, np.nan)
-        for idx, name in zip(indices_of(value.keys(), names, "input"), value.keys()):
-            out[idx] = float(value[name])
-        return out
-    arr = np.array(value, dtype=float).reshape(-1)
-    if arr.size == 1:
-        arr = np.full(p, float(arr[0]))
-    if arr.size != p:
-        raise ShapeError(f"{kind} has {arr.size} entries for {p} inputs {tuple(names)}")
-    return arr
-
-
-def _saturation_limits(saturation, names, default_limits=None):
-    """(lower, upper) arrays over the plant inputs, +-inf where unlimited, or None."""
-    if saturation is None or saturation is False:
-        return None
-    p = len(names)
-    if saturation is True or (isinstance(saturation, str) and saturation == "model"):
-        if default_limits is None:
-            raise SimulationSetupError("saturation=True needs actuator limits from the model; "
-                                       "give (lower, upper) or {name: (lower, upper)} instead")
-        lo, hi = (np.array(v, dtype=float).reshape(-1) for v in default_limits)
-    elif isinstance(saturation, Mapping):
-        lo, hi = np.full(p, -np.inf), np.full(p, np.inf)
-        for idx, name in zip(indices_of(saturation.keys(), names, "input"), saturation.keys()):
-            pair = saturation[name]
-            if np.isscalar(pair):
-                pair = (-abs(float(pair)), abs(float(pair)))
-            lo[idx], hi[idx] = (float(v) for v in pair)
-    else:
-        try:
-            lo, hi = saturation
-        except (TypeError, ValueError):
-            raise ShapeError("saturation must be None, True, (lower, upper) or {input name: (lower, upper)}, "
-                             f"got {saturation!r}") from None
-        lo = _per_input(lo, names, "saturation lower limit")
-        hi = _per_input(hi, names, "saturation upper limit")
-    if lo.shape != (p,) or hi.shape != (p,):
-        raise ShapeError(f"saturation limits must have {p} entries, got {lo.shape}, {hi.shape}")
-    if np.any(np.isnan(lo)) or np.any(np.isnan(hi)) or np.any(lo > hi):
-        raise ShapeError(f"saturation limits need lower <= upper, got lower={lo}, upper={hi}")
-    return lo, hi
-
-
-def _time_constants(value, names):
-    """Per-input actuator time constants (s), NaN for inputs without dynamics, or None."""
-    if value is None:
-        return None
-    tc = _per_input(value, names, "actuator_time_constant")
-    given = tc[~np.isnan(tc)]
-    if np.any(given <= 0.0) or not np.all(np.isfinite(given)):
-        raise ShapeError(f"actuator time constants must be finite and > 0 s, got {tc}")
-    return tc
-
-
-class _PlantBase:
-    kind = "plant"
-    saturation = None
-    time_constants = None
-
-    def _set_options(self, saturation, actuator_time_constant, default_limits=None):
-        self.saturation = _saturation_limits(saturation, self.input_names, default_limits)
-        self.time_constants = _time_constants(actuator_time_constant, self.input_names)
-
-    @property
-    def n_states(self) -> int:
-        return len(self.state_names)
-
-    @property
-    def n_inputs(self) -> int:
-        return len(self.input_names)
-
-    @property
-    def n_disturbances(self) -> int:
-        return len(self.disturbance_names)
-
-
-class LinearPlant(_PlantBase):
-    """The linear delayed plant ``x' = A0 x + A1 x(t - tau) + B u + D d``, deviation coordinates.
-
-    Parameters
-    ----------
-    lin : LinearDelayModel
-        (or anything with ``A0, A1, B, D, C, tau`` and the name tuples).
-    saturation : None, (lower, upper) or {input name: (lower, upper)}
-        Limits on the inputs, in deviation units (rad, rpm about trim).
-    actuator_time_constant : None, float, sequence or {input name: float}
-        First-order actuator ``a' = (u_cmd - a) / T`` (s) on the law's inputs.
-
-    Examples
-    --------
-    >>> import auv_symbolic as auv
-    >>> lin = auv.LinearDelayModel(A0=[[-1.0]], A1=[[0.5]], B=[[1.0]], tau=0.1)
-    >>> LinearPlant(lin).n_states
-    1
-    """
-
-    kind = "linear"
-
-    def __init__(self, lin, saturation=None, actuator_time_constant=None):
-        self.model = lin
-        self.A0 = np.asarray(lin.A0, dtype=float)
-        n = self.A0.shape[0]
-        self.A1 = np.zeros((n, n)) if getattr(lin, "A1", None) is None else np.asarray(lin.A1, dtype=float)
-        self.B = np.asarray(lin.B, dtype=float).reshape(n, -1)
-        D = getattr(lin, "D", None)
-        self.D = np.zeros((n, 0)) if D is None else np.asarray(D, dtype=float).reshape(n, -1)
-        C = getattr(lin, "C", None)
-        self.C = np.eye(n) if C is None else np.asarray(C, dtype=float).reshape(-1, n)
-        self.tau = float(getattr(lin, "tau", 0.0))
-        self.state_names = tuple(getattr(lin, "state_names", None) or (f"x{i + 1}" for i in range(n)))
-        self.input_names = tuple(getattr(lin, "input_names", None) or (f"u{i + 1}" for i in range(self.B.shape[1])))
-        self.disturbance_names = tuple(getattr(lin, "disturbance_names", None)
-                                       or (f"w{i + 1}" for i in range(self.D.shape[1])))
-        self.output_names = tuple(getattr(lin, "output_names", None) or (f"y{i + 1}" for i in range(self.C.shape[0])))
-        self._set_options(saturation, actuator_time_constant)
-        self.u_ref = np.zeros(self.n_inputs)
-        self.w_ref = np.zeros(self.n_disturbances)
-
-    @property
-    def is_linear(self) -> bool:
-        """True when the closed loop step is linear (no saturation)."""
-        return self.saturation is None
-
-    def reference(self, t) -> np.ndarray:
-        """Reference trajectory (zero: linear plants work in deviations)."""
-        t = np.asarray(t, dtype=float)
-        return np.zeros((self.n_states,) + t.shape)
-
-    def rhs(self, z, z_tau, u, d, t):
-        """CasADi right-hand side in deviation coordinates."""
-        return _mul(self.A0, z) + _mul(self.A1, z_tau) + _mul(self.B, u) + _mul(self.D, d)
-
-    def outputs(self, x_dev, u_dev) -> np.ndarray:
-        """``y = C x``."""
-        return self.C @ x_dev
-
-
-def _mul(M, v):
-    import casadi as ca
-
-    if M.size == 0:
-        return type(v).zeros(M.shape[0], 1)
-    return ca.mtimes(ca.sparsify(ca.DM(M)), v)
-
-
-class NonlinearPlant(_PlantBase):
-    """The nonlinear delayed model ``x' = f(x, x(t - tau), u, w)`` about an operating point.
-
-    The law acts on the deviation of its states from the trim trajectory
-    ``op.reference_state(t)`` (by name; in a steady turn x_n, y_e follow the
-    circle, as ``trim.reference_trajectory``); inputs outside the law stay at
-    ``op.u``; the disturbance ``H w`` is added, by name, to ``op.w``; all
-    states evolve by ``model.f``.
-
-    Parameters
-    ----------
-    model : VehicleModel
-        (or anything with ``f`` = casadi.Function(x, x_tau, u, w) -> xdot, ``tau``,
-        ``state_names``, ``input_names``, ``disturbance_names``).
-    op : OperatingPoint
-        Trim trajectory ``x*(t) = op.x + op.xdot t`` with inputs ``op.u``, disturbance ``op.w``.
-    saturation : None, True, (lower, upper) or {input name: (lower, upper)}
-        Absolute limits (rad, rpm); True takes ``model.input_lower/upper``.
-    actuator_time_constant : None, float, sequence or {input name: float}
-        First-order actuator on the law's inputs (s).
-
-    Examples
-    --------
-    >>> plant = NonlinearPlant(model, op)   # doctest: +SKIP
-    """
-
-    kind = "nonlinear"
-
-    def __init__(self, model, op, saturation=None, actuator_time_constant=None):
-        if not all(hasattr(op, a) for a in ("x", "u", "w", "xdot", "reference_state")):
-            raise SimulationSetupError(f"NonlinearPlant needs an OperatingPoint (from auv.trim(model, ...)), "
-                                       f"got {type(op).__name__}")
-        if not hasattr(model, "f"):
-            raise SimulationSetupError(f"NonlinearPlant needs a VehicleModel (from auv.build_model), "
-                                       f"got {type(model).__name__}")
-        self.model = model
-        self.op = op
-        self.f = model.f
-        self.tau = float(getattr(model, "tau", 0.0) or 0.0)
-        self.state_names = tuple(model.state_names)
-        self.input_names = tuple(model.input_names)
-        self.disturbance_names = tuple(model.disturbance_names)
-        self.output_names = self.state_names
-        mid, oid = getattr(model, "model_id", ""), getattr(op, "model_id", "")
-        if mid and oid and mid != oid:
-            raise SimulationSetupError(f"operating point belongs to model {oid!r}, not to {mid!r}: "
-                                       "trim this model (auv.trim(model, ...)) and pass that point")
-        for name, vec, size in (("x", op.x, self.n_states), ("u", op.u, self.n_inputs),
-                                ("w", op.w, self.n_disturbances)):
-            if np.asarray(vec).size != size:
-                raise ShapeError(f"operating point {name} has {np.asarray(vec).size} entries, the model {size}")
-        for attr, names in (("state_names", self.state_names), ("input_names", self.input_names)):
-            opn = tuple(getattr(op, attr, ()) or ())
-            if opn and opn != names:
-                raise NameSelectionError(f"operating point {attr} {opn} differ from the model's {names}")
-        limits = None
-        if hasattr(model, "input_lower") and hasattr(model, "input_upper"):
-            limits = (model.input_lower, model.input_upper)
-        self._set_options(saturation, actuator_time_constant, limits)
-        self.u_ref = np.asarray(op.u, dtype=float)
-        self.w_ref = np.asarray(op.w, dtype=float)
-        self.x_ref0 = np.asarray(op.x, dtype=float)
-        self.xdot_ref = np.asarray(op.xdot, dtype=float)
-
-        # a steady turn: x_n, y_e follow the circle of the trim trajectory (trim.reference_trajectory),
-        # not the tangent line op.reference_state gives
-        self.turn = None
-        names = self.state_names
-        if "psi" in tuple(getattr(op, "growing_states", ()) or ()) and {"x_n", "y_e", "psi"} <= set(names):
-            ix, iy, ipsi = names.index("x_n"), names.index("y_e"), names.index("psi")
-            rate = float(self.xdot_ref[ipsi])
-            if rate != 0.0:
-                self.turn = (ix, iy, rate, float(self.xdot_ref[ix]), float(self.xdot_ref[iy]))
-
-    is_linear = False
-
-    def _reference(self, t, lib):
-        """x*(t) and x*'(t) with ``lib`` = numpy (t an array) or casadi (t symbolic)."""
-        if lib is np:
-            t = np.asarray(t, dtype=float)
-            x = self.x_ref0.reshape((-1,) + (1,) * t.ndim) + self.xdot_ref.reshape((-1,) + (1,) * t.ndim) * t
-            xd = np.broadcast_to(self.xdot_ref.reshape((-1,) + (1,) * t.ndim), x.shape).copy()
-            if self.turn is not None:
-                ix, iy, rate, vx, vy = self.turn
-                a = rate * t
-                x[ix] = self.x_ref0[ix] + (np.sin(a) * vx + (np.cos(a) - 1.0) * vy) / rate
-                x[iy] = self.x_ref0[iy] + ((1.0 - np.cos(a)) * vx + np.sin(a) * vy) / rate
-                xd[ix] = np.cos(a) * vx - np.sin(a) * vy
-                xd[iy] = np.sin(a) * vx + np.cos(a) * vy
-            return x, xd
-        import casadi as ca
-
-        x = [float(self.x_ref0[i]) + float(self.xdot_ref[i]) * t for i in range(self.n_states)]
-        xd = [float(v) + 0 * t for v in self.xdot_ref]
-        if self.turn is not None:
-            ix, iy, rate, vx, vy = self.turn
-            a = rate * t
-            x[ix] = float(self.x_ref0[ix]) + (ca.sin(a) * vx + (ca.cos(a) - 1.0) * vy) / rate
-            x[iy] = float(self.x_ref0[iy]) + ((1.0 - ca.cos(a)) * vx + ca.sin(a) * vy) / rate
-            xd[ix] = ca.cos(a) * vx - ca.sin(a) * vy
-            xd[iy] = ca.sin(a) * vx + ca.cos(a) * vy
-        return ca.vertcat(*x), ca.vertcat(*xd)
-
-    def reference(self, t) -> np.ndarray:
-        """The trim trajectory x*(t): (n,) or (n, M).
-
-        ``op.reference_state(t) = x + xdot t``, except x_n, y_e in a steady
-        turn, which follow the circle (as :func:`auv_symbolic.trim.reference_trajectory`).
-        """
-        return self._reference(t, np)[0]
-
-    def rhs(self, z, z_tau, u, d, t):
-        """CasADi right-hand side in deviation coordinates, ``z' = f(x* + z, ...) - x*'``."""
-        import casadi as ca
-
-        x_ref, xd_ref = self._reference(t, ca)
-        x_ref_tau, _ = self._reference(t - self.tau, ca)
-        xdot = self.f(x_ref + z, x_ref_tau + z_tau, ca.DM(self.u_ref) + u, ca.DM(self.w_ref) + d)
-        return xdot - xd_ref
-
-    def outputs(self, x_dev, u_dev) -> np.ndarray:
-        """All states are outputs: ``y = x`` (absolute)."""
-        return x_dev
+_LAW_FIX = ("pass a SuppressionLaw (auv.design_law), or give the object every attribute listed "
+            "(None where a law has no feedforward, names or exosystem)")
+_EXO_FIX = "pass an auv.Exosystem(G=..., H=..., disturbance_names=...), or give the object every attribute listed"
 
 
 # --------------------------------------------------------------------------
 # the law, as the simulator sees it
 @dataclass(frozen=True, eq=False)
 class LawWiring:
-    """Indices and matrices of the law in the plant's coordinates."""
+    """The law in the plant's coordinates: read-only matrices and the plant indices of its axes.
+
+    Attributes
+    ----------
+    state_idx, input_idx : (n_l,), (p_l,) int ndarray
+        Plant rows of the law's states and inputs.
+    K : (p_l, n_l) ndarray
+    K_w : (p_l, m) ndarray
+        Zero columns when the law has no feedforward.
+    A, A1 : (n_l, n_l) ndarray
+        Design-model matrices of the memory term (1/s).
+    tau : float
+        Delay of the memory term (s).
+    state_names, input_names : tuple of str
+    """
 
     state_idx: np.ndarray
     input_idx: np.ndarray
@@ -325,7 +67,7 @@ class LawWiring:
 
 @dataclass(frozen=True, eq=False)
 class ExoWiring:
-    """The exosystem ``w' = G w`` and where ``d = H w`` enters the plant."""
+    """The exosystem ``w' = G w`` and the plant channels ``channel_idx`` where ``d = H w`` enters."""
 
     G: np.ndarray
     H: np.ndarray
@@ -333,9 +75,14 @@ class ExoWiring:
     channel_names: tuple
     w0: np.ndarray | None = None
 
+    @property
+    def n_states(self) -> int:
+        """Exosystem states m."""
+        return self.G.shape[0]
 
-def _names_or(obj, attr, fallback, size, kind):
-    names = getattr(obj, attr, None)
+
+def _law_names(names, fallback, size: int, attr: str, kind: str) -> tuple:
+    """The law's names for an axis, or the plant's when the law names none (sizes must agree)."""
     if names is None:
         if len(fallback) != size:
             raise ShapeError(f"the law has {size} {kind}s and no {attr}; the plant has {len(fallback)}: "
@@ -347,68 +94,92 @@ def _names_or(obj, attr, fallback, size, kind):
     return names
 
 
-def _indices(names, available, kind, who):
+def _indices(names, available, kind, who) -> np.ndarray:
     try:
-        return np.array(indices_of(names, available, kind), dtype=int)
+        return readonly(indices_of(names, available, kind), int)
     except NameSelectionError as exc:
         raise NameSelectionError(f"{who}: {exc}") from None
 
 
-def _law_position_frame(law) -> str:
-    """``info["position_frame"]`` of the linear model the law was designed on ('ned' if unknown)."""
-    dfree = getattr(law, "delay_free_model", None)
-    model = getattr(dfree, "model", None)
-    info = getattr(model, "info", None) or {}
-    return str(info.get("position_frame", "ned"))
+def _matrix(value, name: str) -> np.ndarray:
+    """``value`` as a read-only finite array of at least two dimensions (a 1-D gain is one row)."""
+    arr = np.atleast_2d(_float_array(value, name, "matrix"))
+    if not np.all(np.isfinite(arr)):
+        raise ArgumentValueError(f"{name} holds a non-finite entry")
+    arr.setflags(write=False)
+    return arr
 
 
-def wire_law(plant, law) -> LawWiring | None:
-    """Map the law's names onto the plant's; None for open loop."""
+def wire_law(plant: PlantProtocol, law: LawProtocol | None) -> LawWiring | None:
+    """Map the law's names onto the plant's; None for open loop.
+
+    Raises
+    ------
+    ArgumentTypeError
+        ``law`` misses an attribute of :class:`~.base.LawProtocol`, or holds no numbers.
+    ShapeError, ArgumentValueError
+        Matrices of inconsistent sizes, or with a non-finite entry.
+    NameSelectionError
+        A law state or input the plant does not have.
+    SimulationSetupError
+        A law on x_n, y_e designed in another position frame than the plant's.
+    """
     if law is None:
         return None
-    K = np.atleast_2d(np.asarray(law.K, dtype=float))
+    require(law, LawProtocol, "law", _LAW_FIX)
+    K = _matrix(law.K, "law K")
     p_l, n_l = K.shape
-    A = np.asarray(getattr(law, "A"), dtype=float)
-    A1 = np.asarray(getattr(law, "A1"), dtype=float)
+    A, A1 = _matrix(law.A, "law A"), _matrix(law.A1, "law A1")
     if A.shape != (n_l, n_l) or A1.shape != (n_l, n_l):
         raise ShapeError(f"law A {A.shape} and A1 {A1.shape} must be ({n_l}, {n_l}) like K's columns")
-    K_w = getattr(law, "K_w", None)
-    K_w = np.zeros((p_l, 0)) if K_w is None else np.asarray(K_w, dtype=float).reshape(p_l, -1)
-    states = _names_or(law, "state_names", plant.state_names, n_l, "state")
-    inputs = _names_or(law, "input_names", plant.input_names, p_l, "input")
+    K_w = readonly(np.zeros((p_l, 0))) if law.K_w is None else _matrix(law.K_w, "law K_w")
+    if K_w.size % p_l:
+        raise ShapeError(f"law K_w has {K_w.size} entries, not a multiple of K's {p_l} rows")
+    K_w = K_w.reshape(p_l, -1)
+    states = _law_names(law.state_names, plant.state_names, n_l, "state_names", "state")
+    inputs = _law_names(law.input_names, plant.input_names, p_l, "input_names", "input")
     s_idx = _indices(states, plant.state_names, "state", "law state not in the plant")
-    frame = _law_position_frame(law)
-    if plant.kind == "nonlinear" and frame == "path" and {"x_n", "y_e"} & set(states):
+    frame = str(law.position_frame)
+    if plant.position_frame is not None and frame != plant.position_frame and {"x_n", "y_e"} & set(states):
         raise SimulationSetupError(
-            "the law was designed on a linearisation with position_frame='path' (x_n, y_e deviations in "
-            "the turning path frame), but the nonlinear plant measures them in NED; design on "
-            "linearise(..., position_frame='ned') or leave x_n, y_e out of the law's states")
+            f"the law was designed on a linearisation with position_frame={frame!r} (x_n, y_e deviations in "
+            f"that frame), but the plant measures them in {plant.position_frame!r}; design on "
+            f"linearise(..., position_frame={plant.position_frame!r}) or leave x_n, y_e out of the law's states")
     u_idx = _indices(inputs, plant.input_names, "input", "law input not in the plant")
-    tau = float(getattr(law, "tau", 0.0) or 0.0)
-    for name, M in (("K", K), ("K_w", K_w), ("A", A), ("A1", A1)):
-        if not np.all(np.isfinite(M)):
-            raise ShapeError(f"law {name} holds a non-finite entry")
-    return LawWiring(s_idx, u_idx, K, K_w, A, A1, tau, states, inputs)
+    return LawWiring(state_idx=s_idx, input_idx=u_idx, K=K, K_w=K_w, A=A, A1=A1, tau=delay_seconds(law.tau, "law tau"),
+                     state_names=states, input_names=inputs)
 
 
-def wire_exosystem(plant, law, exosystem) -> ExoWiring:
-    """The exosystem (from the argument, else the law's), mapped into the plant's channels."""
-    exo = exosystem if exosystem is not None else getattr(law, "exosystem", None)
+def wire_exosystem(plant: PlantProtocol, law: LawProtocol | None,
+                   exosystem: ExosystemProtocol | None) -> ExoWiring:
+    """The exosystem (from the argument, else the law's), mapped into the plant's channels.
+
+    Raises
+    ------
+    ArgumentTypeError
+        The exosystem misses an attribute of :class:`~.base.ExosystemProtocol`.
+    ShapeError
+        ``G`` not square, ``H`` not matching, unnamed channels that are not
+        all of the plant's, or a law ``K_w`` of another width than ``G``.
+    NameSelectionError
+        A channel the plant does not have.
+    """
+    exo = exosystem if exosystem is not None else (law.exosystem if law is not None else None)
     if exo is None:
-        return ExoWiring(np.zeros((0, 0)), np.zeros((0, 0)), np.zeros(0, dtype=int), ())
-    G = np.atleast_2d(np.asarray(exo.G, dtype=float))
+        return ExoWiring(G=readonly(np.zeros((0, 0))), H=readonly(np.zeros((0, 0))),
+                         channel_idx=readonly(np.zeros(0), int), channel_names=())
+    require(exo, ExosystemProtocol, "exosystem" if exosystem is not None else "law.exosystem", _EXO_FIX)
+    G = _matrix(exo.G, "exosystem G")
     m = G.shape[0]
     if G.shape != (m, m):
         raise ShapeError(f"exosystem G must be square, got {G.shape}")
-    H = getattr(exo, "H", None)
-    H = np.eye(m) if H is None else np.atleast_2d(np.asarray(H, dtype=float))
+    H = readonly(np.eye(m)) if exo.H is None else _matrix(exo.H, "exosystem H")
     if H.shape[1] != m:
         raise ShapeError(f"exosystem H has {H.shape[1]} columns, G has {m} states")
-    names = getattr(exo, "disturbance_names", None)
-    if names is None:
-        names = getattr(law, "disturbance_names", None) if law is not None else None
-        if names is not None and len(tuple(names)) != H.shape[0]:
-            names = None
+    names = exo.disturbance_names
+    if names is None and law is not None and law.disturbance_names is not None \
+            and len(tuple(law.disturbance_names)) == H.shape[0]:
+        names = law.disturbance_names
     if names is None:
         # unnamed channels are taken in order only when they are all of the plant's: never a guess
         if H.shape[0] != plant.n_disturbances:
@@ -420,22 +191,70 @@ def wire_exosystem(plant, law, exosystem) -> ExoWiring:
     if len(names) != H.shape[0]:
         raise ShapeError(f"exosystem names {len(names)} channels, H has {H.shape[0]} rows")
     idx = _indices(names, plant.disturbance_names, "disturbance", "exosystem channel not in the plant")
-    if law is not None:
-        K_w = getattr(law, "K_w", None)
-        if K_w is not None and np.asarray(K_w).reshape(np.atleast_2d(law.K).shape[0], -1).shape[1] != m:
-            raise ShapeError(f"law K_w has {np.asarray(K_w).reshape(np.atleast_2d(law.K).shape[0], -1).shape[1]} "
-                             f"columns, the exosystem has {m} states")
-    w0 = getattr(exo, "w0", None)
-    return ExoWiring(G, H, idx, names, None if w0 is None else np.asarray(w0, dtype=float))
+    if law is not None and law.K_w is not None:
+        columns = np.reshape(law.K_w, (np.atleast_2d(law.K).shape[0], -1)).shape[1]
+        if columns != m:
+            raise ShapeError(f"law K_w has {columns} columns, the exosystem has {m} states")
+    return ExoWiring(G=G, H=H, channel_idx=idx, channel_names=names, w0=None if exo.w0 is None else readonly(exo.w0))
 
 
 # --------------------------------------------------------------------------
 # the step program
-@dataclass(eq=False)
-class StepProgram:
-    """Everything a run needs: the CasADi step, the layout of its accumulator."""
+@dataclass(frozen=True, eq=False)
+class StepOutputs:
+    """What the steps of a run give, per step k (time along the first axis).
 
-    step: Any                  # casadi.Function (acc, t_k) -> (acc_next, small)
+    Attributes
+    ----------
+    Z : (K, s, n_z) ndarray
+        Stage values (deviations; actuator positions after the plant states).
+    w_next : (m, K) ndarray
+        Exosystem state at the end of each step.
+    U : (K, s, p_law) ndarray
+        Inputs the law applies at the stage times (after saturation and actuators).
+    x_tilde : (n_law, K) ndarray
+        The law's transformed state at the end of each step.
+    residual : (K,) ndarray
+        max |stage residual| after the Newton iterations (zeros for the matrix step).
+    """
+
+    Z: np.ndarray
+    w_next: np.ndarray
+    U: np.ndarray
+    x_tilde: np.ndarray
+    residual: np.ndarray
+
+
+@dataclass(frozen=True)
+class OutputLayout:
+    """Rows of the step's per-step output column: ``[vec(Z), w_next, vec(U), x_tilde, residual]``."""
+
+    n_z: int
+    stages: int
+    m: int
+    p_law: int
+    n_law: int
+
+    def split(self, out: np.ndarray) -> StepOutputs:
+        """The (rows, K) outputs of K steps as a :class:`StepOutputs`."""
+        K = out.shape[1]
+        s, n_z, m, p_l = self.stages, self.n_z, self.m, self.p_law
+        z_end, u_start = n_z * s, n_z * s + m
+        u_end = u_start + p_l * s
+        U = out[u_start:u_end].T.reshape(K, s, p_l) if p_l else np.zeros((K, s, 0))
+        return StepOutputs(Z=out[:z_end].T.reshape(K, s, n_z), w_next=out[z_end:u_start], U=U,
+                           x_tilde=out[u_end:u_end + self.n_law], residual=out[u_end + self.n_law])
+
+
+@dataclass(frozen=True, eq=False)
+class StepProgram:
+    """Everything a run needs: the CasADi step and the layout of its accumulator and outputs.
+
+    The accumulator is ``[z_k (n_z), w_k (m), blocks k - n_window .. k - 1]``, a
+    block being the values at the nodes ``[0, c_1..c_s]`` of one step.
+    """
+
+    step: Any                  # casadi.Function (acc, t_k) -> (acc_next, out)
     tab: RadauTableau
     h: float
     n_plant_delay: int
@@ -448,24 +267,42 @@ class StepProgram:
     quadrature: DistributedDelayQuadrature | None
     iterations: int
     linear: bool
-    newton: str = "exact"
-    small_layout: dict = field(default_factory=dict)
+    newton: str
+    layout: OutputLayout
 
     @property
     def acc_size(self) -> int:
+        """Length of the accumulator."""
         return self.n_z + self.m + self.n_window * (self.tab.stages + 1) * self.n_z
 
 
-def build_step(plant, lw: LawWiring | None, ew: ExoWiring, tab: RadauTableau, h: float,
-               n_plant_delay: int, n_law_delay: int, iterations: int,
-               newton: str = "exact") -> StepProgram:
+def build_step(plant: PlantProtocol, lw: LawWiring | None, ew: ExoWiring, tab: RadauTableau, *, h: float,
+               n_plant_delay: int, n_law_delay: int, iterations: int, newton: str = "exact") -> StepProgram:
     """Build the closed-loop collocation step as one ``casadi.Function``.
 
-    ``newton``: ``"exact"`` (the exact Jacobian at every iterate), ``"simplified"``
-    (the exact Jacobian at the predictor, reused) or ``"frozen"`` (the exact
-    Jacobian at the reference trajectory, inverted once at build time: the
-    step is then pure SX, no linear solve at run time; linear convergence
-    whose rate is the distance from the reference).
+    Parameters
+    ----------
+    plant : PlantProtocol
+    lw : LawWiring or None
+        The law in the plant's coordinates (None: open loop).
+    ew : ExoWiring
+    tab : RadauTableau
+    h : float
+        Step (s).
+    n_plant_delay, n_law_delay : int
+        The delays in steps (``tau = N h``; 0 for none).
+    iterations : int
+        Newton iterations per step (a fixed count, unrolled into the step).
+    newton : str
+        ``"exact"`` (the exact Jacobian at every iterate), ``"simplified"``
+        (the exact Jacobian at the predictor, reused) or ``"frozen"`` (the exact
+        Jacobian at the reference trajectory, inverted once at build time: the
+        step is then pure SX, no linear solve at run time; linear convergence
+        whose rate is the distance from the reference).
+
+    Returns
+    -------
+    StepProgram
     """
     import casadi as ca
     import scipy.linalg
@@ -595,9 +432,7 @@ def build_step(plant, lw: LawWiring | None, ew: ExoWiring, tab: RadauTableau, h:
         acc_next_m, small_m = post(V_sol, acc_m, t_m)
         step = ca.Function("collocation_step", [acc_m, t_m], [acc_next_m, ca.vertcat(small_m, res)],
                            ["acc", "t_k"], ["acc_next", "out"])
-    layout = {"Z": (0, n_z * s), "w": (n_z * s, n_z * s + m), "U": (n_z * s + m, n_z * s + m + p_l * s),
-              "xt": (n_z * s + m + p_l * s, n_z * s + m + p_l * s + n_l), "res": (n_z * s + m + p_l * s + n_l,)}
     return StepProgram(step=step, tab=tab, h=h, n_plant_delay=n_plant_delay, n_law_delay=n_law_delay,
                        n_window=n_window, n_z=n_z, n_x=n, m=m, p_law=p_l, quadrature=quad,
-                       iterations=iterations, newton=newton,
-                       linear=bool(getattr(plant, "is_linear", False)), small_layout=layout)
+                       iterations=iterations, linear=bool(plant.is_linear), newton=newton,
+                       layout=OutputLayout(n_z=n_z, stages=s, m=m, p_law=p_l, n_law=n_l))

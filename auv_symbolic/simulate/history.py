@@ -44,13 +44,15 @@ rtol 1e-12, gives ``x(40) = -1.7e4``.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
-import scipy.linalg
 
-from ..errors import ShapeError
+from ..errors import ArgumentTypeError, ArgumentValueError, ShapeError
 from .radau import RadauTableau, lagrange_matrix
+from .trajectory import Trajectory
 
 _GL_POINTS = 16  # Gauss-Legendre points per partial step: exact to round-off for h ||A|| <~ 1
 
@@ -60,99 +62,110 @@ class History:
 
     Parameters
     ----------
-    value : array_like (n,), callable, Trajectory or None
+    value : array_like (n,), callable or Trajectory
         * constant: the state before t = 0;
         * callable ``phi(t)``: ``t`` a (M,) array of times <= 0, returning an
           (n, M) array (an (n,) result for a scalar call is accepted too);
         * a :class:`Trajectory`: its dense output over its last ``tau``
-          seconds, its end time mapped to t = 0. For a nonlinear plant the
-          past run's deviation from its reference is continued (positions that
+          seconds, its end time mapped to t = 0. When both the past run and
+          the new plant have a trim trajectory (nonlinear plants), the past
+          run's deviation from its reference is continued (positions that
           grow along the path restart at the operating point).
     n : int
         Number of states expected.
-    default : (n,) ndarray
-        Used when ``value`` is None.
     reference : callable, optional
-        The plant's reference trajectory (nonlinear plants), used for a Trajectory history.
+        The new plant's trim trajectory ``t -> x*(t)`` (None for a linear plant).
+
+    Raises
+    ------
+    ArgumentTypeError
+        ``value`` is neither numbers, a function nor a Trajectory.
+    ShapeError
+        A constant or a Trajectory with another number of states.
+    ArgumentValueError
+        A constant with a non-finite entry.
     """
 
-    def __init__(self, value, n: int, default: np.ndarray, reference=None):
+    def __init__(self, value, n: int, reference: Callable | None = None):
         self.n = int(n)
-        self.kind = "default"
-        self._const = None
-        self._fun = None
-        if value is None:
-            self.kind = "constant"
-            self._const = np.asarray(default, dtype=float).reshape(self.n)
-        elif hasattr(value, "state_names") and callable(value) and hasattr(value, "t"):
-            self.kind = "trajectory"
-            traj = value
-            if traj.x.shape[0] != self.n:
-                raise ShapeError(f"history trajectory has {traj.x.shape[0]} states, the plant has {self.n}")
-            t_end = float(traj.t[-1])
-            if reference is not None and getattr(traj, "reference", None) is not None:
-                # nonlinear plant: continue the past run's DEVIATION from its reference, so the new
-                # run's growing positions restart at the operating point (x_n = op.x_n at t = 0)
-                self._fun = lambda t: traj.dense_dev(np.asarray(t) + t_end) + reference(np.asarray(t))
-            else:
-                self._fun = lambda t: traj(np.asarray(t) + t_end)
-            self._t_min = float(traj.t[0]) - t_end - float(getattr(traj, "tau", 0.0))
+        self._t_min = -math.inf
+        if isinstance(value, Trajectory):
+            self._values = self._continuation(value, reference)
         elif callable(value):
-            self.kind = "function"
-            self._fun = value
+            self._values = lambda t: _evaluate(value, t, self.n)
         else:
-            try:
-                arr = np.array(value, dtype=float)
-            except (TypeError, ValueError):
-                raise ShapeError(f"history must be an array of {self.n} states, a function of t or a "
-                                 f"Trajectory, got {value!r}") from None
-            if arr.ndim == 0 and self.n == 1:
-                arr = arr.reshape(1)
-            if arr.shape != (self.n,):
-                raise ShapeError(f"history has shape {arr.shape}, expected ({self.n},): one value per state")
-            self.kind = "constant"
-            self._const = arr
-        if self._const is not None and not np.all(np.isfinite(self._const)):
-            raise ShapeError(f"history holds a non-finite value: {self._const}")
+            const = _constant(value, self.n)
+            self._values = lambda t: np.repeat(const[:, None], t.size, axis=1)
 
-    def _evaluate(self, t: np.ndarray) -> np.ndarray:
-        """Call the user function on the array of times; fall back to one call per time."""
-        vectorised = None
-        try:
-            vectorised = _as_values(self._fun(t), self.n, t.size)
-        except Exception:  # noqa: BLE001 - a scalar-only function; try point by point below
-            vectorised = None
-        if vectorised is not None:
-            return vectorised
-        cols = []
-        for ti in t:
-            try:
-                col = _as_values(self._fun(float(ti)), self.n, 1)
-            except Exception as exc:  # noqa: BLE001 - a user function; say which
-                raise ShapeError(f"history function failed at t = {ti:g} s: {exc!r}") from None
-            if col is None:
-                got = np.shape(self._fun(float(ti)))
-                raise ShapeError(f"history function returned shape {got} at t = {ti:g} s; expected ({self.n},) "
-                                 f"for a scalar t or ({self.n}, M) for M times (one row per state)")
-            cols.append(col[:, 0])
-        return np.column_stack(cols)
+    def _continuation(self, traj: Trajectory, reference):
+        if traj.x.shape[0] != self.n:
+            raise ShapeError(f"history trajectory has {traj.x.shape[0]} states, the plant has {self.n}")
+        t_end = float(traj.t[-1])
+        self._t_min = float(traj.t[0]) - t_end - float(traj.tau)
+        if reference is not None and traj.reference is not None:
+            # nonlinear plant: continue the past run's DEVIATION from its reference, so the new
+            # run's growing positions restart at the operating point (x_n = op.x_n at t = 0)
+            fun = lambda t: traj.dense_dev(t + t_end) + reference(t)  # noqa: E731
+        else:
+            fun = lambda t: traj(t + t_end)  # noqa: E731
+        return lambda t: np.asarray(fun(t), dtype=float).reshape(self.n, t.size)
 
     def __call__(self, t) -> np.ndarray:
         """History values at times ``t`` (M,) -> (n, M), validated."""
         t = np.atleast_1d(np.asarray(t, dtype=float))
-        if self._const is not None:
-            return np.repeat(self._const[:, None], t.size, axis=1)
-        if self.kind == "trajectory" and t.size and t.min() < self._t_min - 1e-12:
-            raise ShapeError(f"the history trajectory covers t >= {self._t_min:g} s only (relative to the "
-                             f"new start), the run needs t = {t.min():g} s")
-        if self.kind == "trajectory":
-            vals = np.asarray(self._fun(t), dtype=float).reshape(self.n, t.size)
-        else:
-            vals = self._evaluate(t)
+        if t.size and t.min() < self._t_min - 1e-12:
+            raise ArgumentValueError(f"the history trajectory covers t >= {self._t_min:g} s only (relative to "
+                                     f"the new start), the run needs t = {t.min():g} s: continue from a run at "
+                                     "least tau long")
+        vals = self._values(t)
         if not np.all(np.isfinite(vals)):
             bad = int(np.argwhere(~np.isfinite(vals))[0][1])
-            raise ShapeError(f"history holds a non-finite value at t = {t[bad]:g} s")
+            raise ArgumentValueError(f"history holds a non-finite value at t = {t[bad]:g} s")
         return vals
+
+
+def _constant(value, n: int) -> np.ndarray:
+    """A constant history as a finite (n,) array."""
+    try:
+        arr = np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ArgumentTypeError(f"history must be an array of {n} states, a function of t or a "
+                                f"Trajectory, got {value!r}") from None
+    if arr.ndim == 0 and n == 1:
+        arr = arr.reshape(1)
+    if arr.shape != (n,):
+        raise ShapeError(f"history has shape {arr.shape}, expected ({n},): one value per state")
+    if not np.all(np.isfinite(arr)):
+        raise ArgumentValueError(f"history holds a non-finite value: {arr}")
+    return arr
+
+
+def _evaluate(fun, t: np.ndarray, n: int) -> np.ndarray:
+    """Call the user function on the array of times; fall back to one call per time."""
+    shape = None
+    try:
+        raw = fun(t)
+        shape = np.shape(raw)
+        vectorised = _as_values(raw, n, t.size)
+    except Exception:  # noqa: BLE001 - a scalar-only function; try point by point below
+        vectorised = None
+    if vectorised is not None:
+        return vectorised
+    cols = []
+    for ti in t:
+        try:
+            col = _as_values(fun(float(ti)), n, 1)
+        except Exception as exc:  # noqa: BLE001 - a user function; say which
+            if shape is not None:  # it takes arrays, and gave the wrong shape
+                raise ShapeError(f"history function returned shape {shape} for {t.size} times; expected "
+                                 f"({n}, {t.size}): one row per state") from None
+            raise ArgumentValueError(f"history function failed at t = {ti:g} s: {exc!r}") from None
+        if col is None:
+            got = np.shape(fun(float(ti)))
+            raise ShapeError(f"history function returned shape {got} at t = {ti:g} s; expected ({n},) "
+                             f"for a scalar t or ({n}, M) for M times (one row per state)")
+        cols.append(col[:, 0])
+    return np.column_stack(cols)
 
 
 def _as_values(raw, n: int, m: int):
@@ -220,6 +233,8 @@ class DistributedDelayQuadrature:
         current = np.zeros((s, n, q_nodes, n))
         if n_delay == 0 or not np.any(A1):
             return cls(window.reshape(s, n, -1), current.reshape(s, n, -1), n_delay)
+        import scipy.linalg
+
         gl_x, gl_w = np.polynomial.legendre.leggauss(_GL_POINTS)
         expm = scipy.linalg.expm
 

@@ -2,18 +2,28 @@
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass, field
-from typing import Any, Mapping
+from typing import Any, Callable, Mapping
 
 import numpy as np
 
-from ..errors import ShapeError
+from .._arrays import FrozenArrays, readonly
+from .._names import indices_of
+from ..errors import ArgumentValueError
 from .radau import lagrange_matrix
+
+#: the array attributes (each read-only; x_tilde, nodes and blocks may be None)
+_ARRAYS = ("t", "x", "x_dev", "u", "u_dev", "w", "d", "y", "x_tilde", "nodes", "blocks")
+_NAMES = ("state_names", "input_names", "disturbance_names", "output_names", "law_state_names")
 
 
 @dataclass(frozen=True, eq=False)
-class Trajectory:
+class Trajectory(FrozenArrays):
     """A simulated run (time along the last axis, as ``solve_ivp``).
+
+    Frozen: every array is read-only (after unpickling too), and a
+    trajectory pickles, its dense output included.
 
     Attributes
     ----------
@@ -44,6 +54,27 @@ class Trajectory:
         ``n_delay``.
     success : bool
     message : str
+    h : float
+        Step (s).
+    tau : float
+        Plant delay (s).
+    nodes : (s + 1,) ndarray
+        Collocation nodes ``[0, c_1..c_s]`` of the dense output.
+    block_start : float
+        Start time (s) of the first block (``-tau`` or earlier: the history is covered).
+    blocks : (n_blocks, s + 1, n) ndarray
+        Deviation values at the nodes of every step, history steps first.
+    reference : callable or None
+        ``t -> x*(t)`` (n, M), the plant's trim trajectory; None when it is
+        zero (linear plant): ``x = x_dev + reference(t)``.
+
+    Examples
+    --------
+    >>> import auv_symbolic as auv
+    >>> lin = auv.LinearDelayModel(A0=[[-1.0]], A1=[[0.5]], B=[[1.0]], tau=0.1)
+    >>> traj = auv.simulate(auv.LinearPlant(lin), None, t_end=1.0, history=[1.0])
+    >>> traj.x.shape, traj.x.flags.writeable
+    ((1, 101), False)
     """
 
     t: np.ndarray
@@ -67,8 +98,17 @@ class Trajectory:
     tau: float = 0.0
     nodes: np.ndarray | None = None
     block_start: float = 0.0
-    blocks: np.ndarray | None = None      # (n_blocks, s+1, n) deviation values at the nodes
-    reference: Any = None                 # callable t -> (n, M) reference state, or None
+    blocks: np.ndarray | None = None
+    reference: Callable[[Any], np.ndarray] | None = None
+
+    def __post_init__(self) -> None:
+        fields = vars(self)
+        for name in _ARRAYS:
+            if fields[name] is not None:
+                object.__setattr__(self, name, readonly(fields[name], np.asarray(fields[name]).dtype))
+        for name in _NAMES:
+            object.__setattr__(self, name, tuple(fields[name]))
+        object.__setattr__(self, "counters", dict(self.counters))
 
     # -- dense output ------------------------------------------------------
     def __call__(self, t) -> np.ndarray:
@@ -87,11 +127,13 @@ class Trajectory:
         scalar = np.ndim(t) == 0
         tt = np.atleast_1d(np.asarray(t, dtype=float))
         if self.blocks is None:
-            raise ShapeError("this trajectory holds no collocation data for dense output")
+            raise ArgumentValueError("this trajectory holds no collocation data for dense output (it was built "
+                                     "without blocks): only the grid values t, x, ... are available")
         lo, hi = self.block_start, self.block_start + self.h * self.blocks.shape[0]
         tol = 1e-9 * max(1.0, abs(hi))
         if tt.size and (tt.min() < lo - tol or tt.max() > hi + tol):
-            raise ShapeError(f"dense output covers [{lo:g}, {hi:g}] s, asked for [{tt.min():g}, {tt.max():g}] s")
+            raise ArgumentValueError(f"dense output covers [{lo:g}, {hi:g}] s, asked for [{tt.min():g}, "
+                                     f"{tt.max():g}] s: ask for times in that span")
         pos = (tt - lo) / self.h
         k = np.clip(np.floor(pos).astype(int), 0, self.blocks.shape[0] - 1)
         theta = pos - k
@@ -125,25 +167,22 @@ class Trajectory:
         """Write the arrays and names to ``path`` (.npz), atomically."""
         from ..io import atomic_save_npz
 
-        arrays = {k: getattr(self, k) for k in ("t", "x", "x_dev", "u", "u_dev", "w", "d", "y")}
+        fields = vars(self)
+        arrays = {k: fields[k] for k in ("t", "x", "x_dev", "u", "u_dev", "w", "d", "y")}
         if self.x_tilde is not None:
             arrays["x_tilde"] = self.x_tilde
-        for k in ("state_names", "input_names", "disturbance_names", "output_names", "law_state_names"):
-            arrays[k] = np.array(getattr(self, k), dtype=str)
-        arrays["counters_json"] = np.array(__import__("json").dumps(
+        for k in _NAMES:
+            arrays[k] = np.array(fields[k], dtype=str)
+        arrays["counters_json"] = np.array(json.dumps(
             {k: (v.item() if isinstance(v, np.generic) else v) for k, v in self.counters.items()}))
         return atomic_save_npz(path, **arrays)
 
     def state(self, name: str) -> np.ndarray:
         """One state's row of ``x`` by name."""
-        from .._names import indices_of
-
         return self.x[indices_of([name], self.state_names, "state")[0]]
 
     def input(self, name: str) -> np.ndarray:
         """One input's row of ``u`` by name."""
-        from .._names import indices_of
-
         return self.u[indices_of([name], self.input_names, "input")[0]]
 
     def __repr__(self) -> str:
