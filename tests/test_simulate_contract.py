@@ -83,6 +83,14 @@ def test_a_duck_typed_law_and_exosystem_give_the_same_run_bit_for_bit(law):
     assert np.array_equal(real.x, duck.x) and np.array_equal(real.u, duck.u)
 
 
+def test_a_law_without_feedforward_runs_with_an_exosystem(law):
+    """K_w None means no feedforward: the same run as K_w = 0 (it was a CasADi dimension error)."""
+    plant = LinearPlant(liu2022.model())
+    none = simulate(plant, _duck_law(law, K_w=None), law.exosystem, w0=[1.0, 1.0], t_end=1.0)
+    zero = simulate(plant, _duck_law(law, K_w=np.zeros((1, 2))), law.exosystem, w0=[1.0, 1.0], t_end=1.0)
+    assert np.array_equal(none.x, zero.x) and np.array_equal(none.u, zero.u) and np.any(none.d != 0.0)
+
+
 @pytest.mark.parametrize("missing", protocol_members(LawProtocol))
 def test_a_law_without_an_attribute_is_a_type_error_naming_it(law, missing):
     duck = _duck_law(law)

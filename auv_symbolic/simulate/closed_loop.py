@@ -46,7 +46,7 @@ class LawWiring:
         Plant rows of the law's states and inputs.
     K : (p_l, n_l) ndarray
     K_w : (p_l, m) ndarray
-        Zero columns when the law has no feedforward.
+        No columns when the law has no feedforward (``K_w`` None).
     A, A1 : (n_l, n_l) ndarray
         Design-model matrices of the memory term (1/s).
     tau : float
@@ -367,7 +367,7 @@ def build_step(plant: PlantProtocol, lw: LawWiring | None, ew: ExoWiring, tab: R
         if lw is not None:
             x_til = x_i[list(lw.state_idx)] + I_st[i]
             u_cmd = -ca.mtimes(ca.DM(lw.K), x_til)
-            if m:
+            if m and lw.K_w.shape[1]:  # a law without feedforward (K_w None) has no columns
                 u_cmd = u_cmd - ca.mtimes(ca.DM(lw.K_w), W_st[i])
             if sat is not None:
                 lo = sat[0][lw.input_idx] - u_ref_l

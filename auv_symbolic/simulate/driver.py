@@ -316,7 +316,7 @@ class Simulator:
             else:
                 I0 = np.zeros(lw.K.shape[1])
             xt0 = z0[list(lw.state_idx)] + I0
-            u0 = -lw.K @ xt0 - (lw.K_w @ w0 if prog.m else 0.0)
+            u0 = -lw.K @ xt0 - (lw.K_w @ w0 if prog.m and lw.K_w.shape[1] else 0.0)
             if plant.saturation is not None:
                 lo = plant.saturation[0][lw.input_idx] - plant.u_ref[lw.input_idx]
                 hi = plant.saturation[1][lw.input_idx] - plant.u_ref[lw.input_idx]
