@@ -18,7 +18,8 @@ import numpy as np
 import pytest
 import scipy.linalg as sla
 
-from auv_symbolic.app.case import CaseConfig, build_case, step_for
+from auv_symbolic.app.case import CaseConfig, build_case
+from auv_symbolic.simulate import collocation_step
 from auv_symbolic.app.demo import run_demo
 from auv_symbolic.app.report import write_demo_outputs
 from auv_symbolic.app.sweep import run_sweep
@@ -47,9 +48,9 @@ def test_case_config_errors_follow_the_builtin_split(changes, error, words):
 
 def test_case_step_is_the_largest_divisor_of_tau_not_above_the_bound():
     # closed forms: 0.2 / 10, 0.15 / 8 (0.15 / 7 > 0.02), 0.1 / 4 (bound 0.03)
-    assert step_for(0.2, 0.02) == pytest.approx(0.02, rel=1e-15)
+    assert collocation_step(0.2, 0.02) == pytest.approx(0.02, rel=1e-15)
     assert CaseConfig(tau=0.15).step == pytest.approx(0.15 / 8, rel=1e-15)
-    assert step_for(0.1, 0.03) == pytest.approx(0.025, rel=1e-15)
+    assert collocation_step(0.1, 0.03) == pytest.approx(0.025, rel=1e-15)
     assert CaseConfig(step=0.01).step == 0.01
 
 

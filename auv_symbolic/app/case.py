@@ -32,7 +32,7 @@ from ..errors import ArgumentTypeError, ShapeError
 from ..gains import SuppressionLaw, design_law
 from ..linearise import linearise
 from ..operating_point import OperatingPoint
-from ..simulate import LinearPlant, NonlinearPlant, Simulator, _choose_step
+from ..simulate import LinearPlant, NonlinearPlant, Simulator, collocation_step
 from ..trim import StraightLevel, trim
 from ..vehicle import Vehicle, load_vehicle
 
@@ -41,17 +41,6 @@ HEAVE_PITCH_STATES = ("w", "q", "z_d", "theta")
 
 #: the collocation step of a case is the largest tau / N not above this (s)
 MAX_STEP = 0.02
-
-
-def step_for(tau: float, max_step: float) -> float:
-    """Largest collocation step ``tau / N`` not above ``max_step`` (s): the simulator's own choice.
-
-    Examples
-    --------
-    >>> step_for(0.15, 0.02)
-    0.01875
-    """
-    return _choose_step(None, [tau], max_step)
 
 
 @dataclass(frozen=True)
@@ -91,7 +80,7 @@ class CaseConfig:
         Simulated time (s).
     step : float, optional
         Collocation step h (s); must divide ``tau``. Default: the largest
-        ``tau / N`` not above 0.02 s (:func:`step_for`).
+        ``tau / N`` not above 0.02 s (:func:`~auv_symbolic.simulate.collocation_step`).
     amplitudes : tuple of float
         Scale factors of the wave state at which the linear and the nonlinear
         closed loop are compared.
@@ -148,7 +137,7 @@ class CaseConfig:
         if len(self.r_weights) != len(self.inputs):
             raise ShapeError(f"{len(self.r_weights)} R weights for {len(self.inputs)} inputs {self.inputs}")
         if self.step is None:
-            object.__setattr__(self, "step", step_for(float(self.tau), MAX_STEP))
+            object.__setattr__(self, "step", collocation_step(float(self.tau), MAX_STEP))
         else:
             positive_number(self.step, "step")
 

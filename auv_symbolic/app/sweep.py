@@ -27,7 +27,8 @@ import numpy as np
 from .._casadi_lock import collect_garbage_under_lock, one_thread_in_casadi, results_in_order
 from ..compare import compare
 from ..errors import ArgumentTypeError, ArgumentValueError, AuvSymbolicError
-from .case import MAX_STEP, CaseConfig, build_case, closed_loop_margin, simulator_pool, step_for
+from ..simulate import collocation_step
+from .case import MAX_STEP, CaseConfig, build_case, closed_loop_margin, simulator_pool
 
 
 @dataclass(frozen=True)
@@ -178,7 +179,7 @@ def run_sweep(base: CaseConfig, speeds: Sequence[float], taus: Sequence[float], 
     speeds, taus, amplitudes = (_grid(v, name) for v, name in
                                 ((speeds, "speeds"), (taus, "taus"), (amplitudes, "amplitudes")))
     cells = list(itertools.product(range(speeds.size), range(taus.size)))
-    configs = [replace(base, speed=float(speeds[i]), tau=float(taus[j]), step=step_for(float(taus[j]), max_step),
+    configs = [replace(base, speed=float(speeds[i]), tau=float(taus[j]), step=collocation_step(float(taus[j]), max_step),
                        amplitudes=tuple(amplitudes.tolist())) for i, j in cells]
     if executor is None:
         results = [sweep_cell(c) for c in tqdm(configs, desc="sweep", unit="cell", disable=not progress)]
