@@ -66,11 +66,11 @@ from typing import Any, Mapping
 import casadi as ca
 import numpy as np
 
-from ._arrays import as_vector, finite_number, positive_number
+from ._arrays import as_vector, positive_number
 from ._model_cache import cached, sx_function
 from ._names import indices_of
 from .errors import ShapeError, TrimError
-from .operating_point import OperatingPoint
+from .operating_point import Dive, OperatingPoint, SteadyTurn, StraightLevel, TrimCondition
 
 __all__ = ["StraightLevel", "SteadyTurn", "Dive", "trim", "reference_trajectory", "TrimCondition"]
 
@@ -79,152 +79,7 @@ DEFAULT_TOL = 1e-10
 #: relative tolerance on actuator bounds (round-off of an active bound)
 _BOUND_RTOL = 1e-9
 # condition parameter vector P = [speed, yaw_rate, pitch, depth, heading]
-_P_NAMES = ("speed", "yaw_rate", "pitch", "depth", "heading")
-
-
-def _finite(value, what: str, cond_repr: str) -> float:
-    return finite_number(value, f"{cond_repr}: {what}", TrimError)
-
-
-class TrimCondition:
-    """Base class of the trim conditions (frozen dataclasses)."""
-
-    kind: str = ""
-    growing: tuple[str, ...] = ()
-    #: condition parameter the limit search moves when the request is out of reach
-    limit_parameter: str = "speed"
-
-    def _validate(self) -> None:
-        r = repr(self)
-        import dataclasses
-        for f in dataclasses.fields(self):  # store the floats: "1.5" passes as 1.5, not as a string
-            object.__setattr__(self, f.name, _finite(getattr(self, f.name), f.name, r))
-        speed = _finite(self.speed, "speed (m/s)", r)
-        if speed <= 0.0:
-            raise TrimError(f"{r}: speed must be > 0 m/s (got {speed:g}); the trim solver "
-                            "needs forward motion for the fins and the propeller model.")
-        _finite(self.depth, "depth (m)", r)
-        heading = _finite(self.heading, "heading (rad)", r)
-        if abs(heading) > 2 * math.pi:
-            raise TrimError(f"{r}: heading must be in radians within [-2 pi, 2 pi], got {heading:g}")
-
-    def parameters(self) -> np.ndarray:
-        """``[speed, yaw_rate, pitch, depth, heading]``."""
-        return np.array([float(getattr(self, n, 0.0)) for n in _P_NAMES])
-
-    def fixed_states(self) -> dict[str, int]:
-        """State name -> index into the parameter vector fixing it at t = 0."""
-        return {"z_d": 3, "psi": 4}
-
-    def rate_targets(self) -> dict[str, int]:
-        """Non-growing states whose rate target is a parameter (index), not zero."""
-        return {}
-
-
-@dataclass(frozen=True)
-class StraightLevel(TrimCondition):
-    """Straight and level flight at constant speed and depth.
-
-    Parameters
-    ----------
-    speed : float
-        Speed through the water (m/s), > 0.
-    depth : float
-        Depth z_d (m, positive down).
-    heading : float
-        Heading psi (rad); matters only with a current.
-
-    Examples
-    --------
-    >>> op = auv.trim(model, auv.StraightLevel(speed=1.5))   # doctest: +SKIP
-    """
-
-    speed: float
-    depth: float = 0.0
-    heading: float = 0.0
-
-    kind = "straight_level"
-    growing = ("x_n", "y_e")
-    limit_parameter = "speed"
-
-    def __post_init__(self) -> None:
-        self._validate()
-
-
-@dataclass(frozen=True)
-class SteadyTurn(TrimCondition):
-    """Steady horizontal turn at constant speed, depth and yaw rate.
-
-    Roll angle, sideslip, all body rates and the inputs are solved for; the
-    heading grows at ``yaw_rate`` (psi_dot, rad/s, positive turning to
-    starboard) and the path is a horizontal circle.
-
-    Parameters
-    ----------
-    speed : float
-        Speed through the water (m/s), > 0.
-    yaw_rate : float
-        Heading rate psi_dot (rad/s), nonzero.
-    depth : float
-        Depth z_d (m).
-    heading : float
-        Heading psi at t = 0 (rad).
-    """
-
-    speed: float
-    yaw_rate: float
-    depth: float = 0.0
-    heading: float = 0.0
-
-    kind = "steady_turn"
-    growing = ("x_n", "y_e", "psi")
-    limit_parameter = "yaw_rate"
-
-    def __post_init__(self) -> None:
-        self._validate()
-        rate = _finite(self.yaw_rate, "yaw_rate (rad/s)", repr(self))
-        if rate == 0.0:
-            raise TrimError(f"{self!r}: yaw_rate is zero; use StraightLevel for straight flight.")
-
-    def rate_targets(self) -> dict[str, int]:
-        return {"psi": 1}
-
-
-@dataclass(frozen=True)
-class Dive(TrimCondition):
-    """Steady straight dive (or climb) at constant speed and body pitch.
-
-    Parameters
-    ----------
-    speed : float
-        Speed through the water (m/s), > 0.
-    pitch : float
-        Pitch angle theta (rad, positive nose up; a dive has pitch < 0),
-        |pitch| < 80 deg.
-    depth : float
-        Depth z_d at t = 0 (m).
-    heading : float
-        Heading psi (rad).
-    """
-
-    speed: float
-    pitch: float
-    depth: float = 0.0
-    heading: float = 0.0
-
-    kind = "dive"
-    growing = ("x_n", "y_e", "z_d")
-    limit_parameter = "pitch"
-
-    def __post_init__(self) -> None:
-        self._validate()
-        pitch = _finite(self.pitch, "pitch (rad)", repr(self))
-        if abs(pitch) >= math.radians(80.0):
-            raise TrimError(f"{self!r}: |pitch| must be < 80 deg (1.396 rad) away from the Euler "
-                            f"singularity, got {pitch:g} rad")
-
-    def fixed_states(self) -> dict[str, int]:
-        return {"z_d": 3, "psi": 4, "theta": 2}
+_P_NAMES = TrimCondition.parameter_names
 
 
 _UNITS = {"speed": "m/s", "yaw_rate": "rad/s", "pitch": "rad"}
@@ -300,7 +155,7 @@ def _build_problem(model, cond: TrimCondition) -> _Problem:
     # x_tau = x*(-tau) on the trajectory. Growing-state rates: psi by the condition; the
     # positions by f itself, evaluated with the lagged heading (f never reads positions, so
     # the positions of x_tau used in that first evaluation do not matter)
-    tau = float(getattr(model, "tau", 0.0) or 0.0)
+    tau = model.tau
     x_tau = x
     if tau > 0.0:
         lag = ca.SX.zeros(nx)
@@ -718,7 +573,7 @@ def trim(model, condition: TrimCondition, *, w=None, tol: float = DEFAULT_TOL) -
         "solver": solver_name, "iterations": iterations, "attempts": attempts,
         "equations": list(prob.equations), "residuals": residual_vec.tolist(),
         "unknowns": [names[k] for k in prob.free_states] + list(model.input_names),
-        "x_tau": x_tau.tolist(), "tau": float(getattr(model, "tau", 0.0) or 0.0),
+        "x_tau": x_tau.tolist(), "tau": model.tau,
         "xdot_model": xdot_model.tolist(), "tol": tol,
     }
     if isinstance(condition, SteadyTurn):
