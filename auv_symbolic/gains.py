@@ -24,9 +24,10 @@ import numpy as np
 import scipy.linalg as sla
 
 from ._arrays import FrozenArrays, as_matrix, as_vector, finite_number, readonly, whole_number
-from .delay import CharacteristicRoots, DelayFreeModel, _match, characteristic_roots
 from .disturbance import Exosystem
-from .errors import ArgumentTypeError, DesignError, ShapeError
+from .errors import ArgumentTypeError, ArgumentValueError, DesignError, ShapeError
+from .linear.delay_free import DelayFreeModel
+from .linear.roots import CharacteristicRoots, characteristic_roots, match_roots, sort_roots
 
 
 class UncontrolledRootWarning(UserWarning):
@@ -82,14 +83,8 @@ class SuppressionLaw(FrozenArrays):
         Stabilising solution of the CARE (eq. 24), symmetric positive semidefinite.
     P1 : (n, k) ndarray
         Solution of the Sylvester equation (eq. 25).
-    A, A1 : (n, n) ndarray
-        Delay-free matrix and the delayed-state matrix (1/s).
-    B : (n, p) ndarray
-        Input matrix.
     DH : (n, k) ndarray
         ``D_sel @ H``: how the exosystem state enters the plant.
-    tau : float
-        Delay (s).
     Q, R : ndarray
         Weights of eq. (21).
     exosystem : Exosystem
@@ -105,29 +100,24 @@ class SuppressionLaw(FrozenArrays):
         Index in ``open_loop_roots`` of each eigenvalue of ``A`` (-1: left of all listed).
     care_residual, sylvester_residual : float
         Relative residuals of eqs (24) and (25).
-    state_names, input_names, disturbance_names : tuple of str
-        Names of the plant axes; ``disturbance_names`` are the plant
-        channels the exosystem drives (rows of ``H``).
-    exosystem_state_names : tuple of str
     delay_free_model : DelayFreeModel
+        The model the law was designed on, held by reference; ``A``, ``A1``,
+        ``B``, ``tau``, the names and ``position_frame`` are read from it
+        (properties, below).
 
     Examples
     --------
     >>> from auv_symbolic.examples import liu2022
     >>> law = liu2022.design()
-    >>> law.K.shape, law.K_w.shape
-    ((1, 2), (1, 2))
+    >>> law.K.shape, law.K_w.shape, law.A is law.delay_free_model.A
+    ((1, 2), (1, 2), True)
     """
 
     K: np.ndarray
     K_w: np.ndarray
     P: np.ndarray
     P1: np.ndarray
-    A: np.ndarray
-    A1: np.ndarray
-    B: np.ndarray
     DH: np.ndarray
-    tau: float
     Q: np.ndarray
     R: np.ndarray
     exosystem: Exosystem
@@ -137,19 +127,32 @@ class SuppressionLaw(FrozenArrays):
     eigenvalue_root_index: np.ndarray
     care_residual: float
     sylvester_residual: float
-    state_names: tuple[str, ...]
-    input_names: tuple[str, ...]
-    disturbance_names: tuple[str, ...]
-    exosystem_state_names: tuple[str, ...]
     delay_free_model: DelayFreeModel
     info: Mapping[str, Any] = field(default_factory=dict)
+
+    # what the law was designed on, read from its DelayFreeModel (not copied)
+    A = property(lambda self: self.delay_free_model.A, doc="Delay-free matrix A (1/s), (n, n).")
+    A1 = property(lambda self: self.delay_free_model.A1, doc="Delayed-state matrix A1 (1/s), (n, n).")
+    B = property(lambda self: self.delay_free_model.B, doc="Input matrix, (n, p).")
+    tau = property(lambda self: self.delay_free_model.tau, doc="State delay (s).")
+    state_names = property(lambda self: self.delay_free_model.state_names, doc="Names of the plant states.")
+    input_names = property(lambda self: self.delay_free_model.input_names, doc="Names of the plant inputs.")
+    position_frame = property(lambda self: self.delay_free_model.position_frame,
+                              doc="Frame of the horizontal position deviation of the model: 'ned' or 'path'.")
+    exosystem_state_names = property(lambda self: tuple(self.exosystem.state_names),
+                                     doc="Names of the exosystem states (columns of K_w).")
+
+    @property
+    def disturbance_names(self) -> tuple[str, ...]:
+        """The plant disturbance channels the exosystem drives (rows of ``H``): the
+        exosystem's ``disturbance_names`` if it names them, else the model's."""
+        named = self.exosystem.disturbance_names
+        return tuple(named) if named is not None else tuple(self.delay_free_model.disturbance_names)
 
     @property
     def closed_loop_spectrum(self) -> np.ndarray:
         """``eig(A - B K)`` together with :attr:`uncontrolled_roots`, sorted (1/s)."""
-        from .delay import _sort_roots
-
-        return _sort_roots(np.concatenate([self.closed_loop_eigenvalues, self.uncontrolled_roots]))
+        return sort_roots(np.concatenate([self.closed_loop_eigenvalues, self.uncontrolled_roots]))
 
     def control(self, x_tilde, w) -> np.ndarray:
         """``u = -K x~ - K_w w`` for one state (vectors) or many (time along the last axis)."""
@@ -405,8 +408,12 @@ def design_law(dfree: DelayFreeModel, Q, R, exosystem: Exosystem | None = None, 
 
     Raises
     ------
+    ArgumentTypeError
+        ``dfree`` is no DelayFreeModel, ``exosystem`` no Exosystem, an option of the wrong type.
     ShapeError
-        Wrong shapes or non-finite entries of Q, R, G, H.
+        Wrong shapes of Q, R, G, H (a model without inputs).
+    ArgumentValueError
+        Non-finite entries of Q, R; a negative ``stability_margin``, ``root_count < 1``.
     DesignError
         (A, B) not stabilisable, (Q, A) not detectable (both naming the
         offending eigenvalues), R not positive definite, Q not positive
@@ -434,24 +441,25 @@ def design_law(dfree: DelayFreeModel, Q, R, exosystem: Exosystem | None = None, 
     if exosystem is None:
         exosystem = Exosystem(G=np.zeros((0, 0)), H=np.zeros((dfree.n_disturbances, 0)))
     if not isinstance(exosystem, Exosystem):
-        raise ShapeError(f"exosystem must be an Exosystem, got {type(exosystem).__name__}")
+        raise ArgumentTypeError(f"exosystem must be an Exosystem (auv.Exosystem or auv.wave_exosystem), got "
+                                f"{type(exosystem).__name__}")
     DH = exosystem.channel_matrix(dfree.disturbance_names, dfree.D)
     G = exosystem.G
     if G.size and np.any(np.linalg.eigvals(G).real > 1e-9 * max(1.0, np.abs(G).max())):
         warnings.warn("the exosystem has eigenvalues with Re > 0 (the paper assumes Re eig(G) <= 0, eq. 18): "
                       f"eig G = {_fmt(np.linalg.eigvals(G))}", ExosystemWarning, stacklevel=2)
 
-    P, P1, K, K_w, cl, res_P, res_P1 = _solve_equations(A, B, Q, R, G, DH, refine)
+    P, P1, K, K_w, cl, res_P, res_P1 = solve_equations(A, B, Q, R, G, DH, refine)
 
     stability_margin = finite_number(stability_margin, "stability_margin (1/s)")
     if stability_margin < 0.0:
-        raise ShapeError(f"stability_margin must be >= 0 (1/s), got {stability_margin!r}")
+        raise ArgumentValueError(f"stability_margin must be >= 0 (1/s), got {stability_margin!r}")
     if root_count is None:
         # the n + 1 rightmost roots, resolved only as deep as the warning needs
         roots = characteristic_roots(dfree.model, count=n + 1, right_of=-stability_margin)
     else:
         roots = characteristic_roots(dfree.model, count=whole_number(root_count, "root_count", 1))
-    idx = _match(dfree.eigenvalues, np.asarray(roots.roots), 1e-7)
+    idx = match_roots(dfree.eigenvalues, np.asarray(roots.roots), 1e-7)
     mask = np.ones(len(roots.roots), dtype=bool)
     mask[idx[idx >= 0]] = False
     unc = np.asarray(roots.roots)[mask]
@@ -466,26 +474,17 @@ def design_law(dfree: DelayFreeModel, Q, R, exosystem: Exosystem | None = None, 
             f"roots the law cannot move are in or near the right half-plane: {_fmt(near)}; the closed loop "
             "keeps them (they are open-loop characteristic roots that are not eigenvalues of A)",
             UncontrolledRootWarning, stacklevel=2)
-    from .delay import _sort_roots
-
-    if exosystem.disturbance_names is not None:
-        dnames = tuple(exosystem.disturbance_names)
-    else:
-        dnames = tuple(dfree.disturbance_names)
     return SuppressionLaw(
-        K=readonly(K), K_w=readonly(K_w), P=readonly(P), P1=readonly(P1), A=readonly(A),
-        A1=readonly(dfree.A1), B=readonly(B), DH=readonly(DH), tau=float(dfree.tau), Q=readonly(Q),
-        R=readonly(R), exosystem=exosystem, closed_loop_eigenvalues=readonly(_sort_roots(cl), complex),
+        K=readonly(K), K_w=readonly(K_w), P=readonly(P), P1=readonly(P1), DH=readonly(DH), Q=readonly(Q),
+        R=readonly(R), exosystem=exosystem, closed_loop_eigenvalues=readonly(sort_roots(cl), complex),
         uncontrolled_roots=readonly(unc, complex), open_loop_roots=roots,
         eigenvalue_root_index=readonly(idx, int), care_residual=float(res_P),
-        sylvester_residual=float(res_P1), state_names=tuple(dfree.state_names),
-        input_names=tuple(dfree.input_names), disturbance_names=dnames,
-        exosystem_state_names=tuple(exosystem.state_names), delay_free_model=dfree,
+        sylvester_residual=float(res_P1), delay_free_model=dfree,
     )
 
 
-def _solve_equations(A, B, Q, R, G, DH, refine: bool = True):
-    """Checks, CARE (24) and Sylvester (25): the numerical core of :func:`design_law`.
+def solve_equations(A, B, Q, R, G, DH, refine: bool = True):
+    """Checks, CARE (24) and Sylvester (25): the numerical core of :func:`design_law` (public for the design benchmark).
 
     Returns ``P, P1, K, K_w, closed-loop eigenvalues, CARE residual, Sylvester residual``.
     """
@@ -557,9 +556,9 @@ def _integrand(t, x_tilde, u, Q, R) -> tuple[np.ndarray, np.ndarray]:
     Q = as_matrix(Q, "Q", (x.shape[0], x.shape[0]))
     R = as_matrix(R, "R", (uu.shape[0], uu.shape[0]))
     if not (np.all(np.isfinite(x)) and np.all(np.isfinite(uu))):
-        raise ShapeError("x_tilde and u must be finite")
+        raise ArgumentValueError("x_tilde and u must be finite")
     if t.size < 2 or np.any(np.diff(t) <= 0):
-        raise ShapeError("t must hold at least two strictly increasing times")
+        raise ArgumentValueError("t must hold at least two strictly increasing times")
     return t, np.einsum("ik,ij,jk->k", x, Q, x) + np.einsum("ik,ij,jk->k", uu, R, uu)
 
 
@@ -597,7 +596,7 @@ def quadratic_cost(t, x_tilde, u, Q, R, method: str = "simpson") -> float:
         return float(simpson(f, x=t))
     if method == "trapezoid":
         return float(trapezoid(f, x=t))
-    raise ShapeError(f"method must be 'simpson' or 'trapezoid', got {method!r}")
+    raise ArgumentValueError(f"method must be 'simpson' or 'trapezoid', got {method!r}")
 
 
 def average_cost(t, x_tilde, u, Q, R, method: str = "simpson") -> float:

@@ -1,6 +1,6 @@
 """Exact linearisation about a trim trajectory, for one point or ten thousand.
 
-For the model ``x' = f(x, x_tau, u, w)`` (DESIGN.md) the linear delay model
+For the model ``x' = f(x, x_tau, u, w)`` (:mod:`auv_symbolic.dynamics.model`) the linear delay model
 about an operating point ``op`` is::
 
     dx'(t) = A0 dx(t) + A1 dx(t - tau) + B du(t) + D dw(t),    y = C dx
@@ -18,11 +18,12 @@ without fast-math or FMA contraction, so the bits equal those of CasADi's
 virtual machine).
 
 ``linearise_many`` validates the batch once (the points: type, model, shapes,
-finiteness; the Jacobians: finiteness) and then builds each
-``LinearDelayModel`` without its constructor: the fields that do not depend on
-the point (C, tau, names) come from one constructor-built model, and each model
-gets read-only, C-contiguous views of the batch arrays and its own ``info``
-(tested equal, field by field, to constructor-built models and to ``linearise``).
+finiteness; the Jacobians: finiteness), builds the first model with the
+``LinearDelayModel`` constructor and the others with its trusted batch
+constructor: they share the first one's validated C, tau and names, and each
+gets read-only, C-contiguous views of the batch arrays and holds its
+``OperatingPoint`` by reference (nothing is copied per point; tested equal,
+field by field, to constructor-built models and to ``linearise``).
 
 Deviation coordinates: ``dx(t) = x(t) - x*(t)`` with ``x*(t)`` the trim
 trajectory (``op.reference_state(t)``; for x_n, y_e in a turn the circle of
@@ -43,14 +44,12 @@ frames (they coincide).
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import os
 import threading
-from operator import attrgetter
 from concurrent.futures import Executor
 from dataclasses import dataclass, field
-from pathlib import Path
+from operator import attrgetter
 from typing import Any, Sequence
 
 import casadi as ca
@@ -60,14 +59,12 @@ from ._arrays import whole_number
 from ._casadi_lock import CASADI_LOCK, collect_garbage_under_lock, one_thread_in_casadi, results_in_order
 from ._model_cache import cached, sx_function
 from ._names import indices_of
-from .delay import LinearDelayModel
-from .errors import LinearisationError, ModelFileError, NameSelectionError, ShapeError
+from .errors import ArgumentTypeError, LinearisationError, ShapeError
+from .linear.model import LinearDelayModel, check_position_frame
 from .operating_point import OperatingPoint
 
-__all__ = [
-    "linearise", "linearise_many", "linearise_arrays", "jacobian_sparsity", "JacobianBatch", "c_compiler",
-    "save_linear_model", "load_linear_model",
-]
+__all__ = ["linearise", "linearise_many", "linearise_arrays", "jacobian_sparsity", "JacobianBatch", "JacobianKernel",
+           "jacobian_kernel", "c_compiler"]
 
 #: points per mapped CasADi call in a batch
 DEFAULT_MAP_CHUNK = 1024
@@ -127,8 +124,13 @@ def _jit(fn: ca.Function) -> ca.Function | None:
 
 
 @dataclass(frozen=True)
-class _JacobianKernel:
-    """``[A0 A1 B D]`` as one CasADi Function and the structure of its nonzeros."""
+class JacobianKernel:
+    """``[A0 A1 B D]`` as one CasADi Function and the structure of its nonzeros.
+
+    Built once per model by :func:`jacobian_kernel`; :func:`linearise`,
+    :func:`linearise_many` and :func:`linearise_arrays` evaluate it (the
+    benchmark reads its size and compiles it ahead of time).
+    """
 
     fn: ca.Function            # (x, x_tau, u, w) -> A0, A1, B, D row-major, end to end; SX VM
     rows: np.ndarray           # row of each structural nonzero in [A0 A1 B D]
@@ -211,7 +213,7 @@ class _JacobianKernel:
         return entry
 
 
-def _build_kernel(model) -> _JacobianKernel:
+def _build_kernel(model) -> JacobianKernel:
     f = sx_function(model)
     nx, nu, nw = f.size1_in(0), f.size1_in(2), f.size1_in(3)
     x = ca.SX.sym("x", nx)
@@ -231,10 +233,17 @@ def _build_kernel(model) -> _JacobianKernel:
     blocks = [J[:, :nx], J[:, nx:2 * nx], J[:, 2 * nx:2 * nx + nu], J[:, 2 * nx + nu:]]
     dense = ca.vertcat(*[ca.vec(ca.densify(b.T)) for b in blocks])
     fn = ca.Function("linearisation", [x, xt, u, w], [dense], ["x", "x_tau", "u", "w"], ["J"])
-    return _JacobianKernel(fn=fn, rows=rows, cols=cols, n_x=nx, n_u=nu, n_w=nw, serialized=fn.serialize())
+    return JacobianKernel(fn=fn, rows=rows, cols=cols, n_x=nx, n_u=nu, n_w=nw, serialized=fn.serialize())
 
 
-def _kernel(model) -> _JacobianKernel:
+def jacobian_kernel(model) -> JacobianKernel:
+    """The model's :class:`JacobianKernel`, built on first use and cached with the model.
+
+    Examples
+    --------
+    >>> kernel = jacobian_kernel(model)            # doctest: +SKIP
+    >>> kernel.fn.n_instructions(), kernel.size    # doctest: +SKIP
+    """
     return cached(model, "jacobian_kernel", lambda: _build_kernel(model))
 
 
@@ -266,7 +275,7 @@ def jacobian_sparsity(model) -> dict[str, np.ndarray]:
 # --------------------------------------------------------------------------
 # batch evaluation (serial, threaded map, or across an Executor)
 # --------------------------------------------------------------------------
-def _eval_block(kernel: _JacobianKernel, X, XT, U, W, chunk: int, progress=None, jit: bool = False):
+def _eval_block(kernel: JacobianKernel, X, XT, U, W, chunk: int, progress=None, jit: bool = False):
     """``[A0 A1 B D]`` for N points, (N, size), via the mapped Function and its buffer.
 
     CasADi writes every full chunk straight into the result; only a last partial
@@ -310,7 +319,7 @@ def _eval_block(kernel: _JacobianKernel, X, XT, U, W, chunk: int, progress=None,
     return out[:N], used_jit
 
 
-_WORKER_KERNELS: dict[int, _JacobianKernel] = {}
+_WORKER_KERNELS: dict[int, JacobianKernel] = {}
 
 
 @one_thread_in_casadi  # a thread-pool executor runs the chunks one at a time
@@ -321,7 +330,7 @@ def _worker_eval(serialized: str, rows, cols, sizes, X, XT, U, W, chunk: int, ji
     kernel = _WORKER_KERNELS.get(key)
     if kernel is None:
         fn = ca.Function.deserialize(serialized)
-        kernel = _JacobianKernel(fn=fn, rows=np.asarray(rows), cols=np.asarray(cols), n_x=sizes[0],
+        kernel = JacobianKernel(fn=fn, rows=np.asarray(rows), cols=np.asarray(cols), n_x=sizes[0],
                                  n_u=sizes[1], n_w=sizes[2], serialized=serialized)
         if len(_WORKER_KERNELS) > 4:
             _WORKER_KERNELS.clear()
@@ -366,6 +375,21 @@ class JacobianBatch:
         return self.A0.shape[0]
 
 
+def _check_finite(kernel: JacobianKernel, flat: np.ndarray) -> None:
+    """LinearisationError naming the first point whose Jacobian has a NaN or inf.
+
+    A finite sum of the contiguous kernel output proves every entry finite (NaN and
+    inf propagate); only an overflowing sum needs the entry-by-entry test.
+    """
+    if flat.size == 0 or math.isfinite(flat.sum()) or np.isfinite(flat).all():
+        return
+    k, j = (int(i) for i in np.argwhere(~np.isfinite(flat))[0])
+    n, p = kernel.n_x, kernel.n_u
+    block = "A0" if j < n * n else "A1" if j < 2 * n * n else "B" if j < 2 * n * n + n * p else "D"
+    raise LinearisationError(f"the Jacobian {block} is not finite at point {k} (the model is not "
+                             "differentiable there, e.g. at zero speed); choose another point.")
+
+
 def linearise_arrays(model, x, u, w=None, x_tau=None, *, executor: Executor | None = None,
                      chunk_size: int | None = None, progress: bool | None = None,
                      jit: bool | None = None) -> JacobianBatch:
@@ -403,10 +427,24 @@ def linearise_arrays(model, x, u, w=None, x_tau=None, *, executor: Executor | No
     JacobianBatch
         Bit-identical with or without an executor; ``method`` says which
         evaluator ran ("casadi-sx-vm" or "casadi-jit-c").
+
+    Raises
+    ------
+    ShapeError
+        Arrays of the wrong shapes.
+    LinearisationError
+        NaN or inf in a point, or a Jacobian that is not finite there (the
+        point is named).
+
+    Examples
+    --------
+    >>> batch = linearise_arrays(model, np.tile(op.x, (100, 1)), np.tile(op.u, (100, 1)))   # doctest: +SKIP
+    >>> batch.A0.shape                                                                      # doctest: +SKIP
+    (100, 12, 12)
     """
     if chunk_size is not None:
         chunk_size = whole_number(chunk_size, "chunk_size (points per executor task)", 1)
-    kernel = _kernel(model)
+    kernel = jacobian_kernel(model)
     X = np.asarray(x, dtype=float)
     if X.ndim != 2 or X.shape[1] != kernel.n_x:
         raise ShapeError(f"x must have shape (N, {kernel.n_x}), got {X.shape}")
@@ -445,6 +483,7 @@ def linearise_arrays(model, x, u, w=None, x_tau=None, *, executor: Executor | No
     finally:
         if bar is not None:
             bar.close()
+    _check_finite(kernel, nzs)
     nzs.setflags(write=False)  # a result object: its arrays are read-only views
     A0, A1, B, D = kernel.split(nzs)
     return JacobianBatch(A0=A0, A1=A1, B=B, D=D, state_names=tuple(model.state_names),
@@ -456,35 +495,30 @@ def linearise_arrays(model, x, u, w=None, x_tau=None, *, executor: Executor | No
 # --------------------------------------------------------------------------
 # operating points -> LinearDelayModel
 # --------------------------------------------------------------------------
-def _check_op(model, op) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    for attr in ("x", "u", "w"):
-        if not hasattr(op, attr):
-            raise LinearisationError(f"linearise needs an OperatingPoint (from trim), got {type(op).__name__}")
-    model_id = str(getattr(model, "model_id", ""))
-    op_id = str(getattr(op, "model_id", ""))
-    if op_id != model_id:
+#: ``info`` of every model linearise returns (besides the vehicle's name)
+COORDINATES = ("deviation from the trim trajectory x*(t) at t = 0: dx = x - x*(t), du = u - u*, "
+               "dw = w - w*")
+
+
+def _check_op(model, op, where: str = "") -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """x, u, w, xdot of one operating point of ``model``; a precise error naming the problem."""
+    if not isinstance(op, OperatingPoint):
+        raise ArgumentTypeError(f"linearise needs an OperatingPoint (from auv.trim){where}, got "
+                                f"{type(op).__name__}")
+    if op.model_id != model.model_id:
         raise LinearisationError(
-            f"the operating point belongs to model {op_id!r}, not to {model_id!r}; trim this model "
-            "(same vehicle parameters and delay) and linearise at that point.")
-    nx, nu, nw = len(model.state_names), int(model.n_inputs), int(model.n_disturbances)
-    if type(op) is OperatingPoint and op.x.size == nx and op.u.size == nu and op.w.size == nw:
-        # finite, read-only and of the right shapes since construction (OperatingPoint validates)
-        return op.x, op.u, op.w, op.xdot
-    parts = []
-    for attr, size in (("x", nx), ("u", nu), ("w", nw), ("xdot", nx)):
-        value = getattr(op, attr, None)
-        if value is None and attr == "xdot":
-            value = np.zeros(nx)
-        arr = np.asarray(value, dtype=float).reshape(-1)
+            f"the operating point{where} belongs to model {op.model_id!r}, not to {model.model_id!r}; trim this "
+            "model (same vehicle parameters and delay) and linearise at that point.")
+    parts = (op.x, op.u, op.w, op.xdot)
+    for attr, arr, size in zip(("x", "u", "w", "xdot"), parts,
+                               (model.n_states, model.n_inputs, model.n_disturbances, model.n_states)):
         if arr.size != size:
-            raise LinearisationError(f"operating point {attr} has {arr.size} entries, the model needs {size}")
-        parts.append(arr)
-    if not np.isfinite(np.concatenate(parts)).all():
-        for attr, arr in zip(("x", "u", "w", "xdot"), parts):
-            if not np.isfinite(arr).all():
-                raise LinearisationError(f"operating point {attr} holds NaN or inf: {arr}; "
-                                         "trim again (trim never returns such a point).")
-    return tuple(parts)
+            raise LinearisationError(f"operating point{where} {attr} has {arr.size} entries, the model needs "
+                                     f"{size}")
+        if not np.isfinite(arr).all():  # only an OperatingPoint whose validation was bypassed
+            raise LinearisationError(f"operating point{where} {attr} holds NaN or inf: {arr}; "
+                                     "trim again (trim never returns such a point).")
+    return parts
 
 
 def _output_matrix(model, outputs) -> tuple[np.ndarray | None, list[str] | None]:
@@ -500,234 +534,39 @@ def _output_matrix(model, outputs) -> tuple[np.ndarray | None, list[str] | None]
     return C, [names[k] for k in idx]
 
 
-def _condition_dict(cond, getters: dict):
-    """``op.condition`` as in ``op.to_dict()``: a dataclass becomes ``{"type": ..., field: value}``."""
-    if not hasattr(cond, "__dataclass_fields__"):
-        return cond
-    if isinstance(cond, type):  # a dataclass itself, not an instance: as op.to_dict() would
-        return {"type": type(cond).__name__, **{k: getattr(cond, k) for k in cond.__dataclass_fields__}}
-    kind = type(cond)
-    entry = getters.get(kind)
-    if entry is None:
-        keys = tuple(cond.__dataclass_fields__)
-        entry = getters[kind] = (("type",) + keys, kind.__name__, attrgetter(*keys) if keys else None,
-                                 len(keys) == 1)
-    keys, name, get, single = entry
-    if get is None:
-        return {"type": name}
-    values = get(cond)
-    return dict(zip(keys, (name, values) if single else (name, *values)))
+def _to_models(model, batch: JacobianBatch, ops: list[OperatingPoint], outputs, position_frame: str,
+               rates_psi: np.ndarray | None) -> list[LinearDelayModel]:
+    """One LinearDelayModel per point, each holding its operating point by reference.
 
-
-def _op_dict(op) -> dict[str, Any]:
-    """``op.to_dict()`` without ``dataclasses.asdict`` (the condition is flat)."""
-    if not isinstance(op, OperatingPoint):
-        return op.to_dict() if hasattr(op, "to_dict") else {}
-    return {
-        "x": dict(zip(op.state_names, op.x.tolist())), "u": dict(zip(op.input_names, op.u.tolist())),
-        "w": dict(zip(op.disturbance_names, op.w.tolist())), "xdot": dict(zip(op.state_names, op.xdot.tolist())),
-        "condition": _condition_dict(op.condition, {}), "residual": op.residual, "status": op.status,
-        "model_id": op.model_id, "growing_states": list(op.growing_states),
-    }
-
-
-_OP_INFO_FIELDS = attrgetter("condition", "residual", "status", "model_id", "state_names", "input_names",
-                             "disturbance_names", "growing_states")
-_INFO_MAKERS: dict[tuple, Any] = {}
-
-
-def _info_maker(state_names, input_names, disturbance_names, sizes: tuple[int, int, int]):
-    """A function ``(base, x, u, w, xdot, condition, residual, status, model_id, growing)``
-    returning ``{**base, "operating_point": _op_dict(op)}`` from the lists ``x, u, w, xdot``
-    of one point, generated (as ``dataclasses`` generates ``__init__``) once per triple of
-    name tuples: each inner dict is one constant-key dict display, twice as fast as
-    ``dict(zip(names, values))``. None where that would not be the same dict: names that
-    are not unique plain strings, or fewer or more names than values (zip truncates).
+    The batch was checked as a whole (every Jacobian entry finite: ``_check_finite``); the
+    first model is built by the constructor, the others by ``LinearDelayModel._batch_like``
+    from the first one's validated C, tau and names and read-only views of the batch
+    arrays (tested equal, field by field, to constructor-built models). ``rates_psi``:
+    psi_dot of every point, for the path frame.
     """
-    key = (state_names, input_names, disturbance_names, sizes)
-    if key in _INFO_MAKERS:
-        return _INFO_MAKERS[key]
-    groups = (state_names, input_names, disturbance_names)
-    ok = all(len(g) == n and len(set(g)) == n and all(type(name) is str for name in g)
-             for g, n in zip(groups, sizes))
-    maker = None
-    if ok:
-        def display(names, prefix):
-            return "{" + ", ".join(f"{name!r}: {prefix}{i}" for i, name in enumerate(names)) + "}"
-
-        def unpack(count, prefix, source):
-            return f"    ({''.join(f'{prefix}{i}, ' for i in range(count))}) = {source}\n" if count else ""
-
-        nx, nu, nw = sizes
-        src = ("def make(base, x, u, w, xd, condition, residual, status, model_id, growing):\n"
-               + unpack(nx, "x", "x") + unpack(nu, "u", "u") + unpack(nw, "w", "w") + unpack(nx, "d", "xd")
-               + "    return {**base, 'operating_point': {"
-               f"'x': {display(state_names, 'x')}, 'u': {display(input_names, 'u')}, "
-               f"'w': {display(disturbance_names, 'w')}, 'xdot': {display(state_names, 'd')}, "
-               "'condition': condition, 'residual': residual, 'status': status, 'model_id': model_id, "
-               "'growing_states': list(growing)}}\n")
-        namespace: dict[str, Any] = {}
-        exec(compile(src, "<auv_symbolic.linearise info maker>", "exec"), namespace)  # noqa: S102
-        maker = namespace["make"]
-    if len(_INFO_MAKERS) > 64:
-        _INFO_MAKERS.clear()
-    _INFO_MAKERS[key] = maker
-    return maker
-
-
-def _generic_maker(sn, un, wn):
-    """``_info_maker``'s result built with ``dict(zip(...))`` (any names, zip's truncation)."""
-    def make(base, x, u, w, xd, condition, residual, status, model_id, growing):
-        return {**base, "operating_point": {
-            "x": dict(zip(sn, x)), "u": dict(zip(un, u)), "w": dict(zip(wn, w)), "xdot": dict(zip(sn, xd)),
-            "condition": condition, "residual": residual, "status": status, "model_id": model_id,
-            "growing_states": list(growing)}}
-    return make
-
-
-def _info_base(model, position_frame: str, kernel: _JacobianKernel | None = None) -> dict[str, Any]:
-    """The part of every point's ``info`` that depends on the model only (same key order);
-    cached per model with ``kernel`` (copied into each info, never handed out itself)."""
-    if kernel is not None:
-        key = ("info_base", position_frame)
-        base = kernel.maps.get(key)
-        if base is None:
-            base = kernel.maps.setdefault(key, _info_base(model, position_frame))
-        return base
-    return {
-        "vehicle": str(getattr(model, "name", "")),
-        "model_id": str(getattr(model, "model_id", "")),
-        "tau": float(getattr(model, "tau", 0.0) or 0.0),
-        "position_frame": position_frame,
-        "coordinates": "deviation from the trim trajectory x*(t) at t = 0: dx = x - x*(t), "
-                       "du = u - u*, dw = w - w*",
-    }
-
-
-def _model_info(model, op, position_frame: str) -> dict[str, Any]:
-    return {**_info_base(model, position_frame), "operating_point": _op_dict(op)}
-
-
-#: fields of one LinearDelayModel that come from its point; the rest are shared by a batch
-_POINT_FIELDS = ("A0", "A1", "B", "D", "info")
-
-
-def _template(kernel: _JacobianKernel, batch: JacobianBatch, C, out_names, tau: float) -> dict[str, Any]:
-    """Every ``LinearDelayModel`` field except those of ``_POINT_FIELDS``, as the constructor
-    validated and normalised them (C read-only, name tuples, tau a float), in field order.
-
-    Built once per model, output selection and matrix shapes from a constructor-built model
-    of the batch's first point, and cached without that model's matrices (a cached
-    prototype would keep its whole batch alive).
-    """
-    shapes = (batch.A0.shape[1:], batch.B.shape[1:], batch.D.shape[1:])
-    key = ("template", None if out_names is None else tuple(out_names), shapes, tau)
-    template = kernel.maps.get(key)
-    if template is None:
-        first = LinearDelayModel(
-            A0=batch.A0[0], A1=batch.A1[0], B=batch.B[0], D=batch.D[0], C=C, tau=tau,
-            state_names=batch.state_names, input_names=batch.input_names,
-            disturbance_names=batch.disturbance_names, output_names=out_names, info={})
-        template = {name: (None if name in _POINT_FIELDS else first.__dict__[name]) for name in _LDM_FIELDS}
-        template = kernel.maps.setdefault(key, template)
-    return template
-
-
-def _to_models(model, batch: JacobianBatch, ops, outputs, position_frame,
-               arrays: tuple[np.ndarray, ...] | None = None, plain: bool = False,
-               kernel: _JacobianKernel | None = None) -> list[LinearDelayModel]:
-    """One LinearDelayModel per point, equal in every field to a constructor-built one.
-
-    The batch is validated once as a whole: the Jacobian blocks are checked finite
-    here (the shapes and dtype are those of the kernel output, one 3-D float array
-    per matrix), and the fields that do not depend on the point (C, tau, the name
-    tuples) come from a constructor-built model (``_template``), shared by all. Each
-    model then only gets its read-only, C-contiguous views ``A0[k], A1[k], B[k],
-    D[k]`` and its own ``info``: a fraction of a microsecond instead of the
-    constructor's ~40. ``arrays``: the ops' x, u, w, xdot as validated (N, .) rows
-    (``linearise_many``); ``plain``: every op is an ``OperatingPoint`` whose vectors are
-    those rows, so every info is built from four ``tolist`` calls of the batch.
-    """
-    C, out_names = (None, None) if outputs is None else _output_matrix(model, outputs)
-    tau = float(getattr(model, "tau", 0.0) or 0.0)
     A0 = batch.A0
-    names = list(model.state_names) if position_frame == "path" else []
-    ipsi = names.index("psi") if "psi" in names else None
-    if ipsi is not None:
-        if arrays is not None:
-            rates = np.array(arrays[3][:, ipsi])
-        else:
-            rates = np.array([float(np.asarray(op.xdot)[ipsi]) for op in ops])
-        if np.any(rates != 0.0):
-            A0 = np.array(A0)
-            ix, iy = names.index("x_n"), names.index("y_e")
-            A0[:, ix, iy] += rates
-            A0[:, iy, ix] -= rates
-    blocks = {"A0": A0, "A1": batch.A1, "B": batch.B, "D": batch.D}
-    for key, arr in blocks.items():
-        if arr.ndim != 3 or arr.shape[0] != len(ops) or arr.dtype != np.float64:
-            raise ShapeError(f"internal: Jacobian block {key} has shape {arr.shape} ({arr.dtype}) "
-                             f"for {len(ops)} points")
-        # a finite sum proves every entry finite (NaN and inf propagate); only an overflowing
-        # sum needs the entry-by-entry test
-        if not math.isfinite(arr.sum()) and not np.isfinite(arr).all():
-            k = int(np.argwhere(~np.isfinite(arr))[0][0])
-            raise LinearisationError(f"the Jacobian {key} is not finite at point {k} (the model is not "
-                                     "differentiable there, e.g. at zero speed); choose another point.")
-        if arr.flags.writeable:  # the path frame's shifted copy
-            arr = arr.view()
-            arr.setflags(write=False)
-        blocks[key] = arr
-    kernel = _kernel(model) if kernel is None else kernel
-    template = _template(kernel, batch, C, out_names, tau)
-    new = object.__new__
-    cls = LinearDelayModel
-    result = []
-    append = result.append
-    # list(array) yields the per-point views in C; the template gives every field its slot
-    # in dataclass field order, so vars() matches a constructor-built model key for key
-    views = (list(blocks["A0"]), list(blocks["A1"]), list(blocks["B"]), list(blocks["D"]))
-    if not (plain and arrays is not None and ops):
-        for a0, a1, b, d, op in zip(*views, ops):
-            obj = new(cls)
-            state = obj.__dict__
-            state.update(template)
-            state["A0"], state["A1"], state["B"], state["D"] = a0, a1, b, d
-            state["info"] = _model_info(model, op, position_frame)
-            append(obj)
-        return result
-    # OperatingPoints whose x, u, w, xdot are the rows of the validated batch: one tolist per
-    # array instead of four per point, each info built by a generated _info_maker
-    base = _info_base(model, position_frame, kernel)
-    sizes = (arrays[0].shape[1], arrays[1].shape[1], arrays[2].shape[1])
-    getters: dict = {}
-    cond_dict = _condition_dict
-    fields = _OP_INFO_FIELDS
-    names = maker = None
-    for a0, a1, b, d, op, x, u, w, xd in zip(*views, ops, *(a.tolist() for a in arrays)):
-        cond, residual, status, model_id, sn, un, wn, growing = fields(op)
-        if cond is not None:
-            cond = cond_dict(cond, getters)
-        if names is None or sn is not names[0] or un is not names[1] or wn is not names[2]:
-            names = (sn, un, wn)
-            maker = _info_maker(sn, un, wn, sizes) or _generic_maker(sn, un, wn)
-        obj = new(cls)
-        state = obj.__dict__
-        state.update(template)
-        state["A0"], state["A1"], state["B"], state["D"] = a0, a1, b, d
-        state["info"] = maker(base, x, u, w, xd, cond, residual, status, model_id, growing)
-        append(obj)
-    return result
+    if position_frame == "path" and rates_psi is not None and np.any(rates_psi != 0.0):
+        names = model.state_names
+        ix, iy = names.index("x_n"), names.index("y_e")
+        A0 = np.array(A0)
+        A0[:, ix, iy] += rates_psi
+        A0[:, iy, ix] -= rates_psi
+        A0.setflags(write=False)
+    C, out_names = _output_matrix(model, outputs)
+    first = LinearDelayModel(
+        A0=A0[0], A1=batch.A1[0], B=batch.B[0], D=batch.D[0], C=C, tau=model.tau,
+        state_names=batch.state_names, input_names=batch.input_names, disturbance_names=batch.disturbance_names,
+        output_names=out_names, info={"vehicle": model.name, "coordinates": COORDINATES},
+        operating_point=ops[0], position_frame=position_frame)
+    if len(ops) == 1:
+        return [first]
+    return [first, *LinearDelayModel._batch_like(first, A0[1:], batch.A1[1:], batch.B[1:], batch.D[1:], ops[1:])]
 
 
-_LDM_FIELDS = tuple(f.name for f in dataclasses.fields(LinearDelayModel))
-if not set(_POINT_FIELDS) <= set(_LDM_FIELDS):  # pragma: no cover - guards the fast path
-    raise ImportError("LinearDelayModel lost a field the batch fast path sets")
-
-
-def _check_frame(position_frame: str) -> None:
-    if position_frame not in ("ned", "path"):
-        raise LinearisationError(f"position_frame must be 'ned' or 'path', got {position_frame!r}")
+def _psi_rates(model, XD: np.ndarray, position_frame: str) -> np.ndarray | None:
+    if position_frame != "path" or "psi" not in model.state_names:
+        return None
+    return np.array(XD[:, model.state_names.index("psi")])
 
 
 def linearise(model, op: OperatingPoint, outputs: Sequence[str] | None = None, *,
@@ -750,11 +589,16 @@ def linearise(model, op: OperatingPoint, outputs: Sequence[str] | None = None, *
     -------
     LinearDelayModel
         A0 = df/dx (1/s), A1 = df/dx_tau, B = df/du, D = df/dw, C, tau =
-        model.tau; names on every axis; ``info["operating_point"]`` holds the
-        operating point.
+        model.tau; names on every axis; ``operating_point`` is ``op`` itself
+        (not a copy), ``position_frame`` as given, ``info`` the vehicle's
+        name and the coordinates.
 
     Raises
     ------
+    ArgumentTypeError
+        ``op`` is no OperatingPoint.
+    ArgumentValueError
+        A ``position_frame`` other than "ned" and "path".
     LinearisationError
         An operating point of another model, or NaN/inf in it.
     NameSelectionError
@@ -764,22 +608,22 @@ def linearise(model, op: OperatingPoint, outputs: Sequence[str] | None = None, *
     --------
     >>> op = auv.trim(model, auv.StraightLevel(speed=1.5))          # doctest: +SKIP
     >>> lin = auv.linearise(model, op)                            # doctest: +SKIP
+    >>> lin.operating_point is op                                 # doctest: +SKIP
+    True
     >>> heave_pitch = lin.select(states=["w", "q", "z_d", "theta"], inputs=["delta_s"])  # doctest: +SKIP
     """
-    _check_frame(position_frame)
+    check_position_frame(position_frame)
     x, u, w, xdot = _check_op(model, op)
-    kernel = _kernel(model)
-    tau = float(getattr(model, "tau", 0.0) or 0.0)
+    kernel = jacobian_kernel(model)
+    tau = model.tau
     x_tau = x - tau * xdot if tau > 0.0 else x
     flat = kernel.single(x, x_tau, u, w)[None]
+    _check_finite(kernel, flat)
     flat.setflags(write=False)
     A0, A1, B, D = kernel.split(flat)
     batch = JacobianBatch(A0=A0, A1=A1, B=B, D=D, state_names=tuple(model.state_names),
                           input_names=tuple(model.input_names), disturbance_names=tuple(model.disturbance_names))
-    # an OperatingPoint's own vectors (what _check_op returned) build its info like a batch's rows
-    plain = type(op) is OperatingPoint and x is op.x and u is op.u and w is op.w and xdot is op.xdot
-    return _to_models(model, batch, [op], outputs, position_frame,
-                      (x[None], u[None], w[None], xdot[None]), plain, kernel)[0]
+    return _to_models(model, batch, [op], outputs, position_frame, _psi_rates(model, xdot[None], position_frame))[0]
 
 
 def linearise_many(model, ops: Sequence[OperatingPoint], executor: Executor | None = None, *,
@@ -810,32 +654,56 @@ def linearise_many(model, ops: Sequence[OperatingPoint], executor: Executor | No
 
     Returns
     -------
-    list of LinearDelayModel, in the order of ``ops``.
+    list of LinearDelayModel, in the order of ``ops``; model k holds ``ops[k]``
+    (``lins[k].operating_point is ops[k]``).
+
+    Raises
+    ------
+    As :func:`linearise`; the message names the point.
 
     Examples
     --------
     >>> ops = [auv.trim(model, auv.StraightLevel(s)) for s in (0.5, 1.0, 1.5)]   # doctest: +SKIP
     >>> lins = auv.linearise_many(model, ops)                                       # doctest: +SKIP
     """
-    _check_frame(position_frame)
+    check_position_frame(position_frame)
     ops = list(ops)
     if not ops:
         return []
     arrays = _batch_op_arrays(model, ops)
-    plain = arrays is not None
-    if not plain:  # not a plain batch of this model's points: check each, precise errors
-        checked = [_check_op(model, op) for op in ops]
+    if arrays is None:  # not a clean batch of this model's points: check each, precise errors
+        checked = [_check_op(model, op, f" at index {k}") for k, op in enumerate(ops)]
         arrays = tuple(np.array([c[i] for c in checked], dtype=float) for i in range(4))
     X, U, W, XD = arrays
-    tau = float(getattr(model, "tau", 0.0) or 0.0)
+    tau = model.tau
     XT = X - tau * XD if tau > 0.0 else X
     batch = linearise_arrays(model, X, U, W, XT, executor=executor,
                              chunk_size=chunk_size, progress=progress, jit=jit)
-    return _to_models(model, batch, ops, outputs, position_frame, arrays, plain)
+    return _to_models(model, batch, ops, outputs, position_frame, _psi_rates(model, XD, position_frame))
 
 
 _OP_ARRAYS = tuple(attrgetter(name) for name in ("x", "u", "w", "xdot"))
 _OP_MODEL_ID = attrgetter("model_id")
+
+
+def _rows(vectors: list, size: int) -> np.ndarray | None:
+    """``vectors`` as the rows of one read-only (N, size) float array, or None unless every
+    one is a float64, C-contiguous vector of ``size`` entries (what an OperatingPoint holds).
+
+    The rows are joined as bytes: a third of ``np.array(vectors)``'s time, which checks and
+    converts every item (3.5 ms for 10 000 vectors of 12).
+    """
+    if set(map(len, vectors)) != {size} or set(map(_DTYPE, vectors)) != {_FLOAT}:
+        return None if vectors else np.empty((0, size))
+    try:
+        data = b"".join(vectors)  # raises for a vector that is not C-contiguous
+    except (BufferError, TypeError, ValueError):
+        return None
+    return np.frombuffer(data, dtype=np.float64).reshape(len(vectors), size)
+
+
+_DTYPE = attrgetter("dtype")
+_FLOAT = np.dtype(np.float64)
 
 
 def _batch_op_arrays(model, ops: list) -> tuple[np.ndarray, ...] | None:
@@ -846,151 +714,13 @@ def _batch_op_arrays(model, ops: list) -> tuple[np.ndarray, ...] | None:
     """
     if set(map(type, ops)) != {OperatingPoint}:
         return None
-    try:
-        if set(map(_OP_MODEL_ID, ops)) != {str(getattr(model, "model_id", ""))}:
-            return None
-    except TypeError:  # an unhashable model_id: the per-point check reports it
+    if set(map(_OP_MODEL_ID, ops)) != {model.model_id}:
         return None
-    N = len(ops)
-    sizes = (len(model.state_names), int(model.n_inputs), int(model.n_disturbances), len(model.state_names))
+    sizes = (model.n_states, model.n_inputs, model.n_disturbances, model.n_states)
     out = []
     for get, size in zip(_OP_ARRAYS, sizes):
-        try:
-            arr = np.array(list(map(get, ops)), dtype=float)
-        except (TypeError, ValueError):  # ragged: some point has another size
-            return None
-        if arr.shape != (N, size) or not np.isfinite(arr).all():
+        arr = _rows(list(map(get, ops)), size)
+        if arr is None or not np.isfinite(arr).all():
             return None
         out.append(arr)
     return tuple(out)
-
-
-# --------------------------------------------------------------------------
-# exports with round trip: .npz, .json, .mat
-# --------------------------------------------------------------------------
-_NAME_KEYS = ("state_names", "input_names", "disturbance_names", "output_names")
-_MAT_KEYS = ("A0", "A1", "B", "D", "C")
-
-
-def save_linear_model(lin: LinearDelayModel, path: str | os.PathLike) -> Path:
-    """Write ``lin`` atomically; the format follows the suffix (.npz, .json, .mat).
-
-    Every format holds the five matrices, tau, the four name lists and the
-    ``info`` mapping (as JSON text in .npz and .mat), and loads back with
-    :func:`load_linear_model` to an equal model (matrices bit for bit).
-    """
-    import io as _io
-    import json
-
-    from .io import atomic_save_npz, atomic_write_bytes, atomic_write_json, to_jsonable
-
-    path = Path(path)
-    suffix = path.suffix.lower()
-    data = lin.to_dict()
-    info_json = json.dumps(to_jsonable(data["info"]))
-    if suffix == ".json":
-        return atomic_write_json(path, data)
-    if suffix == ".npz":
-        arrays = {k: getattr(lin, k) for k in _MAT_KEYS}
-        arrays.update({k: np.array(list(getattr(lin, k)), dtype=str) for k in _NAME_KEYS})
-        return atomic_save_npz(path, tau=np.float64(lin.tau), info_json=np.array(info_json), **arrays)
-    if suffix == ".mat":
-        import scipy.io
-
-        mdict = {k: np.asarray(getattr(lin, k)) for k in _MAT_KEYS}
-        for k in _NAME_KEYS:
-            cell = np.empty((len(getattr(lin, k)),), dtype=object)
-            cell[:] = list(getattr(lin, k))
-            mdict[k] = cell
-        mdict["tau"] = float(lin.tau)
-        mdict["info_json"] = info_json
-        buffer = _io.BytesIO()
-        scipy.io.savemat(buffer, mdict, do_compression=True, oned_as="column")
-        return atomic_write_bytes(path, buffer.getvalue())
-    raise ShapeError(f"unknown linear-model file type {suffix!r} for {str(path)!r}; use .npz, .json or .mat")
-
-
-def load_linear_model(path: str | os.PathLike) -> LinearDelayModel:
-    """Read a linear model from ``.npz``, ``.json`` or ``.mat``.
-
-    Reads what :func:`save_linear_model` writes, and also the plain
-    ``LinearDelayModel.to_dict()`` layout as ``.json`` or ``.npz`` (names as
-    string arrays, ``info`` as JSON text under ``info`` or ``info_json``),
-    optionally under a ``linear_model``, ``model`` or ``lin`` key.
-
-    Raises
-    ------
-    ModelFileError
-        A missing file, an unknown suffix, unreadable content or missing keys.
-    ShapeError
-        Matrices of inconsistent shapes.
-    """
-    import json
-
-    path = Path(path)
-    suffix = path.suffix.lower()
-    if not path.is_file():
-        raise ModelFileError(f"linear model file {str(path)!r} does not exist; write one with "
-                             "`auv-symbolic linearise --out DIR`")
-    try:
-        if suffix == ".json":
-            data: Any = json.loads(path.read_text(encoding="utf-8"))
-        elif suffix == ".npz":
-            data = _npz_fields(path)
-        elif suffix == ".mat":
-            data = _mat_fields(path)
-        else:
-            raise ModelFileError(f"{str(path)!r}: unknown suffix {suffix!r}; expected .npz, .json or .mat")
-    except (KeyError, ValueError, OSError) as exc:
-        if isinstance(exc, (ModelFileError, ShapeError, NameSelectionError)):
-            raise
-        raise ModelFileError(f"cannot read linear model from {str(path)!r}: {exc}") from None
-    for wrapper in ("linear_model", "model", "lin"):
-        if isinstance(data, dict) and "A0" not in data and isinstance(data.get(wrapper), dict):
-            data = data[wrapper]
-    if not isinstance(data, dict) or "A0" not in data or "B" not in data:
-        raise ModelFileError(f"{str(path)!r} holds no linear model (keys A0, B, ... of LinearDelayModel.to_dict)")
-    if not isinstance(data.get("info", {}), dict):
-        data = {**data, "info": {}}
-    return LinearDelayModel.from_dict(data)
-
-
-def _npz_fields(path: Path) -> dict[str, Any]:
-    """An ``.npz`` as ``to_dict()`` fields: string arrays become names, JSON text the info."""
-    import json
-
-    data: dict[str, Any] = {}
-    with np.load(path, allow_pickle=False) as z:
-        for key in z.files:
-            value = z[key]
-            data[key] = [str(v) for v in value.tolist()] if value.dtype.kind in "US" and value.ndim else value
-    for key in ("info_json", "info"):  # save_linear_model writes info_json; a plain to_dict() dump, info
-        if key in data and isinstance(data[key], np.ndarray) and data[key].dtype.kind in "US":
-            text = str(data.pop(key))
-            data["info"] = json.loads(text) if text else {}
-    if "tau" in data:
-        data["tau"] = float(data["tau"])
-    return data
-
-
-def _mat_fields(path: Path) -> dict[str, Any]:
-    """A ``.mat`` written by :func:`save_linear_model` as ``to_dict()`` fields (MATLAB keeps no empty shapes)."""
-    import json
-
-    import scipy.io
-
-    z = scipy.io.loadmat(path, squeeze_me=False, chars_as_strings=True)
-    data: dict[str, Any] = {}
-    for k in _NAME_KEYS:
-        cell = z[k]
-        data[k] = [str(np.asarray(e).reshape(-1)[0]) for e in cell.reshape(-1)] if cell.size else []
-    n = len(data["state_names"])
-    shapes = {"A0": (n, n), "A1": (n, n), "B": (n, len(data["input_names"])),
-              "D": (n, len(data["disturbance_names"])), "C": (len(data["output_names"]), n)}
-    for k in _MAT_KEYS:
-        arr = np.asarray(z[k], dtype=float)
-        data[k] = arr.reshape(shapes[k]) if arr.size == 0 else arr
-    data["tau"] = float(np.asarray(z["tau"]).reshape(-1)[0])
-    data["info"] = json.loads(str(np.asarray(z["info_json"]).reshape(-1)[0]))
-    return data
-

@@ -10,7 +10,7 @@ import pytest
 import auv_symbolic as auv
 from auv_symbolic._names import DISTURBANCE_NAMES_6DOF
 from auv_symbolic.cli import main
-from auv_symbolic.linearise import load_linear_model
+from auv_symbolic.linear.files import load_linear_model
 from auv_symbolic.errors import ModelFileError, ShapeError
 
 
@@ -53,8 +53,9 @@ def test_model_file_with_selection_and_weights(tmp_path, layout):
     if layout == "json":
         path.write_text(json.dumps(d))
     elif layout == "npz":
-        arrays = {k: np.asarray(v) for k, v in d.items() if k != "info"}
-        arrays["info"] = np.asarray(json.dumps(d["info"]))
+        # the mappings (and the operating point, None here) as JSON text
+        arrays = {k: np.asarray(v) for k, v in d.items() if k not in ("info", "operating_point")}
+        arrays.update({k: np.asarray(json.dumps(d[k])) for k in ("info", "operating_point")})
         np.savez(path, **arrays)
     else:  # what linearise.save_linear_model writes: names as str arrays, info as JSON text
         arrays = {k: getattr(lin, k) for k in ("A0", "A1", "B", "D", "C")}
@@ -94,7 +95,7 @@ def test_waves_exosystem_on_a_vehicle_model(tmp_path):
     (["design"], "no model"),
     (["design", "--paper", "--q", "1,2,3"], "--q has 3 entries"),
     (["design", "--paper", "--q", "abc"], "--q must be a number"),
-    (["design", "--paper", "--tau", "-0.1"], "tau must be finite and > 0"),
+    (["design", "--paper", "--tau", "-0.1"], "--tau must be a finite delay > 0 s"),
     (["design", "--paper", "--states", "x1", "x9"], "unknown state name"),
     (["design", "--paper", "--r", "0"], "positive definite"),
     (["design", "--paper", "--exosystem", "waves"], "unknown disturbance name"),

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from auv_symbolic.cli import main
-from auv_symbolic.linearise import load_linear_model
+from auv_symbolic.linear.files import load_linear_model
 
 
 def test_trim_json(capsys):

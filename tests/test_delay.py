@@ -7,12 +7,8 @@ import pytest
 import scipy.linalg as sla
 
 import auv_symbolic as auv
-from auv_symbolic.delay import (
-    delay_free_residual,
-    fixed_point_contraction,
-    generator_matrix,
-    scalar_roots_lambertw,
-)
+from auv_symbolic.linear.delay_free import delay_free_residual, fixed_point_contraction
+from auv_symbolic.linear.roots import generator_matrix, scalar_roots_lambertw
 from auv_symbolic.errors import DelaySpecError, DesignError, ShapeError
 from auv_symbolic.examples import liu2022
 
@@ -123,6 +119,8 @@ def test_tau_override_must_be_positive(paper):
         auv.delay_free(paper, tau=-0.1)
     with pytest.raises(DelaySpecError):
         auv.characteristic_roots(paper, tau=float("nan"))
+    with pytest.raises(auv.ArgumentTypeError, match="tau"):  # a type error, not a bad delay
+        auv.delay_free(paper, tau="0.05")
     assert auv.delay_free(paper, tau=0.05).tau == 0.05
 
 
@@ -137,6 +135,15 @@ def test_bad_model_inputs():
         auv.LinearDelayModel(A0=np.eye(2), B=[1, 0], tau="0.1")
     with pytest.raises(auv.ArgumentTypeError):
         auv.delay_free("not a model")
+    with pytest.raises(auv.ArgumentTypeError, match="LinearDelayModel"):
+        auv.characteristic_roots("not a model")
+    paper = auv.LinearDelayModel(A0=-np.eye(2), A1=0.5 * np.eye(2), B=[1, 0], tau=0.1)
+    with pytest.raises(auv.ArgumentValueError, match="start"):
+        auv.delay_free(paper, start="zero")
+    for options, error in (({"count": 0}, auv.ArgumentValueError), ({"count": 2.5}, auv.ArgumentTypeError),
+                           ({"n_nodes": 1}, auv.ArgumentValueError)):
+        with pytest.raises(error):
+            auv.characteristic_roots(paper, **options)
 
 
 @pytest.mark.parametrize("a,b,tau", [(-1.0, 0.5, 1.0), (0.2, -1.5, 0.7), (-0.5, -2.0, 0.3), (1.0, -3.0, 0.1)])
@@ -201,7 +208,7 @@ def test_initial_transformed_state(paper):
 
 @pytest.mark.parametrize("defective", [False, True])
 def test_newton_step_solves_the_newton_equation(defective):
-    from auv_symbolic.delay import _newton_step
+    from auv_symbolic.linear.delay_free import _newton_step
 
     rng = np.random.default_rng(4)
     n, tau = 4, 0.3
@@ -227,7 +234,8 @@ def test_low_rank_delay_returns_what_is_resolved():
     assert r.to_dict()["requested"] == 12
 
 
-@pytest.mark.parametrize("module", ["auv_symbolic.delay", "auv_symbolic.gains", "auv_symbolic.disturbance",
+@pytest.mark.parametrize("module", ["auv_symbolic.linear.model", "auv_symbolic.linear.delay_free",
+                                    "auv_symbolic.linear.roots", "auv_symbolic.operating_point", "auv_symbolic.gains", "auv_symbolic.disturbance",
                                     "auv_symbolic.examples.liu2022", "auv_symbolic.plotting.spectra"])
 def test_docstring_examples(module):
     import doctest
@@ -239,7 +247,7 @@ def test_docstring_examples(module):
 
 def test_certified_line_bounds_every_root_outside_the_disk(paper):
     """Roots outside |s| <= radius have Re s below the certified line (checked on deep roots)."""
-    from auv_symbolic.delay import _certified_line
+    from auv_symbolic.linear.roots import _certified_line
 
     deep = auv.characteristic_roots(paper, count=40, n_nodes=120)
     for radius in (50.0, 100.0, 200.0):
@@ -296,13 +304,15 @@ def test_right_of_far_left_refines_like_the_default(paper):
     r = auv.characteristic_roots(paper, count=9, right_of=-1e6)
     full = auv.characteristic_roots(paper, count=9)
     np.testing.assert_allclose(r.roots, full.roots, atol=1e-10)
-    with pytest.raises(ShapeError):
+    with pytest.raises(auv.ArgumentValueError, match="nan"):
         auv.characteristic_roots(paper, count=3, right_of=float("nan"))
+    with pytest.raises(auv.ArgumentTypeError, match="right_of"):
+        auv.characteristic_roots(paper, count=3, right_of="left")
 
 
 def test_reduced_generator_has_the_same_characteristic_eigenvalues():
     """A1 = U W of rank r: size n + r N, eigenvalues those of the full collocation minus eig(D_11)."""
-    from auv_symbolic.delay import _cheb, _low_rank_factors, _reduced_generator_matrix
+    from auv_symbolic.linear.roots import _cheb, _low_rank_factors, _reduced_generator_matrix
 
     lin = _low_rank_model(6, 2, seed=1, tau=0.3)
     U, W = _low_rank_factors(lin.A1)
@@ -323,7 +333,7 @@ def test_reduced_generator_has_the_same_characteristic_eigenvalues():
 
 
 def test_reduced_and_full_generator_give_the_same_roots():
-    from auv_symbolic.delay import _low_rank_factors, _refined_generator_roots
+    from auv_symbolic.linear.roots import _low_rank_factors, _refined_generator_roots
 
     lin = _low_rank_model(8, 3, seed=2)
     factors = _low_rank_factors(lin.A1)
@@ -335,7 +345,7 @@ def test_reduced_and_full_generator_give_the_same_roots():
 
 
 def test_batched_trace_sets_exactly_singular_aside():
-    from auv_symbolic.delay import _batched_trace
+    from auv_symbolic.linear.roots import _batched_trace
 
     rng = np.random.default_rng(0)
     Dl = rng.normal(size=(4, 3, 3)) + 0j
@@ -349,7 +359,7 @@ def test_batched_trace_sets_exactly_singular_aside():
 
 
 def test_nodes_for_line_is_the_smallest_certifying_degree():
-    from auv_symbolic.delay import _line_from_norms, _nodes_for_line
+    from auv_symbolic.linear.roots import _line_from_norms, _nodes_for_line
 
     norms, tau = (7.3, 2.2), 0.1
     for line in (-1e-3, -5.0, -20.0, -40.0):
@@ -363,7 +373,7 @@ def test_nodes_for_line_is_the_smallest_certifying_degree():
 
 def test_right_of_certificate_on_random_models():
     """Seeded sweep over size, rank of A1, delay and scale: nothing right of the certified line is missed."""
-    from auv_symbolic.delay import _refined_generator_roots
+    from auv_symbolic.linear.roots import _refined_generator_roots
 
     rng = np.random.default_rng(123)
     for _ in range(40):

@@ -106,7 +106,7 @@ def test_uncontrolled_mode_is_invisible_to_the_transformation(dfree, law):
 def test_warns_on_uncontrolled_root_in_rhp():
     # x' = 2 x - x(t - 1) + u has two real roots, 2 + W0(-e^-2) = 1.84 and 2 + W-1(-e^-2) = -1.15;
     # the solution A = -1.15 of the matrix equation leaves the unstable root 1.84 to the closed loop
-    from auv_symbolic.delay import scalar_roots_lambertw
+    from auv_symbolic.linear.roots import scalar_roots_lambertw
     lin = auv.LinearDelayModel(A0=[[2.0]], A1=[[-1.0]], B=[[1.0]], tau=1.0)
     s_w0, s_wm1 = (scalar_roots_lambertw(2.0, -1.0, 1.0, branches=[k])[0].real for k in (0, -1))
     dfree = auv.delay_free(lin, start=[[-1.0]])
@@ -235,10 +235,12 @@ def test_trajectory_cost_bad_input():
     t = np.linspace(0, 1, 5)
     with pytest.raises(ShapeError):
         quadratic_cost(t, np.ones((2, 4)), np.ones((1, 5)), np.eye(2), np.eye(1))
-    with pytest.raises(ShapeError):
+    with pytest.raises(auv.ArgumentValueError, match="increasing"):
         quadratic_cost(t[::-1], np.ones((2, 5)), np.ones((1, 5)), np.eye(2), np.eye(1))
-    with pytest.raises(ShapeError):
+    with pytest.raises(auv.ArgumentValueError, match="simpson"):
         quadratic_cost(t, np.ones((2, 5)), np.ones((1, 5)), np.eye(2), np.eye(1), method="euler")
+    with pytest.raises(auv.ArgumentValueError, match="finite"):
+        quadratic_cost(t, np.full((2, 5), np.nan), np.ones((1, 5)), np.eye(2), np.eye(1))
 
 
 def test_law_to_dict_and_names(law):

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import auv_symbolic as auv
-from auv_symbolic.delay import LinearDelayModel
+from auv_symbolic.linear.model import LinearDelayModel
 from auv_symbolic.errors import NameSelectionError, ShapeError
 
 PAPER = dict(A0=[[-0.594, 1.0597], [-3.9403, -0.396]], A1=[[0, 2], [2, 0]], B=[0, 3], D=[[0.2, 0.3], [0.5, 1]],

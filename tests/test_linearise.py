@@ -15,9 +15,9 @@ import auv_symbolic as auv
 from auv_symbolic._complex_step import complex_step_jacobians
 from auv_symbolic._model_cache import sx_function
 from auv_symbolic.errors import LinearisationError, NameSelectionError, ShapeError
+from auv_symbolic.linear.files import load_linear_model, save_linear_model
 from auv_symbolic.linearise import (
-    _kernel, jacobian_sparsity, linearise, linearise_arrays, linearise_many, load_linear_model,
-    save_linear_model,
+    COORDINATES, jacobian_kernel, jacobian_sparsity, linearise, linearise_arrays, linearise_many,
 )
 from auv_symbolic.operating_point import OperatingPoint
 from auv_symbolic.trim import Dive, SteadyTurn, StraightLevel, reference_trajectory, trim
@@ -95,7 +95,7 @@ def test_fourth_order_central_difference_agrees_off_trim(nps, nps_op):
     # curvature scale of 1e-6 (reference section 5), so no finite difference step is accurate there.
     x = nps_op.x + np.array([0, 0, 0, 0.1, 0.05, 0.2, 0.1, 0.1, 0.05, 0.02, 0.03, 0.05])
     u = nps_op.u
-    op = types.SimpleNamespace(x=x, u=u, w=nps_op.w, xdot=np.zeros(12), model_id=nps.model_id)
+    op = OperatingPoint(x=x, u=u, w=nps_op.w, xdot=np.zeros(12), model_id=nps.model_id)
     lin = linearise(nps, op)
     A = np.zeros((12, 12))
     for j in range(12):
@@ -188,11 +188,15 @@ def test_names_info_and_select(nps, nps_op):
     assert lin.input_names == nps.input_names
     assert lin.disturbance_names == nps.disturbance_names
     assert lin.output_names == nps.state_names
-    assert lin.info["model_id"] == nps.model_id
-    assert lin.info["operating_point"]["u"]["n_rpm"] == pytest.approx(1193.662, abs=1e-3)
-    json.dumps(lin.to_dict())  # info is plain JSON
+    assert lin.operating_point is nps_op and lin.position_frame == "ned"  # a reference, not a copy
+    assert lin.info == {"vehicle": nps.name, "coordinates": COORDINATES}  # no copy of the point, tau, model_id
+    d = lin.to_dict()
+    assert d["operating_point"]["u"]["n_rpm"] == pytest.approx(1193.662, abs=1e-3)
+    assert d["operating_point"]["model_id"] == nps.model_id and d["position_frame"] == "ned"
+    json.dumps(d)  # plain JSON
     hp = lin.select(states=["w", "q", "z_d", "theta"], inputs=["delta_s"])
     assert hp.A0.shape == (4, 4) and hp.B.shape == (4, 1) and hp.state_names == ("w", "q", "z_d", "theta")
+    assert hp.operating_point is nps_op and hp.position_frame == "ned"
     paper = lin.select(states=["u", "v", "w", "r"])
     assert paper.A0.shape == (4, 4)
     y = linearise(nps, nps_op, outputs=["z_d", "theta"])
@@ -214,11 +218,15 @@ def test_errors(nps, nps_op, remus, nps_delayed):
     with pytest.raises(LinearisationError, match="belongs to model"):
         linearise_many(nps, [nps_op, trim(remus, StraightLevel(1.0))])
     for field in ("x", "u"):
-        bad = types.SimpleNamespace(x=nps_op.x.copy(), u=nps_op.u.copy(), w=nps_op.w, xdot=nps_op.xdot,
-                                    model_id=nps.model_id)
-        getattr(bad, field)[0] = np.nan
+        bad = OperatingPoint(x=nps_op.x, u=nps_op.u, w=nps_op.w, xdot=nps_op.xdot, model_id=nps.model_id)
+        value = getattr(bad, field).copy()
+        value[0] = np.nan
+        object.__setattr__(bad, field, value)  # bypassing the OperatingPoint's own validation
         with pytest.raises(LinearisationError, match="NaN"):
             linearise(nps, bad)
+    duck = types.SimpleNamespace(x=nps_op.x, u=nps_op.u, w=nps_op.w, xdot=nps_op.xdot, model_id=nps.model_id)
+    with pytest.raises(auv.ArgumentTypeError, match="OperatingPoint"):
+        linearise(nps, duck)
     with pytest.raises(auv.ArgumentValueError, match="non-finite"):  # an OperatingPoint cannot even hold NaN
         OperatingPoint(x=np.full(12, np.nan), u=nps_op.u, w=nps_op.w, xdot=np.zeros(12))
     x = np.tile(nps_op.x, (3, 1))
@@ -226,17 +234,19 @@ def test_errors(nps, nps_op, remus, nps_delayed):
     u[1, 2] = np.nan
     with pytest.raises(LinearisationError, match="point 1"):
         linearise_arrays(nps, x, u)
-    with pytest.raises(LinearisationError):
+    with pytest.raises(auv.ArgumentValueError, match="position_frame"):
         linearise(nps, nps_op, position_frame="body")
-    with pytest.raises(LinearisationError):
+    with pytest.raises(auv.ArgumentTypeError, match="position_frame"):
+        linearise_many(nps, [nps_op], position_frame=None)
+    with pytest.raises(auv.ArgumentTypeError, match="OperatingPoint"):
         linearise(nps, "not an operating point")
 
 
 def test_kernel_built_once_per_model(nps, remus):
-    assert _kernel(nps) is _kernel(nps)
-    assert _kernel(nps) is not _kernel(remus)
+    assert jacobian_kernel(nps) is jacobian_kernel(nps)
+    assert jacobian_kernel(nps) is not jacobian_kernel(remus)
     other = auv.build_model("nps_auv2")
-    assert _kernel(other) is not _kernel(nps)  # keyed on the model object, no global surprise
+    assert jacobian_kernel(other) is not jacobian_kernel(nps)  # keyed on the model object, no global surprise
 
 
 def test_linearise_many_equals_linearise_bitwise(nps):
@@ -248,7 +258,7 @@ def test_linearise_many_equals_linearise_bitwise(nps):
         one = linearise(nps, op)
         for k in ("A0", "A1", "B", "D", "C"):
             assert np.array_equal(getattr(one, k), getattr(lin, k))
-        assert lin.info["operating_point"]["condition"] == one.info["operating_point"]["condition"]
+        assert lin.operating_point is op and one.operating_point is op
 
 
 def _sweep_arrays(model, count=3000):
@@ -330,7 +340,8 @@ def test_turn_position_rows_rotate_with_heading(remus):
     path = linearise(remus, op, position_frame="path")
     assert path.A0[0, 1] == pytest.approx(0.05) and path.A0[1, 0] == pytest.approx(-0.05)
     assert np.array_equal(path.A0[2:], lin0.A0[2:])
-    assert path.info["position_frame"] == "path"
+    assert path.position_frame == "path" and path.operating_point is op
+    assert path.select(states=["x_n", "y_e", "psi"]).position_frame == "path"
     straight = trim(remus, StraightLevel(1.5))
     assert np.array_equal(linearise(remus, straight, position_frame="path").A0, linearise(remus, straight).A0)
 
@@ -349,13 +360,24 @@ def test_export_round_trip(nps_delayed, suffix, tmp_path):
         assert back.tau == lin.tau
         for k in ("state_names", "input_names", "disturbance_names", "output_names"):
             assert getattr(back, k) == getattr(lin, k)
-        assert back.info["model_id"] == nps_delayed.model_id
-        assert back.info["operating_point"]["condition"]["type"] == "SteadyTurn"
+        assert back.info == lin.info and back.position_frame == lin.position_frame
+        _assert_same_operating_point(back.operating_point, op)
     assert [p.name for p in tmp_path.iterdir()] == [f"lin{suffix}"]  # no temporary files left
 
 
+def _assert_same_operating_point(back, op):
+    """Equal in everything a file keeps (``info``, the solver statistics, stays behind)."""
+    assert type(back) is OperatingPoint and back is not op
+    for k in ("x", "u", "w", "xdot"):
+        assert np.array_equal(getattr(back, k), getattr(op, k)) and not getattr(back, k).flags.writeable, k
+    for k in ("condition", "residual", "status", "model_id", "state_names", "input_names", "disturbance_names",
+              "growing_states"):
+        assert getattr(back, k) == getattr(op, k), k
+    assert type(back.condition) is type(op.condition)
+
+
 def test_export_bad_suffix(nps, nps_op, tmp_path):
-    with pytest.raises(ShapeError):
+    with pytest.raises(auv.ArgumentValueError, match="npz"):
         save_linear_model(linearise(nps, nps_op), tmp_path / "lin.csv")
     with pytest.raises(auv.ModelFileError):
         load_linear_model(tmp_path / "missing.npz")
@@ -424,11 +446,8 @@ def test_jit_gives_the_same_bits_as_the_sx_virtual_machine(nps_delayed):
 def test_batch_models_equal_constructor_built_models(nps):
     ops = [trim(nps, StraightLevel(s)) for s in (0.7, 1.1, 1.6)]
     lins = linearise_many(nps, ops, outputs=["z_d", "theta"])
-    for lin in lins:
-        ref = auv.LinearDelayModel(A0=lin.A0, A1=lin.A1, B=lin.B, D=lin.D, C=lin.C, tau=lin.tau,
-                                   state_names=lin.state_names, input_names=lin.input_names,
-                                   disturbance_names=lin.disturbance_names, output_names=lin.output_names,
-                                   info=lin.info)
+    for op, lin in zip(ops, lins):
+        ref = _constructor_built(lin)
         assert set(vars(ref)) == set(vars(lin))
         for k, v in vars(ref).items():
             got = getattr(lin, k)
@@ -436,6 +455,7 @@ def test_batch_models_equal_constructor_built_models(nps):
                 assert np.array_equal(v, got) and got.dtype == v.dtype and not got.flags.writeable
             else:
                 assert got == v, k
+        assert lin.operating_point is op
     assert lins[0].info is not lins[1].info
 
 
@@ -443,12 +463,13 @@ def _constructor_built(lin):
     return auv.LinearDelayModel(A0=lin.A0, A1=lin.A1, B=lin.B, D=lin.D, C=lin.C, tau=lin.tau,
                                 state_names=lin.state_names, input_names=lin.input_names,
                                 disturbance_names=lin.disturbance_names, output_names=lin.output_names,
-                                info=lin.info)
+                                info=lin.info, operating_point=lin.operating_point,
+                                position_frame=lin.position_frame)
 
 
 def _assert_same_fields(got, ref):
     """Every field equal, of the same type, in the same order; arrays of the same dtype,
-    read-only and with the same contiguity."""
+    read-only and with the same contiguity; the operating point the same object."""
     assert list(vars(got)) == list(vars(ref))
     for k, v in vars(ref).items():
         g = getattr(got, k)
@@ -456,18 +477,18 @@ def _assert_same_fields(got, ref):
         if isinstance(v, np.ndarray):
             assert np.array_equal(v, g) and g.dtype == v.dtype and g.shape == v.shape, k
             assert not g.flags.writeable and g.flags.c_contiguous == v.flags.c_contiguous, k
+        elif k == "operating_point":
+            assert g is v
         else:
             assert g == v, k
 
 
 @pytest.mark.parametrize("case", ["nps", "nps_delayed_outputs", "remus_turn_path"])
 def test_batch_fast_path_equals_constructor_and_linearise(case, request):
-    """The batch fast path against the constructor and against linearise(), field by field,
-    including info, immutability and pickling under every protocol."""
+    """The trusted batch constructor against the constructor and against linearise(), field by
+    field, immutability and pickling under every protocol (the operating point included)."""
     import dataclasses
     import pickle
-
-    from auv_symbolic.linearise import _model_info  # the plain per-point dict(zip(...)) build
 
     if case == "nps":
         model, kw = request.getfixturevalue("nps"), {}
@@ -480,15 +501,18 @@ def test_batch_fast_path_equals_constructor_and_linearise(case, request):
         ops = [trim(model, SteadyTurn(1.5, r)) for r in (0.03, -0.05)] + [trim(model, StraightLevel(1.5))]
     lins = linearise_many(model, ops, **kw)
     for op, lin in zip(ops, lins):
+        assert lin.operating_point is op and lin.position_frame == kw.get("position_frame", "ned")
         ref = _constructor_built(lin)
         _assert_same_fields(lin, ref)
         one = linearise(model, op, **kw)
         _assert_same_fields(lin, one)
-        assert lin.info == one.info and lin.info == ref.info
-        assert lin.info == _model_info(model, op, kw.get("position_frame", "ned"))
+        assert lin.info == one.info == ref.info == {"vehicle": model.name, "coordinates": COORDINATES}
         assert json.dumps(lin.to_dict()) == json.dumps(one.to_dict())
+        assert lin.to_dict()["operating_point"] == op.to_dict()
         with pytest.raises(dataclasses.FrozenInstanceError):
             lin.A0 = np.zeros((12, 12))
+        with pytest.raises(dataclasses.FrozenInstanceError):
+            lin.operating_point = None
         for k in ("A0", "A1", "B", "D", "C"):
             with pytest.raises(ValueError):
                 getattr(lin, k)[0, 0] = 1.0
@@ -497,18 +521,18 @@ def test_batch_fast_path_equals_constructor_and_linearise(case, request):
             ref_back = pickle.loads(pickle.dumps(ref, protocol))
             assert type(back) is auv.LinearDelayModel and list(vars(back)) == list(vars(ref_back))
             for k, v in vars(ref_back).items():
+                g = getattr(back, k)
                 if isinstance(v, np.ndarray):
-                    g = getattr(back, k)
-                    assert np.array_equal(g, v) and g.flags.writeable == v.flags.writeable, (protocol, k)
+                    assert np.array_equal(g, v) and not g.flags.writeable and not v.flags.writeable, (protocol, k)
+                elif k == "operating_point":
+                    _assert_same_operating_point(g, op)
+                    _assert_same_operating_point(v, op)
                 else:
-                    assert getattr(back, k) == v, (protocol, k)
-    # names are shared, each point's info is its own
+                    assert g == v, (protocol, k)
+    # names are shared, each point's info is its own, each holds its own point
     assert lins[0].state_names is lins[1].state_names and lins[0].C is lins[1].C
     assert lins[0].info is not lins[1].info
-    assert lins[0].info["operating_point"] is not lins[1].info["operating_point"]
-    lins[0].info["operating_point"]["x"]["u"] = -1.0
-    assert lins[1].info["operating_point"]["x"]["u"] != -1.0
-    assert linearise_many(model, ops[1:2], **kw)[0].info == lins[1].info
+    assert [lin.operating_point for lin in lins] == ops
 
 
 def _root(arr):
@@ -518,15 +542,15 @@ def _root(arr):
 
 
 def test_batch_models_are_views_and_release_their_batch(nps):
-    """Each model's matrices are C-contiguous read-only views of one batch block, which
-    nothing cached keeps alive once the models are gone."""
+    """Each model's matrices after the first are C-contiguous read-only views of one batch
+    block, which nothing cached keeps alive once the models are gone."""
     import gc
     import weakref
 
-    ops = [trim(nps, StraightLevel(s)) for s in (0.8, 1.3)]
+    ops = [trim(nps, StraightLevel(s)) for s in (0.8, 1.0, 1.3)]
     lins = linearise_many(nps, ops)
-    root = _root(lins[0].A0)
-    for lin in lins:
+    root = _root(lins[1].A0)
+    for lin in lins[1:]:
         for k in ("A0", "A1", "B", "D"):
             assert _root(getattr(lin, k)) is root and getattr(lin, k).flags.c_contiguous
     ref = weakref.ref(root)
@@ -540,32 +564,40 @@ def test_batch_models_are_views_and_release_their_batch(nps):
 
 def test_linearise_many_falls_back_to_per_point_checks(nps, nps_op):
     """Anything but a clean batch of this model's OperatingPoints is checked point by
-    point: duck-typed points work, a NaN smuggled into a point is named."""
+    point, and the error names the point: another type, a NaN smuggled in, a wrong size."""
     duck = types.SimpleNamespace(x=nps_op.x, u=nps_op.u, w=nps_op.w, xdot=nps_op.xdot, model_id=nps.model_id)
-    mixed = linearise_many(nps, [nps_op, duck])
-    clean = linearise_many(nps, [nps_op, nps_op])
-    for k in ("A0", "A1", "B", "D", "C"):
-        assert np.array_equal(getattr(mixed[1], k), getattr(clean[1], k))
-    assert mixed[0].info == clean[0].info
+    with pytest.raises(auv.ArgumentTypeError, match="OperatingPoint .* at index 1, got SimpleNamespace"):
+        linearise_many(nps, [nps_op, duck])
     bad = OperatingPoint(x=nps_op.x, u=nps_op.u, w=nps_op.w, xdot=nps_op.xdot, model_id=nps.model_id)
     x = nps_op.x.copy()
     x[4] = np.nan
     object.__setattr__(bad, "x", x)  # bypassing the OperatingPoint's own validation
-    with pytest.raises(LinearisationError, match="NaN"):
+    with pytest.raises(LinearisationError, match="index 1 x holds NaN"):
         linearise_many(nps, [nps_op, bad])
     short = OperatingPoint(x=nps_op.x[:6], u=nps_op.u, w=nps_op.w, xdot=np.zeros(6), model_id=nps.model_id)
     with pytest.raises(LinearisationError, match="entries"):
         linearise_many(nps, [nps_op, short])
-    # points without names, or with other names, get the infos linearise() gives them
+    # vectors of another dtype or layout (only by bypassing the validation) take the per-point path
+    # and give the same matrices as clean points
+    odd = OperatingPoint(x=nps_op.x, u=nps_op.u, w=nps_op.w, xdot=nps_op.xdot, model_id=nps.model_id)
+    object.__setattr__(odd, "u", nps_op.u.astype(np.longdouble))  # the same values, 16 bytes each
+    object.__setattr__(odd, "x", np.repeat(nps_op.x, 2)[::2])  # not C-contiguous
+    clean = linearise_many(nps, [nps_op, nps_op])
+    for lin in linearise_many(nps, [nps_op, odd]):
+        for k in ("A0", "A1", "B", "D"):
+            assert np.array_equal(getattr(lin, k), getattr(clean[0], k)), k
+    # points without names, or with other names, are held as they are
     nameless = OperatingPoint(x=nps_op.x, u=nps_op.u, w=nps_op.w, xdot=nps_op.xdot, model_id=nps.model_id)
     renamed = OperatingPoint(x=nps_op.x, u=nps_op.u, w=nps_op.w, xdot=nps_op.xdot, model_id=nps.model_id,
                              state_names=[f"s{k}" for k in range(12)], input_names=nps_op.input_names[:2],
                              disturbance_names=["d"] * 9, condition=nps_op.condition)
     pts = [nameless, renamed, nps_op]
-    from auv_symbolic.linearise import _model_info  # the plain per-point dict(zip(...)) build
     for op, lin in zip(pts, linearise_many(nps, pts)):
-        assert lin.info == linearise(nps, op).info == _model_info(nps, op, "ned")
-    assert linearise(nps, nameless).info["operating_point"]["x"] == {}
+        one = linearise(nps, op)
+        assert lin.operating_point is op and one.operating_point is op and lin.info == one.info
+        assert lin.to_dict()["operating_point"] == op.to_dict()
+        _assert_same_fields(lin, one)
+    assert linearise(nps, nameless).to_dict()["operating_point"]["x"] == nps_op.x.tolist()
 
 
 def test_kernel_common_subexpressions_keep_every_bit(nps_delayed):
@@ -577,7 +609,7 @@ def test_kernel_common_subexpressions_keep_every_bit(nps_delayed):
     args = [ca.SX.sym(f.name_in(i), f.size1_in(i)) for i in range(4)]
     J = ca.jacobian(f(*args), ca.vertcat(*args))
     plain = ca.Function("plain", args, [ca.densify(J)])
-    kernel = _kernel(nps_delayed)
+    kernel = jacobian_kernel(nps_delayed)
     assert kernel.fn.n_instructions() < plain.n_instructions()
     x, x_tau, u, w = _random_points(nps_delayed, 300, seed=8)
     batch = linearise_arrays(nps_delayed, x, u, w, x_tau, jit=False)
@@ -594,7 +626,7 @@ def test_chunk_edges_bitwise(nps, count):
     batch = linearise_arrays(nps, x, u, w, x_tau, jit=False)
     assert batch.A0.shape == (count, 12, 12)
     for k in sorted({0, count // 2, count - 1}):
-        one = _kernel(nps).single(x[k], x_tau[k], u[k], w[k])
+        one = jacobian_kernel(nps).single(x[k], x_tau[k], u[k], w[k])
         got = np.concatenate([getattr(batch, m)[k].reshape(-1) for m in ("A0", "A1", "B", "D")])
         assert np.array_equal(got, one)
 

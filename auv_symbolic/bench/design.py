@@ -69,7 +69,7 @@ def _single_thread_blas() -> str:
 
 def bench_model(n: int = 12, seed: int = 12):
     """The benchmark's delay model and exosystem (seeded, reproducible)."""
-    from ..delay import LinearDelayModel
+    from ..linear.model import LinearDelayModel
     from ..disturbance import Exosystem, harmonic_exosystem_matrix
 
     rng = np.random.default_rng(seed)
@@ -82,8 +82,9 @@ def run(args) -> int:
     import control
     import scipy.linalg as sla
 
-    from ..delay import characteristic_roots, delay_free, delay_free_residual
-    from ..gains import _solve_equations, design_law
+    from ..linear.delay_free import delay_free, delay_free_residual
+    from ..linear.roots import characteristic_roots
+    from ..gains import design_law, solve_equations
 
     threads = _single_thread_blas()
     lin, exo = bench_model(args.n)
@@ -123,7 +124,7 @@ def run(args) -> int:
     margin = inspect.signature(design_law).parameters["stability_margin"].default
     t_ours_law = _timed(lambda: design_law(dfree, Q, R, exo), rep)
     t_roots = _timed(lambda: characteristic_roots(lin, count=n + 1, right_of=-margin), rep)
-    t_core = _timed(lambda: _solve_equations(dfree.A, lin.B, Q, R, exo.G, DH), rep)
+    t_core = _timed(lambda: solve_equations(dfree.A, lin.B, Q, R, exo.G, DH), rep)
     t_roots_full = _timed(lambda: characteristic_roots(lin, count=n + 1), rep)
     r_law, r_full = law.open_loop_roots, characteristic_roots(lin, count=n + 1)
     t_scipy = _timed(scipy_design, rep)

@@ -5,6 +5,14 @@ on the same model, with the largest error of each method against a
 complex-step reference (an independent complex replay of the model's SX
 graph, no cancellation, exact to round-off).
 
+Model building: ``linearise_many`` on the README's delayed model
+(``StateDelay(tau=0.2, terms=("hydrodynamics",))``) at trimmed, perturbed
+operating points, split into the Jacobian evaluation (``linearise_arrays``
+on the same points) and the building of the ``LinearDelayModel`` list (the
+rest), beside the path the building cost used to come from: one
+``LinearDelayModel`` constructor call per point with ``op.to_dict()`` copied
+into its ``info``.
+
 Timings are the median of ``--repeat`` runs after a warm-up (the machine may be
 shared; the best run is kept in the JSON too); the cold costs, building the
 Jacobian Function and compiling it, are reported separately. The 1000-point
@@ -28,7 +36,11 @@ TARGETS = {
     "thousand_ratio": 300.0,        # batch of 1000 vs a control.linearize loop
     "ten_thousand_seconds": 0.050,  # batch of 10 000 points on 2 cores
     "relative_error": 1e-12,        # ours against the complex-step reference
+    "building_ratio": 5.0,          # model building at 10 000 points vs constructor + op.to_dict() per point
 }
+
+#: the delayed model of the README (and of the demo), for the model-building figures
+README_DELAY = (0.2, ("hydrodynamics",))
 
 
 def _median(fn: Callable[[], Any], repeat: int, min_time: float = 0.0) -> float:
@@ -81,7 +93,7 @@ def run_bench(vehicle: str = "nps_auv2", points=(1000, 10000), repeat: int = 5, 
 
     from .. import build_model
     from ..dynamics.model import DELAY_TERMS, StateDelay
-    from ..linearise import _kernel, c_compiler, linearise, linearise_arrays, linearise_many
+    from ..linearise import c_compiler, jacobian_kernel, linearise, linearise_arrays, linearise_many
     from ..operating_point import OperatingPoint
     from ..trim import StraightLevel, trim
 
@@ -94,7 +106,7 @@ def run_bench(vehicle: str = "nps_auv2", points=(1000, 10000), repeat: int = 5, 
     op = trim(model, StraightLevel(1.5))
     results["trim_s"] = time.perf_counter() - t
     t = time.perf_counter()
-    kernel = _kernel(model)
+    kernel = jacobian_kernel(model)
     results["kernel_build_s"] = time.perf_counter() - t
     nx, nu, nw = model.n_states, model.n_inputs, model.n_disturbances
     echo(f"model {model.name} ({model.model_id}), tau = {model.tau:g} s; f has {model.f.n_instructions()} SX "
@@ -194,6 +206,8 @@ def run_bench(vehicle: str = "nps_auv2", points=(1000, 10000), repeat: int = 5, 
              f"{'':44}best {best_many * 1e3:.2f} ms")
         echo(f"  max rel error vs complex step over {sub.size} points: {err:.2e}")
 
+    results["building"] = _model_building(vehicle, points, max(repeat, 11), seed, has_cc, echo)
+
     # ---- targets ----------------------------------------------------------------------------------
     echo("")
     echo("targets:")
@@ -212,6 +226,12 @@ def run_bench(vehicle: str = "nps_auv2", points=(1000, 10000), repeat: int = 5, 
             checks.append(("10000 points < 50 ms", entry["linearise_arrays_s"] < TARGETS["ten_thousand_seconds"],
                            f"{entry['linearise_arrays_s'] * 1e3:.1f} ms (JacobianBatch), "
                            f"{entry['linearise_many_s'] * 1e3:.1f} ms (list of LinearDelayModel)"))
+    for entry in results["building"]:
+        if entry["points"] == 10000:
+            checks.append((f"10000 models built >= {TARGETS['building_ratio']:g}x faster than constructor + "
+                           "op.to_dict() per point", entry["ratio"] >= TARGETS["building_ratio"],
+                           f"{entry['ratio']:.1f}x ({entry['building_s'] * 1e3:.1f} ms vs "
+                           f"{entry['per_point_constructor_s'] * 1e3:.1f} ms)"))
     worst = max([one["error_linearise"]] + [e["error"] for e in results["batches"]])
     checks.append(("error <= 1e-12 relative", worst <= TARGETS["relative_error"],
                    f"ours {worst:.1e}, python-control {max(err_ctrl, err_ctrl1):.1e}"))
@@ -219,6 +239,100 @@ def run_bench(vehicle: str = "nps_auv2", points=(1000, 10000), repeat: int = 5, 
         echo(f"  [{'PASS' if ok else 'MISS'}] {text}: {detail}")
     results["targets"] = [{"target": t, "met": bool(ok), "measured": d} for t, ok, d in checks]
     return results
+
+
+def _perturbed_points(model, count: int, seed: int) -> list:
+    """``count`` OperatingPoints of ``model``: trims at 20 speeds, each perturbed (full points:
+    names, condition, residual, as ``trim`` returns them)."""
+    import dataclasses
+
+    from ..trim import StraightLevel, trim
+
+    rng = np.random.default_rng(seed)
+    trims = [trim(model, StraightLevel(speed=float(s), depth=10.0)) for s in np.linspace(0.6, 1.8, 20)]
+    scale = np.array([0, 0, 0.1, 0.05, 0.05, 0.05, 0.05, 0.05, 0.05, 0.02, 0.02, 0.02])
+    points = []
+    for k in range(count):
+        op = trims[k % len(trims)]
+        points.append(dataclasses.replace(op, x=op.x + rng.normal(scale=scale),
+                                          u=op.u + 0.01 * rng.normal(size=op.u.size)))
+    return points
+
+
+def _per_point_constructor(model, batch, ops) -> list:
+    """The models as the constructor builds them, one call per point, each ``info`` holding
+    ``op.to_dict()`` (the layout and cost of the code before the models held their points)."""
+    from ..linear.model import LinearDelayModel
+    from ..linearise import COORDINATES
+
+    base = {"vehicle": model.name, "model_id": model.model_id, "tau": model.tau, "position_frame": "ned",
+            "coordinates": COORDINATES}
+    names = (batch.state_names, batch.input_names, batch.disturbance_names)
+    return [LinearDelayModel(A0=batch.A0[k], A1=batch.A1[k], B=batch.B[k], D=batch.D[k], tau=model.tau,
+                             state_names=names[0], input_names=names[1], disturbance_names=names[2],
+                             info={**base, "operating_point": op.to_dict()})
+            for k, op in enumerate(ops)]
+
+
+def _paired(first: Callable[[], Any], second: Callable[[], Any], repeat: int) -> tuple[np.ndarray, np.ndarray]:
+    """Wall times (s) of ``first`` and ``second`` run alternately ``repeat`` times after a warm-up."""
+    first(), second()
+    times = np.empty((repeat, 2))
+    for k in range(repeat):
+        for j, fn in enumerate((first, second)):
+            t = time.perf_counter()
+            fn()
+            times[k, j] = time.perf_counter() - t
+    return times[:, 0], times[:, 1]
+
+
+def _model_building(vehicle: str, points, repeat: int, seed: int, jit: bool,
+                    echo: Callable[[str], None]) -> list[dict[str, Any]]:
+    """``linearise_many`` on the README model: Jacobians vs building, beside the per-point constructor."""
+    from .. import build_model
+    from ..dynamics.model import StateDelay
+    from ..linearise import linearise_arrays, linearise_many
+
+    model = build_model(vehicle, delay=StateDelay(*README_DELAY))
+    echo("")
+    echo(f"model building: linearise_many on {model.name} with StateDelay(tau={README_DELAY[0]:g}, "
+         f"terms={README_DELAY[1]}) (the README's model), trimmed and perturbed points:")
+    out = []
+    for n in points:
+        ops = _perturbed_points(model, n, seed)
+        X, U, W, XD = (np.array([getattr(op, k) for op in ops]) for k in ("x", "u", "w", "xdot"))
+        XT = X - model.tau * XD
+        # interleaved, so that a load on the shared machine hits both alike; the building time of
+        # run k is linearise_many's minus linearise_arrays' of the same k
+        t_many, t_jac = _paired(lambda: linearise_many(model, ops, jit=jit),
+                                lambda: linearise_arrays(model, X, U, W, XT, jit=jit), repeat)
+        batch = linearise_arrays(model, X, U, W, XT, jit=jit)
+        t_old, best_old = _timed(lambda: _per_point_constructor(model, batch, ops), max(3, repeat // 3))
+        # the two paths build the same matrices (a check, not a timing)
+        new, old = linearise_many(model, ops, jit=jit), _per_point_constructor(model, batch, ops)
+        step = max(1, n // 50)
+        same = all(np.array_equal(a.A0, b.A0) and np.array_equal(a.D, b.D)
+                   and a.to_dict()["operating_point"] == b.info["operating_point"]
+                   for a, b in zip(new[::step], old[::step]))
+        building = float(np.median(t_many - t_jac))
+        entry = {"points": n, "linearise_many_s": float(np.median(t_many)),
+                 "linearise_many_best_s": float(t_many.min()), "jacobians_s": float(np.median(t_jac)),
+                 "jacobians_best_s": float(t_jac.min()), "building_s": building,
+                 "building_best_s": float(t_many.min() - t_jac.min()),
+                 "per_point_constructor_s": t_old, "per_point_constructor_best_s": best_old,
+                 "ratio": t_old / building, "same_models": bool(same), "method": batch.method}
+        out.append(entry)
+        echo(f"{n} points ({batch.method}):")
+        echo(f"  linearise_many                          {entry['linearise_many_s'] * 1e3:9.2f} ms   "
+             f"best {entry['linearise_many_best_s'] * 1e3:.2f} ms")
+        echo(f"    Jacobian evaluation (linearise_arrays) {entry['jacobians_s'] * 1e3:8.2f} ms   "
+             f"best {entry['jacobians_best_s'] * 1e3:.2f} ms")
+        echo(f"    model building (the rest)              {building * 1e3:8.2f} ms   "
+             f"{building / n * 1e6:.2f} us per model; from the best runs {entry['building_best_s'] * 1e3:.2f} ms")
+        echo(f"  per-point constructor + op.to_dict()    {t_old * 1e3:9.2f} ms   best {best_old * 1e3:.2f} ms   "
+             f"{t_old / n * 1e6:.2f} us per model: building is {t_old / building:.1f}x faster")
+        echo(f"  same matrices and operating points on both paths: {same}")
+    return out
 
 
 def run(args) -> int:

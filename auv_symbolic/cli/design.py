@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import ModelFileError, ShapeError
+from ..errors import DelaySpecError, ModelFileError, ShapeError
 from . import name_list
 
 
@@ -74,7 +74,7 @@ def build(args):
     if args.paper:
         lin = liu2022.model()
     elif args.model:
-        from ..linearise import load_linear_model
+        from ..linear.files import load_linear_model
 
         lin = load_linear_model(args.model)
     else:
@@ -83,8 +83,8 @@ def build(args):
     if states or inputs or dist:
         lin = lin.select(states=states, inputs=inputs, disturbances=dist)
     if args.tau is not None:
-        from ..delay import _resolve_tau
-        lin = lin.with_matrices(tau=_resolve_tau(lin, args.tau))
+        from .._arrays import delay_seconds
+        lin = lin.with_matrices(tau=delay_seconds(args.tau, "--tau", positive=True, error=DelaySpecError))
     Q = _weight(args.q, lin.n_states, "q")
     R = _weight(args.r, lin.n_inputs, "r")
     kind = args.exosystem or ("paper" if args.paper else "waves")
@@ -103,7 +103,7 @@ def build(args):
 
 def run(args) -> int:
     from .. import io
-    from ..delay import delay_free
+    from ..linear.delay_free import delay_free
     from ..gains import design_law
     from ..plotting.spectra import plot_law_spectrum
 

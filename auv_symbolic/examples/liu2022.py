@@ -72,7 +72,9 @@ from typing import Any
 import numpy as np
 import scipy.linalg as sla
 
-from ..delay import LinearDelayModel, characteristic_roots, delay_free
+from ..linear.delay_free import delay_free
+from ..linear.model import LinearDelayModel
+from ..linear.roots import characteristic_roots
 from ..disturbance import Exosystem
 from ..gains import SuppressionLaw, design_law
 

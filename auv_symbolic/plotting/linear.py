@@ -72,11 +72,11 @@ def plot_eigenvalues(lin, ax=None, *, label: str | None = None, show_a0: bool = 
 
 
 def _speed_of(lin) -> float | None:
-    try:
-        cond = lin.info["operating_point"]["condition"]
-        return float(cond["speed"])
-    except (KeyError, TypeError, ValueError):
-        return None
+    """The trim speed (m/s) of the model's operating point, if it has one with a speed."""
+    op = lin.operating_point
+    # every trim condition has a speed; a condition read from a file may be plain data
+    speed = getattr(op.condition, "speed", None) if op is not None else None
+    return None if speed is None else float(speed)
 
 
 def plot_eigenvalues_vs_speed(speeds: Sequence[float], lins: Sequence, ax=None, *, part: str = "real",

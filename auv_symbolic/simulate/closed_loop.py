@@ -355,11 +355,8 @@ def _indices(names, available, kind, who):
 
 
 def _law_position_frame(law) -> str:
-    """``info["position_frame"]`` of the linear model the law was designed on ('ned' if unknown)."""
-    dfree = getattr(law, "delay_free_model", None)
-    model = getattr(dfree, "model", None)
-    info = getattr(model, "info", None) or {}
-    return str(info.get("position_frame", "ned"))
+    """``position_frame`` of the linear model the law was designed on ('ned' if unknown)."""
+    return str(getattr(law, "position_frame", "ned"))
 
 
 def wire_law(plant, law) -> LawWiring | None:
