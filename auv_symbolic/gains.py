@@ -487,6 +487,13 @@ def solve_equations(A, B, Q, R, G, DH, refine: bool = True):
     """Checks, CARE (24) and Sylvester (25): the numerical core of :func:`design_law` (public for the design benchmark).
 
     Returns ``P, P1, K, K_w, closed-loop eigenvalues, CARE residual, Sylvester residual``.
+
+    Examples
+    --------
+    >>> P, P1, K, K_w, cl, res_P, res_P1 = solve_equations(np.array([[0.0]]), np.array([[1.0]]), np.eye(1),
+    ...                                                    np.eye(1), np.zeros((0, 0)), np.zeros((1, 0)))
+    >>> float(K[0, 0]), K_w.shape    # x' = u, Q = R = 1: P = 1, K = 1
+    (1.0, (1, 0))
     """
     n = A.shape[0]
     bad = _pbh(A, B, "columns")

@@ -219,20 +219,36 @@ def test_old_layout_dict_reads_like_the_new_one(turn_model):
     assert LinearDelayModel.from_dict(odd).info["tau"] == 0.5
 
 
-def test_files_module_imports_no_casadi():
-    """linear.files (and what it imports) loads without CasADi: checked in a fresh interpreter, with the
-    package face bypassed (its own imports are another matter), and a file read there."""
-    script = (
-        "import sys, types\n"
-        "pkg = types.ModuleType('auv_symbolic'); pkg.__path__ = ['auv_symbolic']; sys.modules['auv_symbolic'] = pkg\n"
-        "from auv_symbolic.linear.files import load_linear_model\n"
-        f"lin = load_linear_model({str(DATA / 'old_layout_turn_path.mat')!r})\n"
-        "assert lin.operating_point is not None\n"
-        "print(sorted(m for m in sys.modules if m.split('.')[0] == 'casadi'))\n"
-    )
+def _fresh(lines: str) -> str:
+    """stdout of ``lines`` run in a fresh interpreter at the repository root, with the package face
+    bypassed (what ``auv_symbolic/__init__.py`` imports is another matter)."""
+    script = ("import sys, types\n"
+              "pkg = types.ModuleType('auv_symbolic'); pkg.__path__ = ['auv_symbolic']\n"
+              "sys.modules['auv_symbolic'] = pkg\n" + lines)
     done = subprocess.run([sys.executable, "-c", script], cwd=ROOT, capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr
-    assert done.stdout.strip() == "[]"
+    return done.stdout.strip()
+
+
+@pytest.mark.parametrize("suffix", SUFFIXES)
+def test_files_module_imports_no_casadi(suffix):
+    """linear.files and what it imports load without CasADi, and read a file there."""
+    out = _fresh("from auv_symbolic.linear.files import load_linear_model\n"
+                 f"lin = load_linear_model({str(DATA / f'old_layout_turn_path{suffix}')!r})\n"
+                 "assert lin.operating_point.condition.yaw_rate == 0.05\n"
+                 "print(sorted(m for m in sys.modules if m.split('.')[0] == 'casadi'))\n")
+    assert out == "[]"
+
+
+def test_linear_model_needs_no_scipy_linalg():
+    """The linear package's re-exports are lazy: the model and its JSON files need neither CasADi nor
+    scipy.linalg (the delay-free transformation and the roots do)."""
+    out = _fresh("from auv_symbolic.linear import LinearDelayModel, load_linear_model\n"
+                 f"load_linear_model({str(DATA / 'old_layout_turn_path.json')!r})\n"
+                 "print('casadi' in sys.modules, 'scipy.linalg' in sys.modules)\n"
+                 "from auv_symbolic.linear import DelayFreeModel\n"
+                 "print('scipy.linalg' in sys.modules)\n")
+    assert out.split() == ["False", "False", "True"]
 
 
 # -- the trusted batch constructor ---------------------------------------------------

@@ -48,7 +48,13 @@ def check_position_frame(value: Any) -> str:
 
 
 def require_linear_model(value: Any) -> "LinearDelayModel":
-    """``value`` if it is a :class:`LinearDelayModel`, else an :class:`ArgumentTypeError` saying how to make one."""
+    """``value`` if it is a :class:`LinearDelayModel`, else an :class:`ArgumentTypeError` saying how to make one.
+
+    Examples
+    --------
+    >>> require_linear_model(LinearDelayModel(A0=[[-1.0]], B=[[1.0]])).n_states
+    1
+    """
     if not isinstance(value, LinearDelayModel):
         raise ArgumentTypeError(f"expected a LinearDelayModel, got {type(value).__name__}; build one with "
                                 "auv.linearise(model, op) or auv.LinearDelayModel(A0=..., B=..., ...)")
