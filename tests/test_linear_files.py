@@ -322,3 +322,14 @@ def test_law_and_delay_free_to_dict_keep_their_content():
     # the model's dict gains the two fields (no operating point for the paper's model)
     assert dfree["model"].pop("operating_point") is None and dfree["model"].pop("position_frame") == "ned"
     assert dfree == old
+
+
+def test_building_benchmark_compares_like_with_like():
+    """The benchmark's two building paths (linearise_many and one constructor per point with
+    op.to_dict() in info) build the same matrices and operating points (its figures: not here)."""
+    from auv_symbolic.bench.linearise import _model_building
+
+    lines: list[str] = []
+    (entry,) = _model_building("nps_auv2", (24,), 2, 0, False, lines.append)
+    assert entry["same_models"] and entry["points"] == 24
+    assert any("per-point constructor" in line for line in lines)

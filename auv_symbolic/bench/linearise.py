@@ -274,16 +274,22 @@ def _per_point_constructor(model, batch, ops) -> list:
             for k, op in enumerate(ops)]
 
 
-def _paired(first: Callable[[], Any], second: Callable[[], Any], repeat: int) -> tuple[np.ndarray, np.ndarray]:
-    """Wall times (s) of ``first`` and ``second`` run alternately ``repeat`` times after a warm-up."""
-    first(), second()
-    times = np.empty((repeat, 2))
+def _alternating(fns: tuple[Callable[[], Any], ...], repeat: int) -> list[np.ndarray]:
+    """Wall times (s) of each of ``fns``, run in turn ``repeat`` times after a warm-up.
+
+    In turn, so that a load on the shared machine hits them alike; a result is released
+    after its clock stops (freeing 10 000 models is no part of building them).
+    """
+    for fn in fns:
+        fn()
+    times = np.empty((repeat, len(fns)))
     for k in range(repeat):
-        for j, fn in enumerate((first, second)):
+        for j, fn in enumerate(fns):
             t = time.perf_counter()
-            fn()
+            result = fn()
             times[k, j] = time.perf_counter() - t
-    return times[:, 0], times[:, 1]
+            del result
+    return [times[:, j] for j in range(len(fns))]
 
 
 def _model_building(vehicle: str, points, repeat: int, seed: int, jit: bool,
@@ -302,12 +308,12 @@ def _model_building(vehicle: str, points, repeat: int, seed: int, jit: bool,
         ops = _perturbed_points(model, n, seed)
         X, U, W, XD = (np.array([getattr(op, k) for op in ops]) for k in ("x", "u", "w", "xdot"))
         XT = X - model.tau * XD
-        # interleaved, so that a load on the shared machine hits both alike; the building time of
-        # run k is linearise_many's minus linearise_arrays' of the same k
-        t_many, t_jac = _paired(lambda: linearise_many(model, ops, jit=jit),
-                                lambda: linearise_arrays(model, X, U, W, XT, jit=jit), repeat)
         batch = linearise_arrays(model, X, U, W, XT, jit=jit)
-        t_old, best_old = _timed(lambda: _per_point_constructor(model, batch, ops), max(3, repeat // 3))
+        # the building time of run k is linearise_many's minus linearise_arrays' of the same k; the
+        # per-point constructor is timed on the same batch, without the Jacobians (in its favour)
+        t_many, t_jac, t_old = _alternating((lambda: linearise_many(model, ops, jit=jit),
+                                             lambda: linearise_arrays(model, X, U, W, XT, jit=jit),
+                                             lambda: _per_point_constructor(model, batch, ops)), repeat)
         # the two paths build the same matrices (a check, not a timing)
         new, old = linearise_many(model, ops, jit=jit), _per_point_constructor(model, batch, ops)
         step = max(1, n // 50)
@@ -319,8 +325,9 @@ def _model_building(vehicle: str, points, repeat: int, seed: int, jit: bool,
                  "linearise_many_best_s": float(t_many.min()), "jacobians_s": float(np.median(t_jac)),
                  "jacobians_best_s": float(t_jac.min()), "building_s": building,
                  "building_best_s": float(t_many.min() - t_jac.min()),
-                 "per_point_constructor_s": t_old, "per_point_constructor_best_s": best_old,
-                 "ratio": t_old / building, "same_models": bool(same), "method": batch.method}
+                 "per_point_constructor_s": float(np.median(t_old)),
+                 "per_point_constructor_best_s": float(t_old.min()),
+                 "ratio": float(np.median(t_old)) / building, "same_models": bool(same), "method": batch.method}
         out.append(entry)
         echo(f"{n} points ({batch.method}):")
         echo(f"  linearise_many                          {entry['linearise_many_s'] * 1e3:9.2f} ms   "
@@ -329,8 +336,9 @@ def _model_building(vehicle: str, points, repeat: int, seed: int, jit: bool,
              f"best {entry['jacobians_best_s'] * 1e3:.2f} ms")
         echo(f"    model building (the rest)              {building * 1e3:8.2f} ms   "
              f"{building / n * 1e6:.2f} us per model; from the best runs {entry['building_best_s'] * 1e3:.2f} ms")
-        echo(f"  per-point constructor + op.to_dict()    {t_old * 1e3:9.2f} ms   best {best_old * 1e3:.2f} ms   "
-             f"{t_old / n * 1e6:.2f} us per model: building is {t_old / building:.1f}x faster")
+        old_s = entry["per_point_constructor_s"]
+        echo(f"  per-point constructor + op.to_dict()    {old_s * 1e3:9.2f} ms   best {t_old.min() * 1e3:.2f} ms   "
+             f"{old_s / n * 1e6:.2f} us per model: building is {entry['ratio']:.1f}x faster")
         echo(f"  same matrices and operating points on both paths: {same}")
     return out
 
