@@ -14,7 +14,7 @@ layers below it, never from a layer above::
     vehicle      vehicle.py: the validated parameter file
     dynamics     dynamics/: the symbolic model
     trim         operating_point.py (the OperatingPoint type), trim.py (the solver)
-    linear       linear/ (and delay.py until it is split): LinearDelayModel,
+    linear       linear/: LinearDelayModel, its files,
                  delay-free transformation, characteristic roots
     linearise    linearise.py: Jacobians -> LinearDelayModel (so above linear)
     design       disturbance.py (exosystems, waves), gains.py (the law)
@@ -51,7 +51,7 @@ LAYERS = (
     ("vehicle", ("vehicle",)),
     ("dynamics", ("dynamics",)),
     ("trim", ("operating_point", "trim")),
-    ("linear", ("linear", "delay")),
+    ("linear", ("linear",)),
     ("linearise", ("linearise",)),
     ("design", ("disturbance", "gains")),
     ("analysis", ("analysis",)),

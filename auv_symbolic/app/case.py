@@ -25,7 +25,9 @@ from typing import Any, Callable, Iterator, Mapping
 import numpy as np
 
 from .._arrays import delay_seconds, positive_number, whole_number
-from ..delay import DelayFreeModel, LinearDelayModel, characteristic_roots, delay_free
+from ..linear.delay_free import DelayFreeModel, delay_free
+from ..linear.model import LinearDelayModel
+from ..linear.roots import characteristic_roots
 from ..disturbance import FORCE_CHANNELS, Exosystem, Jonswap, SlenderBody, wave_exosystem
 from ..dynamics.model import StateDelay, VehicleModel, build_model
 from ..errors import ArgumentTypeError, ShapeError

@@ -19,7 +19,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from ..compare import AmplitudeSweep, Comparison, amplitude_sweep, compare, nonlinear_remainder_by_term
-from ..delay import CharacteristicRoots, characteristic_roots
+from ..linear.roots import CharacteristicRoots, characteristic_roots
 from ..errors import ArgumentTypeError
 from ..gains import average_cost
 from ..simulate import LinearPlant, NonlinearPlant, simulate
