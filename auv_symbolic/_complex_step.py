@@ -5,7 +5,7 @@ function's instruction list (``Function.instruction_id`` and friends) in numpy
 complex arithmetic. ``Im f(x + i h e_j) / h`` is then the j-th column of the
 Jacobian with no subtractive cancellation, so with ``h = 1e-20`` the result is
 exact to round-off (about 1e-16 relative). It is the reference the exact
-Jacobians of :mod:`auv_symbolic.linearise` are checked against.
+Jacobians of :mod:`auv_symbolic.jacobians` are checked against.
 
 Non-analytic operations (``fabs``, ``sign``, comparisons, ``if_else``,
 ``fmin``/``fmax``, ``atan2``, ``floor``) are extended to complex arguments by

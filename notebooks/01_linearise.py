@@ -28,7 +28,8 @@ import time
 import numpy as np
 
 import auv_symbolic as auv
-from auv_symbolic.linearise import jacobian_sparsity, linearise, linearise_many
+from auv_symbolic.jacobians import jacobian_sparsity
+from auv_symbolic.linearise import linearise, linearise_many
 from auv_symbolic.plotting.linear import plot_eigenvalues, plot_eigenvalues_vs_speed, plot_sparsity
 from auv_symbolic.trim import StraightLevel, SteadyTurn, trim
 

@@ -16,7 +16,8 @@ layers below it, never from a layer above::
     trim         operating_point.py (the OperatingPoint type), trim.py (the solver)
     linear       linear/: LinearDelayModel, its files,
                  delay-free transformation, characteristic roots
-    linearise    linearise.py: Jacobians -> LinearDelayModel (so above linear)
+    linearise    jacobians.py (the Jacobian kernel, JIT, batches) and linearise.py
+                 (operating points -> LinearDelayModel, so above linear)
     design       disturbance.py (exosystems, waves), gains.py (the law)
     analysis     analysis/: frequency responses, margins, delay interval
     simulate     simulate/: plants, Radau collocation, Trajectory
@@ -52,7 +53,7 @@ LAYERS = (
     ("dynamics", ("dynamics",)),
     ("trim", ("operating_point", "trim")),
     ("linear", ("linear",)),
-    ("linearise", ("linearise",)),
+    ("linearise", ("jacobians", "linearise")),
     ("design", ("disturbance", "gains")),
     ("analysis", ("analysis",)),
     ("simulate", ("simulate",)),
@@ -200,6 +201,49 @@ def test_the_checker_sees_what_it_must():
     assert f"{PACKAGE}.app.report" in edges[f"{PACKAGE}.cli.demo"]         # inside a function
     assert find_cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}}) == ["a", "b", "c", "a"]
     assert layer_of(PACKAGE) == len(LAYERS) - 2 and layer_of(f"{PACKAGE}.linearise") != layer_of(f"{PACKAGE}.linear")
+
+
+#: the small shared leaves whose private helpers any module may use
+SHARED_LEAVES = ("_arrays", "_names", "_casadi_lock", "_model_cache", "_complex_step", "errors")
+#: the size above which a module holds more than one concept (issue: "no module over about 600 lines")
+MAX_MODULE_LINES = 640
+
+
+def private_imports() -> list[str]:
+    """``module -> target.name`` for every private name imported from another module of
+    the package, except from :data:`SHARED_LEAVES` (and a package's own ``__init__``)."""
+    modules = package_modules()
+    found = []
+    for module, path in modules.items():
+        tree = ast.parse(path.read_text(encoding="utf-8"), filename=str(path))
+        for node in ast.walk(tree):
+            if not isinstance(node, ast.ImportFrom):
+                continue
+            targets = _targets(node, module, path.name == "__init__.py", modules)
+            target = targets[0] if targets else None
+            if target is None or target.rsplit(".", 1)[-1] in SHARED_LEAVES:
+                continue
+            for alias in node.names:
+                if alias.name.startswith("_") and not alias.name.startswith("__"):
+                    found.append(f"{module} imports {alias.name} from {target}")
+    return sorted(found)
+
+
+def test_no_module_imports_another_modules_private_names():
+    assert not private_imports(), "private names imported across modules:\n" + "\n".join(private_imports())
+
+
+def test_no_exec_or_eval_and_no_oversized_module():
+    offenders, long = [], []
+    for module, path in package_modules().items():
+        text = path.read_text(encoding="utf-8")
+        for node in ast.walk(ast.parse(text)):
+            if isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and node.func.id in ("exec", "eval"):
+                offenders.append(f"{module}:{node.lineno} {node.func.id}()")
+        if len(text.splitlines()) > MAX_MODULE_LINES:
+            long.append(f"{module}: {len(text.splitlines())} lines")
+    assert not offenders, offenders
+    assert not long, f"modules over {MAX_MODULE_LINES} lines (split them by concept): {long}"
 
 
 def main() -> None:

@@ -16,9 +16,8 @@ from auv_symbolic._complex_step import complex_step_jacobians
 from auv_symbolic._model_cache import sx_function
 from auv_symbolic.errors import LinearisationError, NameSelectionError, ShapeError
 from auv_symbolic.linear.files import load_linear_model, save_linear_model
-from auv_symbolic.linearise import (
-    COORDINATES, jacobian_kernel, jacobian_sparsity, linearise, linearise_arrays, linearise_many,
-)
+from auv_symbolic.jacobians import jacobian_kernel, jacobian_sparsity, linearise_arrays
+from auv_symbolic.linearise import COORDINATES, linearise, linearise_many
 from auv_symbolic.operating_point import OperatingPoint
 from auv_symbolic.trim import Dive, SteadyTurn, StraightLevel, reference_trajectory, trim
 
@@ -307,7 +306,7 @@ def test_dask_sweep_bit_identical(nps_delayed):
                             dashboard_address=None) as client:
         # the workers compile the Jacobian (JIT) themselves: still the same bits as the serial VM
         par = linearise_arrays(nps_delayed, x, u, w, x_tau, executor=client.get_executor(), chunk_size=500)
-    from auv_symbolic.linearise import c_compiler
+    from auv_symbolic.jacobians import c_compiler
     assert par.method == ("casadi-jit-c" if c_compiler() else "casadi-sx-vm")
     _assert_batches_identical(serial, par)
 
@@ -432,7 +431,7 @@ def test_vertical_plane_eigenvalues_match_reference():
 
 
 def test_jit_gives_the_same_bits_as_the_sx_virtual_machine(nps_delayed):
-    from auv_symbolic.linearise import c_compiler
+    from auv_symbolic.jacobians import c_compiler
     if c_compiler() is None:
         pytest.skip("no C compiler")
     x, x_tau, u, w = _random_points(nps_delayed, 600, seed=5)

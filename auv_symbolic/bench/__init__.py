@@ -8,7 +8,7 @@ from typing import Any, Callable
 import numpy as np
 
 
-def _timed(fn: Callable[[], Any], repeat: int, min_time: float = 0.0) -> tuple[float, float]:
+def timed(fn: Callable[[], Any], repeat: int, min_time: float = 0.0) -> tuple[float, float]:
     """(median, best) wall time (s) of ``fn`` over at least ``repeat`` runs and ``min_time`` seconds,
     after one warm-up call."""
     fn()  # warm-up

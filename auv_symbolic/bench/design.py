@@ -33,7 +33,7 @@ import inspect
 
 import numpy as np
 
-from . import _timed
+from . import timed
 
 
 def register(sub) -> None:
@@ -104,8 +104,8 @@ def run(args) -> int:
         return X, 500
 
     X_fp, k_fp = fixed_point()
-    t_ours_A = _timed(lambda: delay_free(lin), rep)
-    t_fp = _timed(fixed_point, rep)
+    t_ours_A = timed(lambda: delay_free(lin), rep)
+    t_fp = timed(fixed_point, rep)
 
     law = design_law(dfree, Q, R, exo)
     DH = exo.channel_matrix(lin.disturbance_names, lin.D)
@@ -122,13 +122,13 @@ def run(args) -> int:
         return P, P1
 
     margin = inspect.signature(design_law).parameters["stability_margin"].default
-    t_ours_law = _timed(lambda: design_law(dfree, Q, R, exo), rep)
-    t_roots = _timed(lambda: characteristic_roots(lin, count=n + 1, right_of=-margin), rep)
-    t_core = _timed(lambda: solve_equations(dfree.A, lin.B, Q, R, exo.G, DH), rep)
-    t_roots_full = _timed(lambda: characteristic_roots(lin, count=n + 1), rep)
+    t_ours_law = timed(lambda: design_law(dfree, Q, R, exo), rep)
+    t_roots = timed(lambda: characteristic_roots(lin, count=n + 1, right_of=-margin), rep)
+    t_core = timed(lambda: solve_equations(dfree.A, lin.B, Q, R, exo.G, DH), rep)
+    t_roots_full = timed(lambda: characteristic_roots(lin, count=n + 1), rep)
     r_law, r_full = law.open_loop_roots, characteristic_roots(lin, count=n + 1)
-    t_scipy = _timed(scipy_design, rep)
-    t_control = _timed(control_design, rep)
+    t_scipy = timed(scipy_design, rep)
+    t_control = timed(control_design, rep)
     P_s, P1_s = scipy_design()
 
     ms = 1e3

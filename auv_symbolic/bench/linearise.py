@@ -29,7 +29,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-from . import _timed
+from . import timed
 
 TARGETS = {
     "one_point_ratio": 30.0,        # linearise vs control.linearize
@@ -44,7 +44,7 @@ README_DELAY = (0.2, ("hydrodynamics",))
 
 
 def _median(fn: Callable[[], Any], repeat: int, min_time: float = 0.0) -> float:
-    return _timed(fn, repeat, min_time)[0]
+    return timed(fn, repeat, min_time)[0]
 
 
 def _random_points(model, count: int, seed: int):
@@ -93,7 +93,8 @@ def run_bench(vehicle: str = "nps_auv2", points=(1000, 10000), repeat: int = 5, 
 
     from .. import build_model
     from ..dynamics.model import DELAY_TERMS, StateDelay
-    from ..linearise import c_compiler, jacobian_kernel, linearise, linearise_arrays, linearise_many
+    from ..jacobians import c_compiler, jacobian_kernel, linearise_arrays
+    from ..linearise import linearise, linearise_many
     from ..operating_point import OperatingPoint
     from ..trim import StraightLevel, trim
 
@@ -183,12 +184,12 @@ def run_bench(vehicle: str = "nps_auv2", points=(1000, 10000), repeat: int = 5, 
     for n in points:
         X, U, W = xs[:n], us[:n], ws[:n]
         jit = has_cc
-        t_arr, best_arr = _timed(lambda: linearise_arrays(model, X, U, W, jit=jit), max(repeat, 11))
+        t_arr, best_arr = timed(lambda: linearise_arrays(model, X, U, W, jit=jit), max(repeat, 11))
         batch = linearise_arrays(model, X, U, W, jit=jit)
         ops = [OperatingPoint(x=X[k], u=U[k], w=W[k], xdot=np.zeros(nx), model_id=model.model_id,
                               state_names=model.state_names, input_names=model.input_names,
                               disturbance_names=model.disturbance_names) for k in range(n)]
-        t_many, best_many = _timed(lambda: linearise_many(model, ops, jit=jit), max(repeat, 11))
+        t_many, best_many = timed(lambda: linearise_many(model, ops, jit=jit), max(repeat, 11))
         sub = err_idx[err_idx < n]
         ours = np.concatenate([batch.A0[sub], batch.A1[sub], batch.B[sub], batch.D[sub]], axis=2)
         err = _rel_error(ours, ref_sub[np.isin(err_idx, sub)])
@@ -297,7 +298,8 @@ def _model_building(vehicle: str, points, repeat: int, seed: int, jit: bool,
     """``linearise_many`` on the README model: Jacobians vs building, beside the per-point constructor."""
     from .. import build_model
     from ..dynamics.model import StateDelay
-    from ..linearise import linearise_arrays, linearise_many
+    from ..jacobians import linearise_arrays
+    from ..linearise import linearise_many
 
     model = build_model(vehicle, delay=StateDelay(*README_DELAY))
     echo("")

@@ -93,7 +93,8 @@ def run_trim(args) -> int:
 def run_linearise(args) -> int:
     from ..io import atomic_savefig, atomic_write_json, check_output_dir, ensure_output_dir
     from ..linear.files import save_linear_model
-    from ..linearise import jacobian_sparsity, linearise
+    from ..jacobians import jacobian_sparsity
+    from ..linearise import linearise
     from ..plotting.linear import open_loop_eigenvalues, plot_eigenvalues, plot_sparsity
     from ..trim import trim
     check_output_dir(args.out)
