@@ -1,8 +1,12 @@
 """auv_symbolic: symbolic 6-DOF AUV models with state delay, exact
 linearisation, optimal disturbance suppression and collocation simulation.
 
-The public names are imported lazily (PEP 562), so ``import auv_symbolic`` is
-cheap and a command that needs only the law does not build CasADi models.
+The public names are imported lazily (PEP 562): ``import auv_symbolic`` loads
+this file and the exception classes, nothing else (no numpy, scipy or CasADi),
+and a name loads only the modules it needs. ``trim``, ``linearise``,
+``simulate`` and ``compare`` are the modules of those names, which are
+callable: ``auv.trim(model, condition)`` calls ``auv_symbolic.trim.trim``
+(see :mod:`auv_symbolic._callable_module`).
 
 Examples
 --------
@@ -111,20 +115,12 @@ def __getattr__(name: str):
         module_name = _LAZY[name]
     except KeyError:
         raise AttributeError(f"module 'auv_symbolic' has no attribute {name!r}") from None
-    value = getattr(importlib.import_module(module_name, __name__), name)
+    module = importlib.import_module(module_name, __name__)
+    # trim, linearise, simulate, compare: the module itself, which calls its function (_callable_module)
+    value = module if module_name == f".{name}" else getattr(module, name)
     globals()[name] = value  # cache: later lookups skip __getattr__
     return value
 
 
 def __dir__():
     return __all__
-
-
-# These functions share their name with the module that defines them. Importing
-# such a submodule (from anywhere) makes Python bind the package attribute to
-# the module, shadowing a lazily loaded function, so they are bound eagerly:
-# once the submodule is in sys.modules, the attribute is never rebound.
-from .compare import compare  # noqa: E402
-from .linearise import linearise  # noqa: E402
-from .simulate import simulate  # noqa: E402
-from .trim import trim  # noqa: E402

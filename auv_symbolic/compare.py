@@ -16,6 +16,7 @@ from typing import Any, Callable, Iterable, Sequence
 
 import numpy as np
 
+from ._callable_module import make_module_callable
 from ._names import indices_of
 from .errors import ShapeError, SimulationError
 
@@ -320,3 +321,6 @@ def nonlinear_remainder_by_term(model, op, traj) -> dict[str, float]:
         r = F_now - F_ref - J @ (Z - z_ref)
         remainder[name] = float(np.max(np.abs(m_inv @ r)))
     return remainder
+
+# `auv_symbolic.compare` is the module and, called, the function (see _callable_module)
+make_module_callable(__name__)

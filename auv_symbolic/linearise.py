@@ -48,6 +48,7 @@ from concurrent.futures import Executor
 from operator import attrgetter
 from typing import Sequence
 import numpy as np
+from ._callable_module import make_module_callable
 from ._names import indices_of
 from .errors import ArgumentTypeError, LinearisationError
 from .linear.model import LinearDelayModel, check_position_frame
@@ -288,3 +289,6 @@ def _batch_op_arrays(model, ops: list) -> tuple[np.ndarray, ...] | None:
             return None
         out.append(arr)
     return tuple(out)
+
+# `auv_symbolic.linearise` is the module and, called, the function (see _callable_module)
+make_module_callable(__name__)

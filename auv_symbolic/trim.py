@@ -66,6 +66,7 @@ from typing import Any, Mapping
 import casadi as ca
 import numpy as np
 
+from ._callable_module import make_module_callable
 from ._arrays import as_vector, positive_number
 from ._model_cache import cached, sx_function
 from ._names import indices_of
@@ -597,3 +598,6 @@ def reference_trajectory(op: OperatingPoint, t) -> np.ndarray:
     """The exact trim trajectory ``x*(t)``, the circle of a turn included
     (:meth:`OperatingPoint.reference_state`, kept under this name)."""
     return op.reference_state(t)
+
+# `auv_symbolic.trim` is the module and, called, the function (see _callable_module)
+make_module_callable(__name__)

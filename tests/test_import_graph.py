@@ -48,7 +48,8 @@ ROOT = Path(__file__).resolve().parents[1] / PACKAGE
 
 #: (layer, module prefixes), lowest first; a prefix matches itself and its submodules
 LAYERS = (
-    ("leaves", ("errors", "_arrays", "_names", "_casadi_lock", "_model_cache", "_complex_step", "io")),
+    ("leaves", ("errors", "_arrays", "_names", "_casadi_lock", "_model_cache", "_complex_step", "_callable_module",
+                "io")),
     ("vehicle", ("vehicle",)),
     ("dynamics", ("dynamics",)),
     ("trim", ("operating_point", "trim")),
@@ -204,7 +205,7 @@ def test_the_checker_sees_what_it_must():
 
 
 #: the small shared leaves whose private helpers any module may use
-SHARED_LEAVES = ("_arrays", "_names", "_casadi_lock", "_model_cache", "_complex_step", "errors")
+SHARED_LEAVES = ("_arrays", "_names", "_casadi_lock", "_model_cache", "_complex_step", "_callable_module", "errors")
 #: the size above which a module holds more than one concept (issue: "no module over about 600 lines")
 MAX_MODULE_LINES = 640
 

@@ -268,11 +268,14 @@ def test_simulate_init_only_re_exports():
             continue  # the docstring
         if isinstance(node, (ast.Import, ast.ImportFrom)):
             continue
+        if (isinstance(node, ast.Expr) and isinstance(node.value, ast.Call)
+                and getattr(node.value.func, "id", "") == "make_module_callable"):
+            continue  # auv.simulate(...) calls the function (auv_symbolic._callable_module)
         assert isinstance(node, ast.Assign) and [t.id for t in node.targets] == ["__all__"], ast.dump(node)
 
 
 def test_simulate_modules_are_small_and_import_no_private_names():
-    leaves = {"_arrays", "_names", "_casadi_lock", "_model_cache", "errors"}
+    leaves = {"_arrays", "_names", "_casadi_lock", "_model_cache", "_callable_module", "errors"}
     for path in SIMULATE.glob("*.py"):
         assert len(path.read_text().splitlines()) <= 600, path.name
         for node in ast.walk(ast.parse(path.read_text())):

@@ -35,6 +35,7 @@ Layout (after scipy's ``_ivp``; this module only re-exports):
 
 from __future__ import annotations
 
+from .._callable_module import make_module_callable
 from .base import ExosystemProtocol, LawProtocol, PlantProtocol, SimulationSetupError
 from .driver import DEFAULT_MAX_STEP, Simulator, collocation_step, simulate
 from .plants import LinearPlant, NonlinearPlant, TrimTrajectory
@@ -44,3 +45,6 @@ from .trajectory import Trajectory
 __all__ = ["simulate", "Simulator", "LinearPlant", "NonlinearPlant", "Trajectory", "SimulationSetupError",
            "radau_iia", "RadauTableau", "collocation_step", "DEFAULT_MAX_STEP", "PlantProtocol", "LawProtocol",
            "ExosystemProtocol", "TrimTrajectory"]
+
+# `auv_symbolic.simulate` is the module and, called, the function (see _callable_module)
+make_module_callable(__name__)
