@@ -6,7 +6,7 @@ from collections.abc import Iterable, Sequence
 
 from .errors import NameSelectionError, ShapeError
 
-#: State order of every 6-DOF model (DESIGN.md): NED position, ZYX Euler
+#: State order of every 6-DOF model (README, "Conventions"): NED position, ZYX Euler
 #: angles, body linear velocity, body angular velocity.
 STATE_NAMES_6DOF: tuple[str, ...] = (
     "x_n", "y_e", "z_d", "phi", "theta", "psi", "u", "v", "w", "p", "q", "r",

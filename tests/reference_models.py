@@ -1,7 +1,9 @@
 """Independent pure-numpy reference models of NPS AUV II and REMUS 100.
 
-Written from the reference facts (``shared/reference/nps_auv2_remus100_facts.md``,
-cited as "§x.y" below) and ``shared/DESIGN.md`` only.  Every coefficient is
+Written from the published sources of the two vehicles only (MSS ``npsauv.m``
+and Healey & Lienard 1993 for NPS AUV II, PythonVehicleSimulator ``remus100.py``
+for REMUS 100; "§x.y" below are the sections of the table of facts drawn from
+them that the project started from) and the conventions of the README.  Every coefficient is
 hard-coded here from the reference tables; nothing is read from the package's
 TOML files and nothing of the package's physics is imported, so a typo or a
 sign error on either side shows up as a disagreement in
@@ -10,7 +12,7 @@ sign error on either side shows up as a disagreement in
 The code is deliberately plain: scalar component formulas, explicit loops over
 the strips, ``np.linalg.solve`` for M^-1.  It is slow and that is fine.
 
-Conventions (DESIGN.md):
+Conventions (README, "Conventions"):
 
 * state  x = [x_n, y_e, z_d, phi, theta, psi, u, v, w, p, q, r]
 * inputs NPS   [delta_r, delta_s, delta_bp, delta_bs, n_rpm]  (rad, rpm)
@@ -111,7 +113,7 @@ def _split(x, inp, w, n_inputs):
 
 
 def _current(x, w):
-    """Body-axis current nu_c = R^T v_c and its rate -omega x nu_c (DESIGN)."""
+    """Body-axis current nu_c = R^T v_c and its rate -omega x nu_c (README, "Conventions")."""
     phi, theta, psi = x[3], x[4], x[5]
     R = rzyx(phi, theta, psi)
     v_c = w[6:9]
@@ -262,7 +264,7 @@ def nps_parameters(which: str = "paper", **changes) -> dict:
     """Physical parameters of NPS AUV II.
 
     ``"paper"`` (default): the pre-2024 set the paper's eq. (4) was built from
-    (§1.9, DESIGN): rho = 1000, mass = 5454.54 kg, g = 9.8, W = m g, B = W.
+    (§1.9): rho = 1000, mass = 5454.54 kg, g = 9.8, W = m g, B = W.
     ``"head"``: MSS HEAD (§1.2): rho = 1025, g = 9.81, W = B = 53 400 N,
     m = W/g.  ``changes`` override single entries (e.g. for a local variant).
     """
@@ -558,7 +560,7 @@ def nps_forces(x, inp, w=None, p: dict | None = None, **variant) -> dict:
 
 
 def nps_xdot(x, inp, w=None, p: dict | None = None, **variant) -> np.ndarray:
-    """xdot of NPS AUV II (12 states, DESIGN order).
+    """xdot of NPS AUV II (12 states, the README's state order).
 
     ``variant`` flags (all False by default; True gives MSS HEAD's form, for
     local checks only): mss_heave_sign, mss_pitch_gyro_sign, mss_pitch_crossflow.
@@ -798,7 +800,7 @@ def remus_forces(x, inp, w=None, p: dict | None = None) -> dict:
 
 
 def remus_xdot(x, inp, w=None, p: dict | None = None) -> np.ndarray:
-    """xdot of the PVS REMUS 100 (12 states, DESIGN order)."""
+    """xdot of the PVS REMUS 100 (12 states, the README's state order)."""
     p = remus_parameters() if p is None else p
     x, inp, w = _split(x, inp, w, 3)
     parts = remus_forces(x, inp, w, p)

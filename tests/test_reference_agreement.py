@@ -114,7 +114,7 @@ def evaluate(fun, X, U, W):
 
 @pytest.mark.parametrize("name", list(ENVELOPE))
 def test_names_and_order(models, name):
-    """The reference's argument order: DESIGN state order, the contract's inputs."""
+    """The reference's argument order: the README's state order, the contract's inputs."""
     model = models[name]
     assert tuple(model.state_names) == (
         "x_n", "y_e", "z_d", "phi", "theta", "psi", "u", "v", "w", "p", "q", "r",

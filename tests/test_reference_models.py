@@ -1,5 +1,6 @@
 """The numpy reference models (tests/reference_models.py) against the figures
-the reference facts print (shared/reference/nps_auv2_remus100_facts.md).
+the published sources print (MSS npsauv.m, Healey & Lienard 1993, PVS remus100.py; "§x.y" as in
+tests/reference_models.py).
 
 These tests do not touch the package: they check that the independent
 reference used in test_reference_agreement.py is itself right.  Each expected

@@ -61,7 +61,7 @@ def body_current(eta, current_ned):
 
 
 def body_current_rate(nu, nu_c):
-    """d(nu_c)/dt = -omega x nu_c for a constant, irrotational NED current (DESIGN.md),
+    """d(nu_c)/dt = -omega x nu_c for a constant, irrotational NED current (README, "Conventions"),
     as a 6-vector (zero angular part).
 
     Reduces to the references' [v_c r, -u_c r, 0] for a horizontal current with p = q = 0.

@@ -1,6 +1,6 @@
 """Assembly of the symbolic 6-DOF model with state delay: :func:`build_model`.
 
-x = [x_n, y_e, z_d, phi, theta, psi, u, v, w, p, q, r] (DESIGN order),
+x = [x_n, y_e, z_d, phi, theta, psi, u, v, w, p, q, r] (the package's state order, README "Conventions"),
 u = actuator positions (rad) and shaft speed (rpm), w = [X_ext, Y_ext, Z_ext,
 K_ext, M_ext, N_ext, current_n, current_e, current_d].
 
@@ -41,7 +41,7 @@ from .rigid_body import coriolis_force, inertia_about_co, mass_matrix_rb
 
 __all__ = ["DELAY_TERMS", "StateDelay", "VehicleModel", "build_model"]
 
-#: Term groups a :class:`StateDelay` may name (DESIGN.md).
+#: Term groups a :class:`StateDelay` may name (models/README.md, "Delay groups").
 DELAY_TERMS: tuple[str, ...] = (
     "kinematics", "rigid_body", "hydrodynamics", "crossflow", "restoring", "control_surfaces", "propulsion",
 )
