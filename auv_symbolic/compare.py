@@ -18,7 +18,7 @@ import numpy as np
 
 from ._callable_module import make_module_callable
 from ._names import indices_of
-from .errors import ShapeError, SimulationError
+from .errors import ArgumentValueError, ShapeError, SimulationError
 
 
 @dataclass(frozen=True)
@@ -153,7 +153,7 @@ def compare(linear_traj, nonlinear_traj, states: Sequence[str] | None = None,
     same_grid = t.shape == t_nl.shape and np.allclose(t, t_nl, rtol=0.0, atol=1e-12)
     if not same_grid and (t_nl[0] > t[0] + 1e-12 or t_nl[-1] < t[-1] - 1e-12):
         # np.interp would hold the end values and report a difference that was never simulated
-        raise ShapeError(f"the nonlinear run covers t = [{t_nl[0]:g}, {t_nl[-1]:g}] s but the linear one "
+        raise ArgumentValueError(f"the nonlinear run covers t = [{t_nl[0]:g}, {t_nl[-1]:g}] s but the linear one "
                          f"[{t[0]:g}, {t[-1]:g}] s: simulate both over the same span")
     signals = []
     for kind, chosen in (("state", states), ("input", inputs)):
@@ -166,7 +166,7 @@ def compare(linear_traj, nonlinear_traj, states: Sequence[str] | None = None,
             test_row = test_values[j] if same_grid else np.interp(t, t_nl, test_values[j])
             signals.append(_difference(name, kind, ref_values[i], test_row, t))
     if not signals:
-        raise ShapeError("compare(): no signal chosen (states and inputs both empty)")
+        raise ArgumentValueError("compare(): no signal chosen (states and inputs both empty)")
     return Comparison(tuple(signals), t)
 
 
@@ -232,7 +232,7 @@ def amplitude_sweep(run: Callable[[float], tuple[Any, Any]], amplitudes: Sequenc
     """
     amplitudes = np.asarray(amplitudes, dtype=float)
     if amplitudes.ndim != 1 or amplitudes.size < 2 or np.any(amplitudes <= 0) or np.any(np.diff(amplitudes) <= 0):
-        raise ShapeError(f"amplitude_sweep needs at least two positive, increasing amplitudes, "
+        raise ArgumentValueError(f"amplitude_sweep needs at least two positive, increasing amplitudes, "
                          f"got {amplitudes.tolist()}")
     iterator = amplitudes
     if progress:

@@ -22,9 +22,9 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from ._arrays import FrozenArrays, as_matrix, as_vector, finite_number, positive_number
+from ._arrays import FrozenArrays, as_matrix, as_vector, finite_number, positive_number, whole_number
 from ._names import DISTURBANCE_NAMES_6DOF, checked_names, indices_of
-from .errors import ShapeError
+from .errors import ArgumentValueError, ShapeError
 
 #: the body-axis generalised force channels a wave exosystem drives
 FORCE_CHANNELS: tuple[str, ...] = DISTURBANCE_NAMES_6DOF[:6]
@@ -154,7 +154,7 @@ class Exosystem(FrozenArrays):
 
         w0 = self.w0 if w0 is None else as_vector(w0, "w0", self.n_states)
         if w0 is None:
-            raise ShapeError("no w0 given and the exosystem has no suggested initial state")
+            raise ArgumentValueError("no w0 given and the exosystem has no suggested initial state")
         t = np.atleast_1d(np.asarray(t, dtype=float))
         return np.stack([expm(self.G * tk) @ w0 for tk in t], axis=1)
 
@@ -256,7 +256,7 @@ class Jonswap:
         positive_number(self.hs, "hs")
         positive_number(self.tp, "tp")
         if not 1.0 <= finite_number(self.gamma, "gamma") <= 7.0:
-            raise ShapeError(f"gamma must be in [1, 7], got {self.gamma!r}")
+            raise ArgumentValueError(f"gamma must be in [1, 7], got {self.gamma!r}")
 
     @property
     def peak_frequency(self) -> float:
@@ -310,7 +310,7 @@ class SlenderBody:
             positive_number(getattr(self, name), f"SlenderBody.{name}")
         for name in ("added_mass_transverse", "added_mass_axial"):
             if finite_number(getattr(self, name), f"SlenderBody.{name}") < 0.0:
-                raise ShapeError(f"SlenderBody.{name} must be >= 0, got {getattr(self, name)!r}")
+                raise ArgumentValueError(f"SlenderBody.{name} must be >= 0, got {getattr(self, name)!r}")
 
 
 def wave_force_map(omega: float, depth: float, relative_direction: float, body: SlenderBody = SlenderBody(),
@@ -438,12 +438,7 @@ def wave_components(spectrum, n_components: int, seed: int | None = None,
     """
     from scipy.integrate import cumulative_trapezoid
 
-    try:
-        n = int(n_components)
-    except (TypeError, ValueError):
-        raise ShapeError(f"n_components must be a whole number >= 1, got {n_components!r}") from None
-    if n < 1 or n != n_components:
-        raise ShapeError(f"n_components must be a whole number >= 1, got {n_components!r}")
+    n = whole_number(n_components, "n_components", 1)
     grid = np.linspace(0.02, 8.0 * spectrum.peak_frequency, 20001)
     dens = spectrum(grid)
     cum = np.concatenate([[0.0], cumulative_trapezoid(dens, grid)])
@@ -452,14 +447,14 @@ def wave_components(spectrum, n_components: int, seed: int | None = None,
     else:
         lo, hi = (float(v) for v in frequency_range)
         if not (0.0 < lo < hi and math.isfinite(hi)):
-            raise ShapeError(f"frequency_range must be 0 < low < high, got {frequency_range!r}")
+            raise ArgumentValueError(f"frequency_range must be 0 < low < high, got {frequency_range!r}")
     if spacing == "equal-energy":
         e_lo, e_hi = np.interp([lo, hi], grid, cum)
         edges = np.interp(np.linspace(e_lo, e_hi, n + 1), cum, grid)
     elif spacing == "equal-width":
         edges = np.linspace(lo, hi, n + 1)
     else:
-        raise ShapeError(f"spacing must be 'equal-energy' or 'equal-width', got {spacing!r}")
+        raise ArgumentValueError(f"spacing must be 'equal-energy' or 'equal-width', got {spacing!r}")
     rng = np.random.default_rng(seed)
     omega = edges[:-1] + np.diff(edges) * rng.uniform(0.05, 0.95, size=n)
     energy = np.diff(np.interp(edges, grid, cum))
@@ -546,7 +541,7 @@ def wave_exosystem(spectrum, n_components: int = 8, seed: int | None = None, *, 
     heading, wave_direction, speed = (finite_number(value, name) for value, name in (
         (heading, "heading (rad)"), (wave_direction, "wave_direction (rad)"), (speed, "speed (m/s)")))
     if finite_number(depth, "depth (m)") < 0.0:
-        raise ShapeError(f"depth must be finite and >= 0 m, got {depth!r}")
+        raise ArgumentValueError(f"depth must be finite and >= 0 m, got {depth!r}")
     comp = wave_components(spectrum, n_components, seed, frequency_range, spacing)
     g = getattr(spectrum, "g", GRAVITY)
     beta = float(wave_direction) - float(heading)
@@ -556,7 +551,7 @@ def wave_exosystem(spectrum, n_components: int = 8, seed: int | None = None, *, 
     # state (a cos th, a sin th) then obeys the block of |w_e| with th -> -th
     flip = (comp["omega"] - k * speed * math.cos(beta)) < 0
     if np.any(omega_e < 1e-6):
-        raise ShapeError("a wave component has zero encounter frequency (the vehicle rides it); "
+        raise ArgumentValueError("a wave component has zero encounter frequency (the vehicle rides it); "
                          "change speed, heading or n_components")
     G = harmonic_exosystem_matrix(omega_e)
     a, eps = comp["amplitude"], comp["phase"]
@@ -580,7 +575,7 @@ def wave_exosystem(spectrum, n_components: int = 8, seed: int | None = None, *, 
         H[0, 0::2] = 1.0
         names = ("wave_elevation",)
     else:
-        raise ShapeError(f"channels must be 'forces' or 'elevation', got {channels!r}")
+        raise ArgumentValueError(f"channels must be 'forces' or 'elevation', got {channels!r}")
     info = {"spectrum": type(spectrum).__name__, "spectrum_parameters": dict(vars(spectrum)),
             "omega": comp["omega"].tolist(), "omega_encounter": omega_e.tolist(),
             "amplitude": a.tolist(), "phase": eps.tolist(), "bin_edges": comp["bin_edges"].tolist(),

@@ -5,6 +5,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
+import auv_symbolic as auv
 from auv_symbolic.compare import amplitude_sweep, compare, loglog_slope
 from auv_symbolic.errors import NameSelectionError, ShapeError
 
@@ -56,12 +57,12 @@ def test_compare_refuses_a_shorter_run_and_an_empty_selection():
     short = np.linspace(0.0, 1.0, 11)
     lin = _traj(t, np.vstack([t, t]), np.zeros((1, t.size)))
     nl = _traj(short, np.vstack([short, short]), np.zeros((1, short.size)))
-    with pytest.raises(ShapeError, match="covers t = \\[0, 1\\] s"):
+    with pytest.raises(auv.ArgumentValueError, match="covers t = \\[0, 1\\] s"):
         compare(lin, nl)  # interpolation would have held x(1) = 1 until t = 10
-    with pytest.raises(ShapeError, match="no signal chosen"):
+    with pytest.raises(auv.ArgumentValueError, match="no signal chosen"):
         compare(lin, lin, states=[], inputs=[])
 
 
 def test_amplitude_sweep_refuses_unordered_amplitudes():
-    with pytest.raises(ShapeError, match="increasing"):
+    with pytest.raises(auv.ArgumentValueError, match="increasing"):
         amplitude_sweep(lambda a: None, [0.3, 0.1])

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import DelaySpecError, ModelFileError, ShapeError
+from ..errors import ArgumentValueError, DelaySpecError, ModelFileError, ShapeError
 from ..app.arguments import name_list
 
 
@@ -55,7 +55,7 @@ def _weight(text: str, size: int, name: str) -> np.ndarray:
     try:
         vals = [float(s) for s in str(text).replace(" ", "").split(",") if s]
     except ValueError:
-        raise ShapeError(f"--{name} must be a number or comma-separated numbers, got {text!r}") from None
+        raise ArgumentValueError(f"--{name} must be a number or comma-separated numbers, got {text!r}") from None
     if len(vals) == 1:
         return vals[0] * np.eye(size)
     if len(vals) != size:

@@ -21,7 +21,7 @@ def run(args) -> int:
     import numpy as np
     from tqdm.auto import tqdm
 
-    from ..errors import ShapeError
+    from ..errors import ArgumentValueError
     from ..examples import liu2022
     from ..io import atomic_save_npz, atomic_savefig, atomic_write_json, atomic_write_text, check_output_dir
     from ..io import ensure_output_dir
@@ -30,7 +30,7 @@ def run(args) -> int:
     from ..simulate import LinearPlant, simulate
 
     if not (args.t_end > 0 and np.isfinite(args.t_end)):
-        raise ShapeError(f"--t-end must be a positive number of seconds, got {args.t_end}")
+        raise ArgumentValueError(f"--t-end must be a positive number of seconds, got {args.t_end}")
     check_output_dir(args.out)
     out = liu2022.reproduce()
     law = liu2022.design()

@@ -13,7 +13,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from .._names import indices_of
-from ..errors import ShapeError
+from ..errors import ArgumentValueError, ShapeError
 from ._figure import new_figure
 
 
@@ -98,7 +98,7 @@ def plot_trajectory(trajectories, *, states: Sequence[str] | None = None, output
     panels = ([("state", k, n) for k, n in zip(s_idx, states)] + [("output", k, n) for k, n in zip(o_idx, outputs)]
               + [("input", k, n) for k, n in zip(i_idx, inputs)] + ([("disturbance", None, "d")] if disturbance else []))
     if not panels:
-        raise ShapeError("nothing to plot: no states, outputs, inputs or disturbance selected")
+        raise ArgumentValueError("nothing to plot: no states, outputs, inputs or disturbance selected")
     if ax is None:
         fig, axes = new_figure(len(panels), 1, figsize=figsize or (7.0, 1.9 * len(panels) + 0.6), sharex=True,
                                squeeze=False)
