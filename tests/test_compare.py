@@ -7,7 +7,7 @@ import pytest
 
 import auv_symbolic as auv
 from auv_symbolic.compare import amplitude_sweep, compare, loglog_slope
-from auv_symbolic.errors import NameSelectionError, ShapeError
+from auv_symbolic.errors import NameSelectionError
 
 
 def _traj(t, x, u, names=("a", "b"), inputs=("c",)):
