@@ -29,7 +29,7 @@ import os
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import MappingProxyType
-from typing import Any, Callable, Mapping
+from typing import Any, Mapping
 
 try:  # Python >= 3.11
     import tomllib as _toml
@@ -37,187 +37,11 @@ except ModuleNotFoundError:  # pragma: no cover - Python 3.10
     import tomli as _toml  # type: ignore[no-redef]
 
 from .errors import ModelFileError, UnknownVehicleError
+from .vehicle_schema import (ACCELERATION_LETTERS, EQUATION_LETTERS, FIN_FACTORS, PHYSICAL, POLYNOMIAL_FACTORS,
+                             SCHEMA, field_of, parse_value, term_factors, validate)
 
 __all__ = ["Vehicle", "load_vehicle", "available_vehicles", "models_directory", "SCHEMA",
            "POLYNOMIAL_FACTORS"]
-
-#: Factors a Healey-Lienard polynomial term may multiply (``term = "u_r*q*delta_s"``).
-#: ``delta_b`` is the bow-plane sum delta_bp + delta_bs; ``eps`` is the propeller factor.
-POLYNOMIAL_FACTORS = ("u_r", "v_r", "w_r", "p", "q", "r", "delta_r", "delta_s", "delta_b", "eps")
-_EQUATIONS = "XYZKMN"
-_ACCELERATIONS = "uvwpqr"
-#: the factors of a polynomial row that make it a fin row (owned by the control-surfaces delay group)
-FIN_FACTORS = ("delta_r", "delta_s", "delta_b")
-
-
-def term_factors(term: str) -> tuple[str, ...]:
-    """The factors of a coefficient row's ``term``, e.g. ``"u_r * delta_s"`` -> ``("u_r", "delta_s")``."""
-    return tuple(f.strip() for f in term.split("*"))
-
-
-# --------------------------------------------------------------------------------------
-# the schema: one small checker per kind of value
-# --------------------------------------------------------------------------------------
-@dataclass(frozen=True)
-class _Field:
-    kind: str                       # number | positive | nonnegative | count | text | choice | bool | list
-    required: bool = True
-    choices: tuple[str, ...] = ()   # for "choice", or the words a number field may also take
-    unit: str = ""
-    doc: str = ""
-
-
-def _num(unit="", doc="", required=True, words=()):
-    return _Field("number", required, tuple(words), unit, doc)
-
-
-def _pos(unit="", doc="", required=True, words=()):
-    return _Field("positive", required, tuple(words), unit, doc)
-
-
-def _nonneg(unit="", doc="", required=True):
-    return _Field("nonnegative", required, (), unit, doc)
-
-
-def _choice(*choices, doc=""):
-    return _Field("choice", True, tuple(choices), "", doc)
-
-
-_PHYSICAL = {
-    "rho": _pos("kg/m^3", "water density"),
-    "g": _pos("m/s^2", "gravitational acceleration"),
-    "mass": _pos("kg", "vehicle mass, or 'displacement' (rho times the hull volume)",
-                 words=("displacement",)),
-    "buoyancy": _pos("N", "buoyancy force, or 'neutral' (B = W = mass*g)", words=("neutral",)),
-    "length": _pos("m", "hull length L (the prime scaling and the strip stations use it)"),
-    "diameter": _pos("m", "hull diameter D", required=False),
-    "hull": _choice("prolate_spheroid", "unspecified", doc="hull shape used by derived quantities"),
-    "x_g": _num("m", "CG position from the CO, BODY x"),
-    "y_g": _num("m", "CG position from the CO, BODY y"),
-    "z_g": _num("m", "CG position from the CO, BODY z (down)"),
-    "x_b": _num("m", "CB position from the CO, BODY x"),
-    "y_b": _num("m", "CB position from the CO, BODY y"),
-    "z_b": _num("m", "CB position from the CO, BODY z (down)"),
-    "Ix": _pos("kg m^2", "moment of inertia, or 'solid_spheroid' (0.4 m b^2)", words=("solid_spheroid",)),
-    "Iy": _pos("kg m^2", "moment of inertia, or 'solid_spheroid' (0.2 m (a^2 + b^2))",
-               words=("solid_spheroid",)),
-    "Iz": _pos("kg m^2", "moment of inertia, or 'solid_spheroid' (0.2 m (a^2 + b^2))",
-               words=("solid_spheroid",)),
-    "Ixy": _num("kg m^2", "signed product of inertia (tensor entry is -Ixy)"),
-    "Iyz": _num("kg m^2", "signed product of inertia (tensor entry is -Iyz)"),
-    "Ixz": _num("kg m^2", "signed product of inertia (tensor entry is -Ixz)"),
-    "inertia_about": _choice("CO", "CG", doc="point the inertia tensor is given about"),
-}
-
-_ACTUATORS = {
-    "inputs": _Field("list", doc="actuator names in input order"),
-    "fin_limit_deg": _pos("deg", "fin deflection limit (exposed, not applied in the model)"),
-    "shaft_limit_rpm": _pos("rpm", "shaft speed limit (exposed, not applied in the model)"),
-}
-
-_FORMS: dict[str, dict[str, dict[str, _Field]]] = {
-    "hydrodynamics": {
-        "healey_lienard": {
-            "form": _choice("healey_lienard", "fossen_mcd"),
-            "added_mass": _Field("table", doc="prime acceleration derivatives, e.g. Xudot = -7.6e-3"),
-            "coefficients": _Field("table", doc="prime coefficients {value, term, scale}"),
-        },
-        "fossen_mcd": {
-            "form": _choice("healey_lienard", "fossen_mcd"),
-            "added_mass": _choice("prolate_spheroid", doc="added mass from Lamb's k-factors"),
-            "roll_added_inertia_factor": _nonneg("-", "M_A44 = factor * Ix(CG)"),
-            "munk_moment_zeroed": _Field("list", doc="1-based (row, column) entries of C_A set to 0"),
-            "T_surge": _pos("s", "D11 = M11 / T_surge"),
-            "T_sway": _pos("s", "D22 = M22 / T_sway"),
-            "T_heave": _pos("s", "D33 = M33 / T_heave"),
-            "T_yaw": _pos("s", "D66 = M66 / T_yaw"),
-            "zeta_roll": _nonneg("-", "D44 = 2 zeta_roll omega_roll M44"),
-            "zeta_pitch": _nonneg("-", "D55 = 2 zeta_pitch omega_pitch M55"),
-            "damping_fade": _nonneg("s/m", "D11, D22 times exp(-damping_fade * U_r)"),
-            "lift_area_factor": _pos("-", "hull lift area S = factor * L * D"),
-            "drag_cd0_factor": _nonneg("-", "CD_0 = factor * pi * b^2 / S"),
-            "oswald": _pos("-", "Oswald efficiency e in CD = CD_0 + CL^2/(pi e AR)"),
-        },
-    },
-    "crossflow": {
-        "healey_block": {
-            "form": _choice("healey_block", "hoerner", "none"),
-            "n_stations": _Field("count", doc="strip stations over [-L/2, L/2], both ends"),
-            "C_dy": _nonneg("-", "sway cross-flow drag coefficient"),
-            "C_dz": _nonneg("-", "heave cross-flow drag coefficient"),
-            "H_x": _nonneg("m", "average height used with C_dy"),
-            "B_x": _nonneg("m", "average width used with C_dz"),
-            "speed_regulariser": _nonneg("m/s", "added to the local cross-flow speed"),
-        },
-        "hoerner": {
-            "form": _choice("healey_block", "hoerner", "none"),
-            "n_stations": _Field("count", doc="strip stations over [-L/2, L/2], both ends"),
-            "C_d2D": _nonneg("-", "2-D cross-flow drag coefficient (Hoerner)"),
-        },
-        "none": {"form": _choice("healey_block", "hoerner", "none")},
-    },
-    "propulsion": {
-        "healey_eta": {
-            "form": _choice("healey_eta", "wageningen"),
-            "C_d0": _num("-", "X_prop = r2 u_r^2 C_d0 (eta|eta| - 1)"),
-            "eta_gain": _num("s/rad m/s", "eta = eta_gain * n / (u + u_regulariser), n in rad/s"),
-            "thrust_coefficient": _num("-", "Ct = thrust_coefficient * L^2 * eta|eta| / 2"),
-            "u_regulariser": _nonneg("m/s", "added to u in eta and sign(u)"),
-            "eps_regulariser": _nonneg("-", "added to the denominator of eps"),
-            "Kprop": _num("-", "roll: r3 Kprop u_r^2"),
-            "Nprop": _num("-", "yaw: r3 Nprop u_r^2"),
-        },
-        "wageningen": {
-            "form": _choice("healey_eta", "wageningen"),
-            "diameter": _pos("m", "propeller diameter D_p"),
-            "thrust_deduction": _nonneg("-", "surge force (1 - t) X_prop"),
-            "wake_factor": _nonneg("-", "V_a = wake_factor * U (absolute speed)"),
-            "Ja_max": _pos("-", "advance ratio at zero thrust slope end"),
-            "KT_0": _num("-", "thrust coefficient at J = 0"),
-            "KQ_0": _num("-", "torque coefficient at J = 0"),
-            "KT_max": _num("-", "thrust coefficient at Ja_max"),
-            "KQ_max": _num("-", "torque coefficient at Ja_max"),
-            "roll_torque_factor": _num("-", "roll moment = factor * K_prop"),
-        },
-    },
-    "control_surfaces": {
-        "polynomial": {"form": _choice("polynomial", "lift_fins")},
-        "lift_fins": {
-            "form": _choice("polynomial", "lift_fins"),
-            "fin_area": _pos("m^2", "area of one fin"),
-            "fins_per_pair": _pos("-", "A_r = A_s = fins_per_pair * fin_area"),
-            "CL_delta_r": _num("1/rad", "rudder lift slope"),
-            "CL_delta_s": _num("1/rad", "stern-plane lift slope"),
-            "x_rudder_over_length": _num("-", "rudder x position / L"),
-            "x_stern_over_length": _num("-", "stern-plane x position / L"),
-        },
-    },
-}
-
-_TOP = {
-    "schema_version": _Field("count"),
-    "name": _Field("text"),
-    "description": _Field("text"),
-    "source": _Field("text"),
-    "physical": _Field("table"),
-    "actuators": _Field("table"),
-    "hydrodynamics": _Field("table"),
-    "crossflow": _Field("table"),
-    "propulsion": _Field("table"),
-    "control_surfaces": _Field("table"),
-}
-
-#: The keys each section holds: ``SCHEMA[section]`` or, for a section with a
-#: ``form``, ``SCHEMA[section][form]``.
-SCHEMA: Mapping[str, Any] = MappingProxyType({
-    "top": _TOP, "physical": _PHYSICAL, "actuators": _ACTUATORS, **_FORMS,
-})
-
-_FIN_INPUTS = {
-    "polynomial": (("delta_r", "delta_s", "delta_bp", "delta_bs", "n_rpm"), ("delta_r", "delta_s", "n_rpm")),
-    "lift_fins": (("delta_r", "delta_s", "n_rpm"),),
-}
-
 
 # --------------------------------------------------------------------------------------
 # locating files
@@ -266,175 +90,6 @@ def _resolve(name_or_path: str | os.PathLike) -> Path:
     raise UnknownVehicleError(
         f"unknown vehicle {text!r} (no file {str(candidate)!r}).{hint} Available vehicles: "
         f"{', '.join(names) or '(none)'}; or give a path to a .toml file.")
-
-
-# --------------------------------------------------------------------------------------
-# validation
-# --------------------------------------------------------------------------------------
-class _Checker:
-    """Validates the nested dictionary of one file; errors name the file and the key."""
-
-    def __init__(self, where: str):
-        self.where = where
-
-    def fail(self, key: str, problem: str, fix: str) -> ModelFileError:
-        return ModelFileError(f"{self.where}: key {key!r}: {problem}. Fix: {fix}.")
-
-    def keys(self, table: Mapping[str, Any], schema: Mapping[str, _Field], prefix: str,
-             extra_ok: Callable[[str], bool] = lambda k: False) -> None:
-        for key in table:
-            if key not in schema and not extra_ok(key):
-                close = difflib.get_close_matches(key, list(schema), n=1)
-                hint = f"did you mean {close[0]!r}? " if close else ""
-                raise self.fail(prefix + key, "unknown key",
-                                f"{hint}valid keys here: {', '.join(schema)}")
-        for key, spec in schema.items():
-            if key not in table:
-                if spec.required:
-                    raise self.fail(prefix + key, "missing key",
-                                    f"add `{key} = ...`" + (f" ({spec.doc}, {spec.unit})" if spec.doc else ""))
-                continue
-            self.value(prefix + key, table[key], spec)
-
-    def value(self, key: str, value: Any, spec: _Field) -> None:
-        kind = spec.kind
-        if kind in ("number", "positive", "nonnegative"):
-            if isinstance(value, str) and value in spec.choices:
-                return
-            words = f" or one of {', '.join(map(repr, spec.choices))}" if spec.choices else ""
-            if isinstance(value, bool) or not isinstance(value, (int, float)):
-                raise self.fail(key, f"expected a number{words}, got {type(value).__name__} {value!r}",
-                                f"write a number in {spec.unit or 'SI units'}{words}, without quotes")
-            if not math.isfinite(value):
-                raise self.fail(key, f"value {value!r} is not finite",
-                                f"give a finite number in {spec.unit or 'SI units'}")
-            if kind == "positive" and not value > 0:
-                raise self.fail(key, f"value {value!r} must be positive",
-                                f"give a positive {spec.doc or 'number'} in {spec.unit}")
-            if kind == "nonnegative" and value < 0:
-                raise self.fail(key, f"value {value!r} must not be negative",
-                                f"give a number >= 0 in {spec.unit or 'SI units'}")
-        elif kind == "count":
-            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-                raise self.fail(key, f"expected a positive integer, got {value!r}", "write e.g. 11")
-        elif kind == "text":
-            if not isinstance(value, str):
-                raise self.fail(key, f"expected a string, got {value!r}", 'write it in quotes, "..."')
-        elif kind == "choice":
-            if value not in spec.choices:
-                close = difflib.get_close_matches(str(value), spec.choices, n=1)
-                hint = f"did you mean {close[0]!r}? " if close else ""
-                raise self.fail(key, f"invalid value {value!r}",
-                                f"{hint}choose one of {', '.join(map(repr, spec.choices))}")
-        elif kind == "table":
-            if not isinstance(value, Mapping):
-                raise self.fail(key, f"expected a table, got {value!r}", f"write it as a [{key}] section")
-        elif kind == "list":
-            if not isinstance(value, (list, tuple)):
-                raise self.fail(key, f"expected a list, got {value!r}", "write it as [ ..., ... ]")
-
-
-def _validate(data: Mapping[str, Any], where: str) -> None:
-    chk = _Checker(where)
-    chk.keys(data, _TOP, "")
-    if data["schema_version"] != 1:
-        raise chk.fail("schema_version", f"unsupported version {data['schema_version']!r}", "use 1")
-    phys = data["physical"]
-    chk.keys(phys, _PHYSICAL, "physical.")
-    if phys["hull"] != "prolate_spheroid":
-        for key in ("mass", "Ix", "Iy", "Iz"):
-            if isinstance(phys[key], str):
-                raise chk.fail(f"physical.{key}", f"{phys[key]!r} needs hull = 'prolate_spheroid'",
-                               "give a number, or set physical.hull = 'prolate_spheroid'")
-    if phys["hull"] == "prolate_spheroid" and "diameter" not in phys:
-        raise chk.fail("physical.diameter", "missing key (a prolate spheroid hull needs it)",
-                       "add `diameter = ...` in m")
-    for section in ("hydrodynamics", "crossflow", "propulsion", "control_surfaces"):
-        table = data[section]
-        forms = _FORMS[section]
-        form = table.get("form")
-        if not isinstance(form, str) or form not in forms:
-            chk.value(f"{section}.form", form, _choice(*forms))
-        chk.keys(table, forms[form], f"{section}.")
-    hyd = data["hydrodynamics"]
-    if hyd["form"] == "healey_lienard":
-        _validate_added_mass(chk, hyd["added_mass"])
-        _validate_coefficients(chk, hyd["coefficients"])
-    else:
-        for i, entry in enumerate(hyd["munk_moment_zeroed"]):
-            if (not isinstance(entry, (list, tuple)) or len(entry) != 2
-                    or not all(isinstance(k, int) and not isinstance(k, bool) and 1 <= k <= 6 for k in entry)):
-                raise chk.fail(f"hydrodynamics.munk_moment_zeroed[{i}]", f"invalid entry {entry!r}",
-                               "give [row, column] with 1-based indices 1..6")
-    act = data["actuators"]
-    chk.keys(act, _ACTUATORS, "actuators.")
-    allowed = _FIN_INPUTS[data["control_surfaces"]["form"]]
-    if tuple(act["inputs"]) not in allowed:
-        raise chk.fail("actuators.inputs", f"invalid input list {list(act['inputs'])!r}",
-                       "use one of " + "; ".join(str(list(a)) for a in allowed))
-    if hyd["form"] == "healey_lienard":
-        factors = {f for c in hyd["coefficients"].values() for f in term_factors(c["term"])}
-        if "delta_b" in factors and "delta_bp" not in act["inputs"]:
-            raise chk.fail("actuators.inputs", "bow-plane terms (delta_b) but no bow-plane inputs",
-                           "add 'delta_bp', 'delta_bs' to the inputs")
-        if "eps" in factors and data["propulsion"]["form"] != "healey_eta":
-            raise chk.fail("propulsion.form", "coefficient rows use eps, the Healey propeller factor",
-                           "use propulsion.form = 'healey_eta', or drop the eps rows")
-    elif data["control_surfaces"]["form"] == "polynomial":
-        raise chk.fail("control_surfaces.form", "'polynomial' fins are rows of healey_lienard hydrodynamics; "
-                       "with fossen_mcd they would exert no force", "use control_surfaces.form = 'lift_fins'")
-    if data["propulsion"]["form"] == "healey_eta" and hyd["form"] != "healey_lienard":
-        raise chk.fail("propulsion.form", "'healey_eta' needs hydrodynamics.form = 'healey_lienard'",
-                       "use propulsion.form = 'wageningen'")
-    if data["crossflow"]["form"] == "hoerner" and "diameter" not in phys:
-        raise chk.fail("physical.diameter", "missing key (the Hoerner cross-flow needs it)",
-                       "add `diameter = ...` in m")
-    if data["crossflow"]["form"] != "none" and data["crossflow"]["n_stations"] < 2:
-        raise chk.fail("crossflow.n_stations", "must be at least 2", "use e.g. 11 or 21")
-    if hyd["form"] == "fossen_mcd" and phys["hull"] != "prolate_spheroid":
-        raise chk.fail("physical.hull", "fossen_mcd computes its added mass and lift from a spheroid hull",
-                       "set physical.hull = 'prolate_spheroid' (with its diameter)")
-
-
-def _validate_added_mass(chk: _Checker, table: Mapping[str, Any]) -> None:
-    valid = [f"{e}{a}dot" for e in _EQUATIONS for a in _ACCELERATIONS]
-    for key, value in table.items():
-        if key not in valid:
-            close = difflib.get_close_matches(key, valid, n=1)
-            hint = f"did you mean {close[0]!r}? " if close else ""
-            raise chk.fail(f"hydrodynamics.added_mass.{key}", "unknown acceleration derivative",
-                           f"{hint}names are <X|Y|Z|K|M|N><u|v|w|p|q|r>dot, e.g. Xudot")
-        chk.value(f"hydrodynamics.added_mass.{key}", value, _num())
-    for e, a in zip(_EQUATIONS, _ACCELERATIONS):
-        if f"{e}{a}dot" not in table:
-            raise chk.fail(f"hydrodynamics.added_mass.{e}{a}dot", "missing key",
-                           f"add the diagonal added-mass derivative `{e}{a}dot = ...`")
-
-
-_COEF_SCHEMA = {"value": _num(), "term": _Field("text"), "scale": _Field("count", doc="k of r_k = rho/2 L^k")}
-#: r_k = rho/2 L^k exists for these k (prime_scales)
-_SCALES = range(1, 6)
-
-
-def _validate_coefficients(chk: _Checker, table: Mapping[str, Any]) -> None:
-    for name, entry in table.items():
-        key = f"hydrodynamics.coefficients.{name}"
-        if not name or name[0] not in _EQUATIONS:
-            raise chk.fail(key, "a coefficient name must start with its equation letter",
-                           "rename it X..., Y..., Z..., K..., M... or N...")
-        if not isinstance(entry, Mapping):
-            raise chk.fail(key, f"expected an inline table, got {entry!r}",
-                           '{ value = ..., term = "u_r*v_r", scale = 2 }')
-        chk.keys(entry, _COEF_SCHEMA, key + ".")
-        if entry["scale"] not in _SCALES:
-            raise chk.fail(key + ".scale", f"r_k exists for k = 1..5, got {entry['scale']!r}",
-                           "use the power of L of the prime coefficient (2 to 5)")
-        for factor in term_factors(entry["term"]):
-            if factor not in POLYNOMIAL_FACTORS:
-                close = difflib.get_close_matches(factor, POLYNOMIAL_FACTORS, n=1)
-                hint = f"did you mean {close[0]!r}? " if close else ""
-                raise chk.fail(key + ".term", f"unknown factor {factor!r}",
-                               f"{hint}factors: {', '.join(POLYNOMIAL_FACTORS)}, joined by '*'")
 
 
 # --------------------------------------------------------------------------------------
@@ -497,9 +152,14 @@ class Vehicle:
         where = where or path
         if not isinstance(data, Mapping):
             raise ModelFileError(f"{where}: expected a table of sections, got {type(data).__name__}")
-        _validate(data, where)
+        validate(data, where)
         _derived(data, where)  # derived quantities now, so their errors surface at load
-        return cls(name=data["name"], data=data, path=path, changes=changes or {})
+        vehicle = cls(name=data["name"], data=data, path=path, changes=changes or {})
+        # the physics needs M = M_RB + M_A, defined once in dynamics/ (which imports this module)
+        from .dynamics.checks import check_physics
+
+        check_physics(vehicle, where)
+        return vehicle
 
     # ----------------------------------------------------------------------------------
     @property
@@ -569,14 +229,51 @@ class Vehicle:
         merged = {**self.changes, **changes}
         return Vehicle.from_dict(data, path=self.path, changes=merged, where=where)
 
+    def parse_parameter(self, key: str, text: str) -> Any:
+        """A value given as text (``--set key=value``) read by the kind its key has in :data:`SCHEMA`.
+
+        Numbers become floats (or one of the words the key allows, e.g.
+        ``buoyancy=neutral``), counts ints (``crossflow.n_stations=21``), booleans
+        bools, strings and choices strings, lists TOML lists. The value is
+        validated when passed to :meth:`with_parameters`.
+
+        Raises
+        ------
+        ModelFileError
+            For an unknown key (with a did-you-mean) or a text that is not of the key's kind.
+
+        Examples
+        --------
+        >>> v = load_vehicle("remus100")
+        >>> v.parse_parameter("crossflow.n_stations", "21"), v.parse_parameter("rho", "1025")
+        (21, 1025.0)
+        """
+        spec = field_of(self.data, key)
+        parts = key.split(".") if "." in key else ["physical", key]
+        table: Any = self.data
+        depth = 0
+        while depth < len(parts) - 1 and isinstance(table, Mapping) and parts[depth] in table:
+            table = table[parts[depth]]
+            depth += 1
+        is_table = isinstance(table, Mapping) and isinstance(table.get(parts[-1]), Mapping)
+        if spec is None and is_table and depth == len(parts) - 1:
+            entries = ", ".join(table[parts[-1]])
+            raise ModelFileError(f"key {key!r} is a table ({entries}), not a value. Fix: set one entry, e.g. "
+                                 f"{key}.{next(iter(table[parts[-1]]), 'entry')}=...")
+        if spec is None:
+            raise self._unknown(self.path or self.name, key, table if isinstance(table, Mapping) else {},
+                                parts[:depth])
+        current = table.get(parts[-1]) if isinstance(table, Mapping) and depth == len(parts) - 1 else None
+        return parse_value(spec, key, text, example=list(current) if isinstance(current, tuple) else current)
+
     @staticmethod
     def _may_add(parts: list[str]) -> bool:
         # optional keys may be added: physical.diameter
-        return parts[0] == "physical" and len(parts) == 2 and parts[1] in _PHYSICAL
+        return parts[0] == "physical" and len(parts) == 2 and parts[1] in PHYSICAL
 
     @staticmethod
     def _unknown(where: str, key: str, table: Mapping[str, Any], prefix: list[str]) -> ModelFileError:
-        names = list(table) if prefix else list(_PHYSICAL)
+        names = list(table) if prefix else list(PHYSICAL)
         last = key.split(".")[-1]
         close = difflib.get_close_matches(last, names, n=1)
         hint = f"did you mean {close[0]!r}? " if close else ""

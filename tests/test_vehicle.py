@@ -71,8 +71,11 @@ def test_remus_mass_follows_rho_and_every_top_level_parameter_is_settable():
     for key, value in remus.parameters.items():
         assert remus.with_parameters(**{key: value}).fingerprint() == remus.fingerprint()
     nps = auv.load_vehicle("nps_auv2")
-    for key in ("rho", "g", "mass", "buoyancy", "length", "x_g", "z_g", "z_b", "Ix", "Iy", "Iz", "Ixy", "Iyz", "Ixz"):
-        changed = nps.with_parameters(**{key: 1.5 if key != "z_b" else -0.01})
+    # each a plausible change (the physics checks refuse e.g. rho = 1.5 kg/m^3 or Iy = 1.5 kg m^2)
+    new = {"rho": 1025.0, "g": 9.81, "mass": 5500.0, "buoyancy": 53500.0, "length": 5.4, "x_g": 0.01, "z_g": 0.07,
+           "z_b": -0.01, "Ix": 2100.0, "Iy": 13600.0, "Iz": 13600.0, "Ixy": -10.0, "Iyz": -10.0, "Ixz": -10.0}
+    for key, value in new.items():
+        changed = nps.with_parameters(**{key: value})
         assert changed.parameters[key] != nps.parameters[key]
     dotted = nps.with_parameters(**{"hydrodynamics.coefficients.Zq.value": -0.1, "propulsion.C_d0": 0.004})
     assert dotted.section("hydrodynamics")["coefficients"]["Zq"]["value"] == -0.1
@@ -248,9 +251,9 @@ def test_with_parameters_validates(changes, fragments):
 
 
 def test_remus_with_cg_above_cb_is_rejected_where_the_damping_needs_it():
-    vehicle = auv.load_vehicle("remus100").with_parameters(z_g=-0.01)
+    # a load-time check since the physics checks (it used to wait for build_model)
     with pytest.raises(ModelFileError) as exc_info:
-        auv.build_model(vehicle)
+        auv.load_vehicle("remus100").with_parameters(z_g=-0.01)
     check(exc_info, "physical.z_g", "CG")
 
 

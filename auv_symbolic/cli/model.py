@@ -31,16 +31,17 @@ def register(subparsers) -> None:
     parser.set_defaults(func=run)
 
 
-def _parse_changes(items: list[str]) -> dict:
+def _parse_changes(items: list[str], vehicle) -> dict:
+    """``--set KEY=VALUE`` items as typed values: the vehicle's schema gives each key's kind."""
     out = {}
     for item in items:
         key, sep, value = item.partition("=")
-        if not sep or not key:
+        if not sep or not key.strip():
             raise ModelFileError(f"--set {item!r}: expected KEY=VALUE. Fix: e.g. --set rho=1025.")
         try:
-            out[key.strip()] = float(value)
-        except ValueError:
-            out[key.strip()] = value.strip()
+            out[key.strip()] = vehicle.parse_parameter(key.strip(), value)
+        except ModelFileError as exc:
+            raise ModelFileError(f"--set {item!r}: {exc}") from None
     return out
 
 
@@ -80,7 +81,7 @@ def run(args: argparse.Namespace) -> int:
     from ..vehicle import load_vehicle
 
     vehicle = load_vehicle(args.vehicle)
-    changes = _parse_changes(args.changes)
+    changes = _parse_changes(args.changes, vehicle)
     if changes:
         vehicle = vehicle.with_parameters(**changes)
     delay = None

@@ -22,8 +22,7 @@ from typing import Mapping
 import casadi as ca
 import numpy as np
 
-from ..errors import ModelFileError
-from ..vehicle import _ACCELERATIONS, _EQUATIONS, FIN_FACTORS, Vehicle, term_factors
+from ..vehicle import ACCELERATION_LETTERS, EQUATION_LETTERS, FIN_FACTORS, Vehicle, term_factors
 
 
 def safe_sqrt(s):
@@ -83,6 +82,44 @@ class Flow:
 
 
 # --------------------------------------------------------------------------------------
+# added mass M_A (numbers; one definition per form, used by the model and the load checks)
+# --------------------------------------------------------------------------------------
+def prime_added_mass(vehicle: Vehicle) -> np.ndarray:
+    """Healey-Lienard M_A = -r3 T A' T, T = diag(1, 1, 1, L, L, L) (reference §1.3), (6, 6).
+
+    A' holds the prime acceleration derivatives of ``hydrodynamics.added_mass``
+    (``Xudot`` at row X, column u); entries not in the file are 0.
+    """
+    d = vehicle.derived
+    length = d["length"]
+    a_prime = np.zeros((6, 6))
+    for key, value in vehicle.section("hydrodynamics")["added_mass"].items():
+        a_prime[EQUATION_LETTERS.index(key[0]), ACCELERATION_LETTERS.index(key[1])] = value
+    t = np.array([1.0, 1.0, 1.0, length, length, length])
+    # elementwise (T_i T_j) A'_ij keeps M_A exactly symmetric when A' is (Yrdot = Nvdot, ...)
+    return -prime_scales(d["rho"], length)[3] * (np.outer(t, t) * a_prime)
+
+
+def spheroid_added_mass(vehicle: Vehicle) -> np.ndarray:
+    """Fossen-MCD (PVS) M_A = diag(m k1, m k2, m k2, f Ix, k' Iy, k' Iy), (6, 6).
+
+    Lamb's k-factors of the prolate spheroid (:func:`spheroid_k_factors`), f the
+    ``roll_added_inertia_factor``; Ix, Iy are the CG values 0.4 m b^2 and
+    0.2 m (a^2 + b^2) of the file (not M_RB(4,4), M_RB(5,5)), as PVS.
+    """
+    d = vehicle.derived
+    k = spheroid_k_factors(d["a"], d["b"])
+    m = d["mass"]
+    factor = vehicle.section("hydrodynamics")["roll_added_inertia_factor"]
+    return np.diag([m * k["k1"], m * k["k2"], m * k["k2"], factor * d["Ix"], k["k_prime"] * d["Iy"],
+                    k["k_prime"] * d["Iy"]])
+
+
+#: M_A by ``hydrodynamics.form``
+ADDED_MASS_FORMS = {"healey_lienard": prime_added_mass, "fossen_mcd": spheroid_added_mass}
+
+
+# --------------------------------------------------------------------------------------
 # Healey-Lienard (NPS AUV II)
 # --------------------------------------------------------------------------------------
 class HealeyLienard:
@@ -112,17 +149,8 @@ class HealeyLienard:
                 group = "control_surfaces"
             else:
                 group = "hydrodynamics"
-            self.rows[group].append((_EQUATIONS.index(name[0]), self.r[row["scale"]] * row["value"], factors))
-        self._added_mass = self._prime_added_mass(table["added_mass"])
-
-    def _prime_added_mass(self, table: Mapping[str, float]) -> np.ndarray:
-        """M_A = -r3 T A' T with T = diag(1, 1, 1, L, L, L) (reference §1.3)."""
-        a_prime = np.zeros((6, 6))
-        for key, value in table.items():
-            a_prime[_EQUATIONS.index(key[0]), _ACCELERATIONS.index(key[1])] = value
-        t = np.array([1.0, 1.0, 1.0, self.length, self.length, self.length])
-        # elementwise (T_i T_j) A'_ij keeps M_A exactly symmetric when A' is (Yrdot = Nvdot, ...)
-        return -self.r[3] * (np.outer(t, t) * a_prime)
+            self.rows[group].append((EQUATION_LETTERS.index(name[0]), self.r[row["scale"]] * row["value"], factors))
+        self._added_mass = prime_added_mass(vehicle)
 
     def added_mass(self) -> np.ndarray:
         return self._added_mass.copy()
@@ -171,18 +199,11 @@ class FossenMCD:
         self.b = d["b"]
         k = spheroid_k_factors(d["a"], d["b"])
         self.k_factors = k
-        m = d["mass"]
-        # CG values 0.4 m b^2 and 0.2 m (a^2 + b^2): the file's Ix, Iy (not M_RB(4,4), M_RB(5,5))
-        self._added_mass = np.diag([m * k["k1"], m * k["k2"], m * k["k2"],
-                                    h["roll_added_inertia_factor"] * d["Ix"],
-                                    k["k_prime"] * d["Iy"], k["k_prime"] * d["Iy"]])
+        self._added_mass = spheroid_added_mass(vehicle)
         self.zeroed = tuple((int(i) - 1, int(j) - 1) for i, j in h["munk_moment_zeroed"])
         total = mass_rb + self._added_mass
+        # W (z_g - z_b) > 0 is a load-time check of this form (dynamics.checks)
         restoring = d["W"] * (d["z_g"] - d["z_b"])
-        if restoring <= 0:
-            raise ModelFileError(
-                f"{vehicle.path or vehicle.name}: key 'physical.z_g': fossen_mcd damping needs the CG "
-                f"below the CB (W (z_g - z_b) > 0, got {restoring!r}). Fix: give z_g > z_b.")
         w4 = math.sqrt(restoring / total[3, 3])
         w5 = math.sqrt(restoring / total[4, 4])
         self.natural_frequencies = (w4, w5)

@@ -37,7 +37,8 @@ from . import kinematics as kin
 from .actuators import CONTROL_SURFACE_FORMS, PROPULSION_FORMS
 from .hydrodynamics import CROSSFLOW_FORMS, HYDRODYNAMICS_FORMS, Flow
 from .restoring import restoring_vector
-from .rigid_body import coriolis_force, inertia_about_co, mass_matrix_rb
+from .mass import mass_properties
+from .rigid_body import coriolis_force
 
 __all__ = ["DELAY_TERMS", "StateDelay", "VehicleModel", "build_model"]
 
@@ -271,14 +272,15 @@ class _Physics:
         self.r_g = np.array([d["x_g"], d["y_g"], d["z_g"]])
         self.r_b = np.array([d["x_b"], d["y_b"], d["z_b"]])
         self.W, self.B = d["W"], d["B"]
-        self.inertia_o = inertia_about_co(d, vehicle.parameters["inertia_about"])
-        self.mass_rb = mass_matrix_rb(self.mass, self.r_g, self.inertia_o)
+        inertia = mass_properties(vehicle)
+        self.inertia_o = inertia.inertia_o
+        self.mass_rb = inertia.mass_rb
         self.hydro = HYDRODYNAMICS_FORMS[vehicle.section("hydrodynamics")["form"]](vehicle, self.mass_rb)
         self.crossflow = CROSSFLOW_FORMS[vehicle.section("crossflow")["form"]]
         self.propeller = PROPULSION_FORMS[vehicle.section("propulsion")["form"]](vehicle)
         self.fins = CONTROL_SURFACE_FORMS[vehicle.section("control_surfaces")["form"]](vehicle)
-        self.added_mass = self.hydro.added_mass()
-        self.mass_matrix = self.mass_rb + self.added_mass
+        self.added_mass = inertia.added_mass
+        self.mass_matrix = inertia.total
 
     def group(self, name: str, flow: Flow):
         """Generalised force (6-vector) of one term group; kinematics handled apart."""
