@@ -31,6 +31,19 @@ class UnknownVehicleError(ModelFileError, LookupError):
     """A vehicle name that is neither a file under ``models/`` nor a path."""
 
 
+class ModelDomainError(ArgumentValueError):
+    """A state or input outside the domain of the vehicle model's equations.
+
+    Raised by ``VehicleModel.xdot`` (and ``dynamics.check_domain``) where the
+    right-hand side would be NaN, infinite or meaningless: e.g. the NPS AUV II
+    propeller form with the shaft turning and the surge speed u below
+    1e-4 m/s, a pitch angle of 90 deg, or any point where the right-hand
+    side is not finite. The message names the bound, the value and the fix;
+    the bounds of each vehicle form are ``model.domain.bounds`` (documented in
+    ``models/README.md``). A ``ValueError``, like every wrong argument value.
+    """
+
+
 class DelaySpecError(ArgumentValueError):
     """A bad :class:`StateDelay`: unknown term name, or tau not positive and finite."""
 

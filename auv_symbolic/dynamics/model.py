@@ -31,16 +31,17 @@ import numpy as np
 
 from .._arrays import readonly
 from .._names import DISTURBANCE_NAMES_6DOF, STATE_NAMES_6DOF
-from ..errors import DelaySpecError, ShapeError
+from ..errors import DelaySpecError, ModelDomainError, ShapeError
 from ..vehicle import Vehicle, load_vehicle
 from . import kinematics as kin
 from .actuators import CONTROL_SURFACE_FORMS, PROPULSION_FORMS
+from .domain import ModelDomain, check_domain, model_domain
 from .hydrodynamics import CROSSFLOW_FORMS, HYDRODYNAMICS_FORMS, Flow
 from .restoring import restoring_vector
 from .mass import mass_properties
 from .rigid_body import coriolis_force
 
-__all__ = ["DELAY_TERMS", "StateDelay", "VehicleModel", "build_model"]
+__all__ = ["DELAY_TERMS", "StateDelay", "VehicleModel", "build_model", "check_domain"]
 
 #: Term groups a :class:`StateDelay` may name (DESIGN.md).
 DELAY_TERMS: tuple[str, ...] = (
@@ -133,6 +134,10 @@ class VehicleModel:
         Actuator limits (rad, rpm) from the file; not applied inside the model.
     model_id : str
         Unique to the vehicle parameters and the delay.
+    domain : ModelDomain
+        Where the equations hold (bounds on states and inputs, per form; see
+        :mod:`auv_symbolic.dynamics.domain` and ``models/README.md``); ``xdot``
+        refuses points outside it.
     build_seconds : float
         Wall time build_model took.
     """
@@ -147,6 +152,8 @@ class VehicleModel:
     input_lower: np.ndarray
     input_upper: np.ndarray
     model_id: str
+    domain: ModelDomain
+    _checked: ca.Function = field(repr=False)
     _mass_matrix: np.ndarray = field(repr=False)
     _added_mass: np.ndarray = field(repr=False)
     info: Mapping[str, Any] = field(default_factory=dict, repr=False)
@@ -203,6 +210,16 @@ class VehicleModel:
         -------
         (12,) or (12, N) ndarray
 
+        Raises
+        ------
+        ShapeError
+            For arrays of the wrong size or with NaN/inf entries.
+        ModelDomainError
+            For a point outside ``self.domain`` (at x, and at x_tau when given),
+            naming the bound, e.g. the NPS AUV II with the shaft turning and
+            u < 1e-4 m/s, or for a right-hand side that is not finite there
+            (``n_rpm = 1e200``, states of 1e308).
+
         Examples
         --------
         >>> model = build_model("remus100")
@@ -220,10 +237,30 @@ class VehicleModel:
         x = _points(x, "x", self.n_states, count)
         u = _points(u, "u", self.n_inputs, count)
         w = np.zeros((self.n_disturbances, count)) if w is None else _points(w, "w", self.n_disturbances, count)
+        delayed = x_tau is not None
         x_tau = x if x_tau is None else _points(x_tau, "x_tau", self.n_states, count)
-        f = self.f if count == 1 else self.f.map(count)
-        out = np.asarray(f(x, x_tau, u, w), dtype=float)
+        f = self._checked if count == 1 else self._checked.map(count)
+        out, inside_x, inside_tau = (np.asarray(v, dtype=float) for v in f(x, x_tau, u, w))
+        if not (np.all(inside_x) and np.all(inside_tau)):  # name the bound (the slow path)
+            check_domain(self, x, u, w, x_tau if delayed else None, what="xdot")
+        if not np.all(np.isfinite(out)):
+            raise ModelDomainError(self._not_finite(out, x, u, w, x_tau if delayed else None))
         return out if columns else out.reshape(-1)
+
+    def _not_finite(self, out, x, u, w, x_tau) -> str:
+        k = int(np.flatnonzero(~np.all(np.isfinite(out), axis=0))[0])
+        names = [f"{n}_dot = {v:.4g}" for n, v in zip(self.state_names, out[:, k]) if not np.isfinite(v)]
+        where = f" at point {k} of {out.shape[1]}" if out.shape[1] > 1 else ""
+        largest = []
+        for label, arr, names_ in (("x", x, self.state_names), ("u", u, self.input_names),
+                                   ("w", w, self.disturbance_names), ("x_tau", x_tau, self.state_names)):
+            if arr is not None:
+                i = int(np.argmax(np.abs(arr[:, k])))
+                largest.append(f"{names_[i]} = {arr[i, k]:.4g}")
+        limits = ", ".join(f"{n} within +-{hi:g}" for n, hi in zip(self.input_names, self.input_upper))
+        return (f"xdot: the right-hand side of the {self.name} model is not finite{where} "
+                f"({', '.join(names[:4])}); the largest entries there: {', '.join(largest)}. Fix: keep the "
+                f"states physical and the inputs near the actuator limits ({limits}).")
 
     def __reduce__(self):
         # rebuild from the vehicle and the delay (about 50 ms) instead of pickling SX graphs
@@ -373,6 +410,10 @@ def build_model(vehicle: "Vehicle | str", delay: StateDelay | None = None) -> Ve
          now_terms["kinematics"][0]],
         ["x", "u", "w"], [*DELAY_TERMS[1:], "external", "current_rate", "eta_dot"])
 
+    domain = model_domain(vehicle, input_names)
+    checked = ca.Function("xdot_checked", [x, x_tau, u, w], [xdot, domain.inside(x, u, w), domain.inside(x_tau, u, w)],
+                          ["x", "x_tau", "u", "w"], ["xdot", "inside", "inside_tau"])
+
     act = vehicle.section("actuators")
     fin = math.radians(act["fin_limit_deg"])
     upper = np.array([act["shaft_limit_rpm"] if n == "n_rpm" else fin for n in input_names])
@@ -387,6 +428,7 @@ def build_model(vehicle: "Vehicle | str", delay: StateDelay | None = None) -> Ve
         vehicle=vehicle, delay=delay, f=f, forces=forces,
         state_names=STATE_NAMES_6DOF, input_names=input_names, disturbance_names=DISTURBANCE_NAMES_6DOF,
         input_lower=readonly(-upper), input_upper=readonly(upper), model_id=model_id,
+        domain=domain, _checked=checked,
         _mass_matrix=readonly(physics.mass_matrix), _added_mass=readonly(physics.added_mass),
         info=MappingProxyType(info), build_seconds=time.perf_counter() - start,
     )
