@@ -5,7 +5,12 @@ in :mod:`auv_symbolic.dynamics`. The sections of a file and the keys each may
 hold are fixed by :data:`SCHEMA` (some sections depend on their ``form``), so a
 typo, a missing key, a string where a number belongs, a NaN or a negative
 length is reported with the file, the key and the fix before any CasADi
-expression is built.
+expression is built (:mod:`auv_symbolic.vehicle_schema`). Then the physics
+checks of :mod:`auv_symbolic.dynamics.checks` refuse what no vehicle can be:
+an indefinite or nearly singular mass matrix M = M_RB + M_A, an impossible
+inertia tensor, a non-finite weight, magnitudes out of a plausible range,
+signs the forms do not allow. Both run on every load and after every
+:meth:`Vehicle.with_parameters`.
 
 Examples
 --------
@@ -37,8 +42,7 @@ except ModuleNotFoundError:  # pragma: no cover - Python 3.10
     import tomli as _toml  # type: ignore[no-redef]
 
 from .errors import ModelFileError, UnknownVehicleError
-from .vehicle_schema import (ACCELERATION_LETTERS, EQUATION_LETTERS, FIN_FACTORS, PHYSICAL, POLYNOMIAL_FACTORS,
-                             SCHEMA, field_of, parse_value, term_factors, validate)
+from .vehicle_schema import PHYSICAL, POLYNOMIAL_FACTORS, SCHEMA, field_of, parse_value, validate
 
 __all__ = ["Vehicle", "load_vehicle", "available_vehicles", "models_directory", "SCHEMA",
            "POLYNOMIAL_FACTORS"]
@@ -206,7 +210,9 @@ class Vehicle:
         Raises
         ------
         ModelFileError
-            For an unknown name (with a did-you-mean) or an invalid value.
+            For an unknown name (with a did-you-mean), an invalid value, or a
+            parameter set the physics checks refuse; the message names the file
+            with ``(with_parameters)``, the key, the value and the fix.
 
         Examples
         --------
@@ -353,7 +359,8 @@ def load_vehicle(name_or_path: "str | os.PathLike | Vehicle") -> Vehicle:
     UnknownVehicleError
         For a name with no file (the message lists the available vehicles).
     ModelFileError
-        For a missing file, invalid TOML, or an invalid parameter.
+        For a missing file, invalid TOML, an invalid parameter, or a parameter
+        set the physics checks refuse (:mod:`auv_symbolic.dynamics.checks`).
 
     Examples
     --------
@@ -371,6 +378,9 @@ def load_vehicle(name_or_path: "str | os.PathLike | Vehicle") -> Vehicle:
             data = _toml.load(fh)
     except _toml.TOMLDecodeError as exc:
         raise ModelFileError(f"{path}: invalid TOML: {exc}. Fix: correct the syntax at that line.") from None
+    except UnicodeDecodeError as exc:
+        raise ModelFileError(f"{path}: not UTF-8 text (byte {exc.object[exc.start:exc.start + 1]!r} at offset "
+                             f"{exc.start}). Fix: save the vehicle file as UTF-8 (TOML requires it).") from None
     except OSError as exc:
         raise ModelFileError(f"{path}: cannot read: {exc.strerror or exc}. Fix: check the file.") from None
     return Vehicle.from_dict(data, path=str(path))

@@ -316,3 +316,12 @@ def test_module_examples():
                  "auv_symbolic.vehicle_schema"):
         result = doctest.testmod(importlib.import_module(name), optionflags=doctest.ELLIPSIS)
         assert result.failed == 0, name
+
+
+def test_non_utf8_vehicle_file_is_a_model_file_error(tmp_path, capsys):
+    """Issue 10 (raw tracebacks): a non-UTF-8 vehicle file raised UnicodeDecodeError."""
+    path = tmp_path / "latin1.toml"
+    path.write_bytes((MODELS / "nps_auv2.toml").read_bytes().replace("§".encode(), b"\xa7"))
+    refused(lambda: auv.load_vehicle(path), str(path), "not UTF-8")
+    assert main(["model", str(path)]) == 2
+    assert "not UTF-8" in capsys.readouterr().err

@@ -62,7 +62,8 @@ import numpy as np
 import scipy.linalg
 
 from ..errors import ModelFileError
-from ..vehicle import ACCELERATION_LETTERS, EQUATION_LETTERS, Vehicle, term_factors
+from ..vehicle import Vehicle
+from ..vehicle_schema import ACCELERATION_LETTERS, EQUATION_LETTERS, term_factors
 from .hydrodynamics import prime_scales
 from .mass import MassProperties, mass_properties
 
@@ -110,7 +111,6 @@ def _R(key, quantity, low, high, why, *forms):
     return PlausibleRange(key, quantity, float(low), float(high), why, tuple(forms))
 
 
-_INF = math.inf
 _PRIME = ("prime coefficients are scaled by rho/2 L^k: for a body of length L the added mass is below "
           "about rho L^3 (a disc of diameter L: prime 0.67) and drag below about 2 on an area below L^2; "
           "the largest of NPS AUV II is 0.3")

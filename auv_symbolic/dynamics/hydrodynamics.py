@@ -22,7 +22,8 @@ from typing import Mapping
 import casadi as ca
 import numpy as np
 
-from ..vehicle import ACCELERATION_LETTERS, EQUATION_LETTERS, FIN_FACTORS, Vehicle, term_factors
+from ..vehicle import Vehicle
+from ..vehicle_schema import ACCELERATION_LETTERS, EQUATION_LETTERS, FIN_FACTORS, term_factors
 
 
 def safe_sqrt(s):
