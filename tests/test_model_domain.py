@@ -185,6 +185,12 @@ def test_margin_function_on_symbols_and_numbers(nps):
     inside = float(g(state(1.5), nps_input(TRIM_RPM), np.zeros(9)))
     outside = float(g(state(-0.1), nps_input(TRIM_RPM), np.zeros(9)))
     assert inside > 0 > outside
+    # the documented way: the 0/1 expression built into a step Function
+    step = ca.Function("step", [x, u, w], [nps.domain.inside(x, u, w)])
+    assert float(step(state(1.5), nps_input(TRIM_RPM), np.zeros(9))) == 1.0
+    assert float(step(state(-0.1), nps_input(TRIM_RPM), np.zeros(9))) == 0.0
+    assert float(step(state(-0.1), nps_input(0.0), np.zeros(9))) == 1.0       # shaft stopped
+    assert float(nps.domain.inside(state(1.5, theta=1.6), nps_input(TRIM_RPM), np.zeros(9))) == 0.0
     m, value, limit = nps.domain.evaluate(np.c_[state(1.5), state(-0.1)], nps_input(TRIM_RPM))
     assert m.shape == (len(nps.domain.bounds), 2) and value[1, 1] == -0.1 and limit[1, 1] == pytest.approx(1e-4)
     assert nps.domain.closed == (False, True, True, True)

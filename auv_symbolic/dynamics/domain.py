@@ -213,10 +213,6 @@ class ModelDomain:
         if message is not None:
             raise ModelDomainError(f"{what}{': ' if what else ''}{message}")
 
-    def explain(self, x, u, w=None) -> str | None:
-        """Alias of :meth:`violation` with the bounds of validity included (for warnings)."""
-        return self.violation(x, u, w, validity=True)
-
     def to_dict(self) -> dict[str, Any]:
         return {"model": self.model_name, "bounds": [b.to_dict() for b in self.bounds]}
 
