@@ -57,7 +57,7 @@ REPRODUCERS = [
     (r"^Ixy = -13.58 ", "Ixy = 1e5 ", {"Ixy": 1e5}, ["'physical.Ixy'", "inertia tensor", "not positive definite"]),
     (r"^Xudot = -7.6e-3", "Xudot = 0.0732760047883", {"hydrodynamics.added_mass.Xudot": 0.0732760047883},
      ["'hydrodynamics.added_mass.Xudot'", "not positive definite", "smallest eigenvalue is -2.28"]),
-    (r"^z_g = 0.061 ", "z_g = 1e6 ", {"z_g": 1e6}, ["'physical.z_g'", "|z_g| / L = 188679", "plausible range"]),
+    (r"^z_g = 0.061 ", "z_g = 1e6 ", {"z_g": 1e6}, ["'physical.z_g'", "abs(z_g) / L = 188679", "plausible range"]),
     (r"^Zwdot = -2.4e-1", "Zwdot = 1e300", {"hydrodynamics.added_mass.Zwdot": 1e300},
      ["'hydrodynamics.added_mass.Zwdot'", "1e+300", "plausible range [0, 10]"]),
     (r"^mass = 5454.54 ", "mass = 1e20 ", {"mass": 1e20}, ["'physical.mass'", "mass / (rho L^3) = 6.71695e+14"]),

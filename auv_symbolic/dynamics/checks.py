@@ -134,10 +134,10 @@ PLAUSIBLE_RANGES: tuple[PlausibleRange, ...] = (
        "body of length L fits in a ball of 0.96 L^3 (Jung) and no material is denser than 20 rho (tungsten 19)"),
     _R("physical.buoyancy", "B / W", 0.5, 2.0,
        "AUVs are trimmed within a few % of neutral; refuses kg for N (a factor 1/g)"),
-    *(_R(f"physical.{k}", f"|{k}| / L", 0, 1.0, "the CG and CB lie in the hull, and the CO on or near it")
+    *(_R(f"physical.{k}", f"abs({k}) / L", 0, 1.0, "the CG and CB lie in the hull, and the CO on or near it")
       for k in ("x_g", "y_g", "z_g", "x_b", "y_b", "z_b")),
-    _R("hydrodynamics.added_mass.*", "|prime derivative|", 0, 10, _PRIME, _HL),
-    _R("hydrodynamics.coefficients.*.value", "|prime coefficient|", 0, 10, _PRIME, _HL),
+    _R("hydrodynamics.added_mass.*", "abs(prime derivative)", 0, 10, _PRIME, _HL),
+    _R("hydrodynamics.coefficients.*.value", "abs(prime coefficient)", 0, 10, _PRIME, _HL),
     _R("hydrodynamics.roll_added_inertia_factor", "M_A44 / Ix", 0, 10,
        "appendages add roll inertia, not ten times the hull's (PVS: 0.3)", _FM),
     *(_R(f"hydrodynamics.{k}", f"{k} (s)", 0.01, 1e4, "a time constant of seconds to minutes (PVS: 1 to 20 s)",
@@ -156,18 +156,18 @@ PLAUSIBLE_RANGES: tuple[PlausibleRange, ...] = (
     _R("propulsion.thrust_coefficient", "thrust_coefficient", 0, 10, "MSS: 0.008", _HE),
     _R("propulsion.C_d0", "C_d0", 0, 10, "a prime drag coefficient (MSS: 0.00385)", _HE),
     *(_R(f"propulsion.{k}", k, 0, 1e-3, "a regulariser (MSS: 1e-10)", _HE) for k in ("u_regulariser", "eps_regulariser")),
-    *(_R(f"propulsion.{k}", f"|{k}|", 0, 10, _PRIME, _HE) for k in ("Kprop", "Nprop")),
+    *(_R(f"propulsion.{k}", f"abs({k})", 0, 10, _PRIME, _HE) for k in ("Kprop", "Nprop")),
     _R("propulsion.diameter", "D_p / L", 0, 1.0, "a propeller smaller than the hull (PVS: 0.14 m of 1.6 m)", _WA),
     _R("propulsion.thrust_deduction", "thrust_deduction t", 0, 0.99, "the thrust (1 - t) X stays positive", _WA),
     _R("propulsion.wake_factor", "wake_factor", 0, 2.0, "V_a = (1 - w) U, 1 - w near 1 (PVS: 0.944)", _WA),
     _R("propulsion.Ja_max", "Ja_max", 0, 10, "advance ratios of real propellers are below 2 (PVS: 0.66)", _WA),
-    *(_R(f"propulsion.{k}", f"|{k}|", 0, 10, "B-series KT < 1, KQ < 0.2", _WA) for k in ("KT_0", "KQ_0", "KT_max", "KQ_max")),
-    _R("propulsion.roll_torque_factor", "|roll_torque_factor|", 0, 10, "PVS: 0.1", _WA),
+    *(_R(f"propulsion.{k}", f"abs({k})", 0, 10, "B-series KT < 1, KQ < 0.2", _WA) for k in ("KT_0", "KQ_0", "KT_max", "KQ_max")),
+    _R("propulsion.roll_torque_factor", "abs(roll_torque_factor)", 0, 10, "PVS: 0.1", _WA),
     _R("control_surfaces.fin_area", "fin_area / L^2", 0, 1.0, "a fin smaller than the hull", _LF),
     _R("control_surfaces.fins_per_pair", "fins_per_pair", 0, 10, "PVS: 2", _LF),
     *(_R(f"control_surfaces.{k}", k, 0, 10, "thin-airfoil theory gives at most 2 pi for an infinite wing", _LF)
       for k in ("CL_delta_r", "CL_delta_s")),
-    *(_R(f"control_surfaces.{k}", f"|{k}|", 0, 1.0, "the fin is on the hull", _LF)
+    *(_R(f"control_surfaces.{k}", f"abs({k})", 0, 1.0, "the fin is on the hull", _LF)
       for k in ("x_rudder_over_length", "x_stern_over_length")),
     _R("actuators.fin_limit_deg", "fin_limit_deg", 0, 90, "a fin deflection in degrees"),
     _R("actuators.shaft_limit_rpm", "shaft_limit_rpm", 0, 1e5, "the fastest small thrusters turn at 2e4 rpm"),
