@@ -6,7 +6,7 @@ hold are fixed by :data:`SCHEMA` (some sections depend on their ``form``), so a
 typo, a missing key, a string where a number belongs, a NaN or a negative
 length is reported with the file, the key and the fix before any CasADi
 expression is built (:mod:`auv_symbolic.vehicle_schema`). Then the physics
-checks of :mod:`auv_symbolic.dynamics.checks` refuse what no vehicle can be:
+checks of :mod:`auv_symbolic.vehicle_checks` refuse what no vehicle can be:
 an indefinite or nearly singular mass matrix M = M_RB + M_A, an impossible
 inertia tensor, a non-finite weight, magnitudes out of a plausible range,
 signs the forms do not allow. Both run on every load and after every
@@ -160,7 +160,7 @@ class Vehicle:
         _derived(data, where)  # derived quantities now, so their errors surface at load
         vehicle = cls(name=data["name"], data=data, path=path, changes=changes or {})
         # the physics needs M = M_RB + M_A, defined once in dynamics/ (which imports this module)
-        from .dynamics.checks import check_physics
+        from .vehicle_checks import check_physics
 
         check_physics(vehicle, where)
         return vehicle
@@ -360,7 +360,7 @@ def load_vehicle(name_or_path: "str | os.PathLike | Vehicle") -> Vehicle:
         For a name with no file (the message lists the available vehicles).
     ModelFileError
         For a missing file, invalid TOML, an invalid parameter, or a parameter
-        set the physics checks refuse (:mod:`auv_symbolic.dynamics.checks`).
+        set the physics checks refuse (:mod:`auv_symbolic.vehicle_checks`).
 
     Examples
     --------

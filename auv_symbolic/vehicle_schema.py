@@ -4,7 +4,7 @@ file, the key and the fix; :func:`parse_value` reads a value given as text
 (``--set key=value``) by its key's kind.
 
 The physics checks (mass matrix, inertia, magnitudes, signs) follow in
-:mod:`auv_symbolic.dynamics.checks`; :mod:`auv_symbolic.vehicle` runs both.
+:mod:`auv_symbolic.vehicle_checks`; :mod:`auv_symbolic.vehicle` runs both.
 """
 
 from __future__ import annotations

@@ -11,7 +11,8 @@ The layers, lowest first; a module may import from its own layer and the
 layers below it, never from a layer above::
 
     leaves       errors, _arrays, _names, _casadi_lock, _model_cache, _complex_step, io
-    vehicle      vehicle.py: the validated parameter file
+    vehicle      vehicle.py, vehicle_schema.py: the validated parameter file; inertia.py (M_RB, M_A
+                 in numbers) and vehicle_checks.py (the physics checks at load), numpy only
     dynamics     dynamics/: the symbolic model
     trim         operating_point.py (the OperatingPoint type), trim.py (the solver)
     linear       linear/: LinearDelayModel, its files,
@@ -50,7 +51,7 @@ ROOT = Path(__file__).resolve().parents[1] / PACKAGE
 LAYERS = (
     ("leaves", ("errors", "_arrays", "_names", "_casadi_lock", "_model_cache", "_complex_step", "_callable_module",
                 "io")),
-    ("vehicle", ("vehicle",)),
+    ("vehicle", ("vehicle", "vehicle_schema", "vehicle_checks", "inertia")),
     ("dynamics", ("dynamics",)),
     ("trim", ("operating_point", "trim")),
     ("linear", ("linear",)),
@@ -97,13 +98,30 @@ def _targets(node: ast.AST, module: str, is_package: bool, modules: dict[str, Pa
     return subs if len(subs) == len(node.names) else [target, *subs]
 
 
-def import_edges() -> dict[str, set[str]]:
-    """``module -> {modules it imports}`` over the whole package (self-imports dropped)."""
+def _type_checking_nodes(tree: ast.AST) -> set[int]:
+    """ids of the nodes inside ``if TYPE_CHECKING:`` blocks (imports for annotations only)."""
+    inside: set[int] = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.If) and "TYPE_CHECKING" in ast.unparse(node.test):
+            for child in node.body:
+                inside.update(id(n) for n in ast.walk(child))
+    return inside
+
+
+def import_edges(runtime: bool = False) -> dict[str, set[str]]:
+    """``module -> {modules it imports}`` over the whole package (self-imports dropped).
+
+    ``runtime=True`` leaves out the imports under ``if TYPE_CHECKING:``, which never run:
+    the cycle check is about the imports Python executes, the layer order about all of them.
+    """
     modules = package_modules()
     edges: dict[str, set[str]] = {m: set() for m in modules}
     for module, path in modules.items():
         tree = ast.parse(path.read_text(encoding="utf-8"), filename=str(path))
+        skip = _type_checking_nodes(tree) if runtime else set()
         for node in ast.walk(tree):
+            if id(node) in skip:
+                continue
             for target in _targets(node, module, path.name == "__init__.py", modules):
                 if target != module:
                     edges[module].add(target)
@@ -156,7 +174,7 @@ def test_every_module_has_a_layer():
 
 
 def test_import_graph_has_no_cycle():
-    cycle = find_cycle(import_edges())
+    cycle = find_cycle(import_edges(runtime=True))
     assert cycle is None, "import cycle: " + " -> ".join(cycle)
 
 

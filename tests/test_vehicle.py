@@ -53,7 +53,7 @@ def test_remus_derived_quantities_follow_pvs():
     assert d["Ix"] == pytest.approx(0.112016, abs=1e-6)
     assert d["Iy"] == d["Iz"] == pytest.approx(4.027769, abs=1e-6)
     assert d["W"] == d["B"] == pytest.approx(304.398, abs=1e-3)
-    from auv_symbolic.dynamics.hydrodynamics import spheroid_k_factors
+    from auv_symbolic.inertia import spheroid_k_factors
     k = spheroid_k_factors(d["a"], d["b"])
     for key, value in dict(e=0.99292419, alpha0=0.05264848, beta0=0.97367576, k1=0.02703594,
                            k2=0.94870190, k_prime=0.85064706).items():

@@ -21,9 +21,9 @@ import scipy.linalg
 
 import auv_symbolic as auv
 from auv_symbolic.cli import main
-from auv_symbolic.dynamics import checks
-from auv_symbolic.dynamics.checks import PLAUSIBLE_RANGES, plausible_ranges_text
-from auv_symbolic.dynamics.mass import mass_properties
+from auv_symbolic import vehicle_checks as checks
+from auv_symbolic.vehicle_checks import PLAUSIBLE_RANGES, plausible_ranges_text
+from auv_symbolic.inertia import mass_properties
 from auv_symbolic.errors import ModelFileError
 
 MODELS = Path(__file__).resolve().parent.parent / "models"
@@ -312,7 +312,7 @@ def test_signs_of_the_shipped_damping_rows_are_the_ones_required():
 
 
 def test_module_examples():
-    for name in ("auv_symbolic.dynamics.checks", "auv_symbolic.dynamics.mass", "auv_symbolic.vehicle",
+    for name in ("auv_symbolic.vehicle_checks", "auv_symbolic.inertia", "auv_symbolic.vehicle",
                  "auv_symbolic.vehicle_schema"):
         result = doctest.testmod(importlib.import_module(name), optionflags=doctest.ELLIPSIS)
         assert result.failed == 0, name

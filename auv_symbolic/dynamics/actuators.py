@@ -13,7 +13,8 @@ import math
 import casadi as ca
 
 from ..vehicle import Vehicle
-from .hydrodynamics import Flow, prime_scales, safe_sqrt
+from ..inertia import prime_scales
+from .hydrodynamics import Flow, safe_sqrt
 
 
 # --------------------------------------------------------------------------------------

@@ -22,8 +22,9 @@ from typing import Mapping
 import casadi as ca
 import numpy as np
 
+from ..inertia import prime_added_mass, prime_scales, spheroid_added_mass, spheroid_k_factors
 from ..vehicle import Vehicle
-from ..vehicle_schema import ACCELERATION_LETTERS, EQUATION_LETTERS, FIN_FACTORS, term_factors
+from ..vehicle_schema import EQUATION_LETTERS, FIN_FACTORS, term_factors
 
 
 def safe_sqrt(s):
@@ -38,9 +39,6 @@ def safe_sqrt(s):
     return ca.if_else(positive, ca.sqrt(ca.if_else(positive, s, 1)), 0)
 
 
-def prime_scales(rho: float, length: float) -> dict[int, float]:
-    """r_k = (rho / 2) L^k, k = 2..5 (reference §1.3)."""
-    return {k: rho / 2.0 * length ** k for k in range(1, 6)}
 
 
 def m2c(matrix: np.ndarray, nu):
@@ -85,39 +83,10 @@ class Flow:
 # --------------------------------------------------------------------------------------
 # added mass M_A (numbers; one definition per form, used by the model and the load checks)
 # --------------------------------------------------------------------------------------
-def prime_added_mass(vehicle: Vehicle) -> np.ndarray:
-    """Healey-Lienard M_A = -r3 T A' T, T = diag(1, 1, 1, L, L, L) (reference §1.3), (6, 6).
-
-    A' holds the prime acceleration derivatives of ``hydrodynamics.added_mass``
-    (``Xudot`` at row X, column u); entries not in the file are 0.
-    """
-    d = vehicle.derived
-    length = d["length"]
-    a_prime = np.zeros((6, 6))
-    for key, value in vehicle.section("hydrodynamics")["added_mass"].items():
-        a_prime[EQUATION_LETTERS.index(key[0]), ACCELERATION_LETTERS.index(key[1])] = value
-    t = np.array([1.0, 1.0, 1.0, length, length, length])
-    # elementwise (T_i T_j) A'_ij keeps M_A exactly symmetric when A' is (Yrdot = Nvdot, ...)
-    return -prime_scales(d["rho"], length)[3] * (np.outer(t, t) * a_prime)
 
 
-def spheroid_added_mass(vehicle: Vehicle) -> np.ndarray:
-    """Fossen-MCD (PVS) M_A = diag(m k1, m k2, m k2, f Ix, k' Iy, k' Iy), (6, 6).
-
-    Lamb's k-factors of the prolate spheroid (:func:`spheroid_k_factors`), f the
-    ``roll_added_inertia_factor``; Ix, Iy are the CG values 0.4 m b^2 and
-    0.2 m (a^2 + b^2) of the file (not M_RB(4,4), M_RB(5,5)), as PVS.
-    """
-    d = vehicle.derived
-    k = spheroid_k_factors(d["a"], d["b"])
-    m = d["mass"]
-    factor = vehicle.section("hydrodynamics")["roll_added_inertia_factor"]
-    return np.diag([m * k["k1"], m * k["k2"], m * k["k2"], factor * d["Ix"], k["k_prime"] * d["Iy"],
-                    k["k_prime"] * d["Iy"]])
 
 
-#: M_A by ``hydrodynamics.form``
-ADDED_MASS_FORMS = {"healey_lienard": prime_added_mass, "fossen_mcd": spheroid_added_mass}
 
 
 # --------------------------------------------------------------------------------------
@@ -173,16 +142,6 @@ class HealeyLienard:
 # --------------------------------------------------------------------------------------
 # Fossen M-C-D (REMUS 100, PVS)
 # --------------------------------------------------------------------------------------
-def spheroid_k_factors(a: float, b: float) -> dict[str, float]:
-    """Lamb's k-factors of a prolate spheroid with semi-axes a > b (Imlay 1961)."""
-    e = math.sqrt(1.0 - (b / a) ** 2)
-    log = math.log((1.0 + e) / (1.0 - e))
-    alpha0 = 2.0 * (1.0 - e ** 2) / e ** 3 * (0.5 * log - e)
-    beta0 = 1.0 / e ** 2 - (1.0 - e ** 2) / (2.0 * e ** 3) * log
-    k1 = alpha0 / (2.0 - alpha0)
-    k2 = beta0 / (2.0 - beta0)
-    kp = e ** 4 * (beta0 - alpha0) / ((2.0 - e ** 2) * (2.0 * e ** 2 - (2.0 - e ** 2) * (beta0 - alpha0)))
-    return {"e": e, "alpha0": alpha0, "beta0": beta0, "k1": k1, "k2": k2, "k_prime": kp}
 
 
 class FossenMCD:
@@ -203,7 +162,7 @@ class FossenMCD:
         self._added_mass = spheroid_added_mass(vehicle)
         self.zeroed = tuple((int(i) - 1, int(j) - 1) for i, j in h["munk_moment_zeroed"])
         total = mass_rb + self._added_mass
-        # W (z_g - z_b) > 0 is a load-time check of this form (dynamics.checks)
+        # W (z_g - z_b) > 0 is a load-time check of this form (vehicle_checks)
         restoring = d["W"] * (d["z_g"] - d["z_b"])
         w4 = math.sqrt(restoring / total[3, 3])
         w5 = math.sqrt(restoring / total[4, 4])

@@ -6,12 +6,13 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
+from ..inertia import skew_matrix
+
 
 def skew(a):
     """S(a) with S(a) b = a x b (Fossen eq. 2.10); works on SX and numpy."""
     if isinstance(a, np.ndarray) or isinstance(a, (list, tuple)):
-        a1, a2, a3 = (float(v) for v in np.asarray(a, dtype=float).reshape(3))
-        return np.array([[0.0, -a3, a2], [a3, 0.0, -a1], [-a2, a1, 0.0]])
+        return skew_matrix(a)
     return ca.vertcat(
         ca.horzcat(0, -a[2], a[1]),
         ca.horzcat(a[2], 0, -a[0]),

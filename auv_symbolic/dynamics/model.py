@@ -36,9 +36,9 @@ from ..vehicle import Vehicle, load_vehicle
 from . import kinematics as kin
 from .actuators import CONTROL_SURFACE_FORMS, PROPULSION_FORMS
 from .domain import ModelDomain, check_domain, model_domain
+from ..inertia import mass_properties
 from .hydrodynamics import CROSSFLOW_FORMS, HYDRODYNAMICS_FORMS, Flow
 from .restoring import restoring_vector
-from .mass import mass_properties
 from .rigid_body import coriolis_force
 
 __all__ = ["DELAY_TERMS", "StateDelay", "VehicleModel", "build_model", "check_domain"]

@@ -3,46 +3,17 @@ and the full inertia tensor (Fossen 2021, eqs. 3.44, 3.57-3.60)."""
 
 from __future__ import annotations
 
-from typing import Mapping
 
 import casadi as ca
 import numpy as np
 
-from .kinematics import cross, skew
+from .kinematics import cross
 
 
-def inertia_tensor(Ix: float, Iy: float, Iz: float, Ixy: float, Iyz: float, Ixz: float) -> np.ndarray:
-    """[[Ix, -Ixy, -Ixz], [-Ixy, Iy, -Iyz], [-Ixz, -Iyz, Iz]] from the signed products."""
-    return np.array([[Ix, -Ixy, -Ixz], [-Ixy, Iy, -Iyz], [-Ixz, -Iyz, Iz]], dtype=float)
 
 
-def inertia_about_co(derived: Mapping[str, float], about: str) -> np.ndarray:
-    """Inertia tensor about the CO, I_O.
-
-    ``about = "CO"``: the tabulated tensor is taken about the CO as it stands
-    (NPS AUV II in MSS: no parallel-axis term). ``about = "CG"``: parallel-axis
-    theorem I_O = I_CG - m S(r_g)^2 (Fossen eq. 3.37), as PVS's H^T M H does.
-    """
-    d = derived
-    tensor = inertia_tensor(d["Ix"], d["Iy"], d["Iz"], d["Ixy"], d["Iyz"], d["Ixz"])
-    if about == "CO":
-        return tensor
-    s = skew([d["x_g"], d["y_g"], d["z_g"]])
-    return tensor - d["mass"] * s @ s
 
 
-def mass_matrix_rb(mass: float, r_g, inertia_o: np.ndarray) -> np.ndarray:
-    """M_RB = [[m I, -m S(r_g)], [m S(r_g), I_O]] (Fossen eq. 3.44).
-
-    For I_O = I_CG - m S(r_g)^2 this equals H(r_g)^T diag(m, m, m, I_CG) H(r_g).
-    """
-    s = skew(r_g)
-    m_rb = np.zeros((6, 6))
-    m_rb[:3, :3] = mass * np.eye(3)
-    m_rb[:3, 3:] = -mass * s
-    m_rb[3:, :3] = mass * s
-    m_rb[3:, 3:] = inertia_o
-    return m_rb
 
 
 def coriolis_force(mass: float, r_g, inertia_o: np.ndarray, nu_r1, omega):

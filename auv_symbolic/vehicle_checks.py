@@ -19,7 +19,7 @@ failed with its value, and the fix. In this order:
    I_1 + I_2 >= I_3 (true of every mass distribution), and radii of gyration
    sqrt(I_k / m) between L/1000 and L (every point of the body is within L of
    its CG).
-4. **The mass matrix** M = M_RB + M_A (:func:`.mass.mass_properties`):
+4. **The mass matrix** M = M_RB + M_A (:func:`auv_symbolic.inertia.mass_properties`):
    symmetric; positive definite (``Xudot = 0.1`` makes its smallest eigenvalue
    -1991 kg); its kinetic energy relative to the rigid body's,
    the generalised eigenvalues lambda of M v = lambda M_RB v, within
@@ -56,16 +56,17 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, Callable, Mapping
+from typing import TYPE_CHECKING, Any, Callable, Mapping
 
 import numpy as np
 import scipy.linalg
 
-from ..errors import ModelFileError
-from ..vehicle import Vehicle
-from ..vehicle_schema import ACCELERATION_LETTERS, EQUATION_LETTERS, term_factors
-from .hydrodynamics import prime_scales
-from .mass import MassProperties, mass_properties
+from .errors import ModelFileError
+from .inertia import MassProperties, mass_properties, prime_scales
+from .vehicle_schema import ACCELERATION_LETTERS, EQUATION_LETTERS, term_factors
+
+if TYPE_CHECKING:
+    from .vehicle import Vehicle
 
 __all__ = ["check_physics", "PlausibleRange", "PLAUSIBLE_RANGES", "MASS_CONDITION_MAX", "MASS_RATIO_MIN",
            "MASS_RATIO_MAX"]
