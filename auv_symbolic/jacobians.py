@@ -27,10 +27,11 @@ import casadi as ca
 import numpy as np
 from ._arrays import whole_number
 from ._casadi_lock import CASADI_LOCK, collect_garbage_under_lock, one_thread_in_casadi, results_in_order
+from .compiled import c_compiler, compile_function
 from ._model_cache import cached, sx_function
 from .errors import LinearisationError, ShapeError
 
-__all__ = ["linearise_arrays", "jacobian_sparsity", "JacobianBatch", "JacobianKernel", "jacobian_kernel", "c_compiler",
+__all__ = ["linearise_arrays", "jacobian_sparsity", "JacobianBatch", "JacobianKernel", "jacobian_kernel",
            "require_finite_jacobians"]
 
 #: points per mapped CasADi call in a batch
@@ -43,53 +44,6 @@ DEFAULT_MAP_CHUNK = 1024
 #: below this many points a batch is evaluated by CasADi's SX virtual machine;
 #: from here on the Jacobian Function is compiled once (JIT, ~1 s) if a C compiler exists
 JIT_MIN_POINTS = 2000
-#: no fast-math and no FMA contraction: the compiled code performs the same IEEE
-#: operations in the same order as the SX virtual machine, so results are bit-identical
-JIT_FLAGS = ("-O2", "-fno-fast-math", "-ffp-contract=off")
-
-
-def c_compiler() -> str | None:
-    """The C compiler the JIT uses (``$CC``, gcc or cc), or None; ``AUV_SYMBOLIC_JIT=0`` disables it."""
-    import shutil
-    if os.environ.get("AUV_SYMBOLIC_JIT", "1").strip().lower() in ("0", "false", "no", "off"):
-        return None
-    for cand in (os.environ.get("CC"), "gcc", "cc"):
-        if cand and shutil.which(cand):
-            return shutil.which(cand)
-    return None
-
-
-def _jit(fn: ca.Function) -> ca.Function | None:
-    """``fn`` compiled to C and loaded (None when there is no compiler or it fails)."""
-    import atexit
-    import shutil
-    import tempfile
-
-    cc = c_compiler()
-    if cc is None:
-        return None
-    folder = tempfile.mkdtemp(prefix="auv_symbolic_jit_")
-    atexit.register(shutil.rmtree, folder, True)
-    args = [ca.SX.sym(fn.name_in(i), fn.sparsity_in(i)) for i in range(fn.n_in())]
-    # the folder is removed at exit by us, not by CasADi (whose cleanup would run after
-    # atexit and warn about files already gone); a loaded .so may be unlinked on POSIX
-    opts = {"jit": True, "compiler": "shell", "jit_cleanup": False, "jit_temp_suffix": True,
-            "jit_name": "linearisation",  # placed in jit_options["directory"]
-            "jit_options": {"compiler": cc, "flags": list(JIT_FLAGS), "directory": folder + os.sep,
-                            "verbose": False, "cleanup": False}}
-    try:
-        res = fn(*args)
-        res = list(res) if isinstance(res, (list, tuple)) else [res]
-        out = ca.Function(f"{fn.name()}_jit", args, res, fn.name_in(), fn.name_out(), opts)
-        out(*[np.zeros(fn.size1_in(i)) for i in range(fn.n_in())])
-    except Exception:  # no working toolchain: the SX virtual machine is always there
-        shutil.rmtree(folder, True)
-        return None
-    if os.name == "posix":  # the library is loaded; forked workers never run atexit
-        shutil.rmtree(folder, True)
-    return out
-
-
 @dataclass(frozen=True)
 class JacobianKernel:
     """``[A0 A1 B D]`` as one CasADi Function and the structure of its nonzeros.
@@ -130,7 +84,7 @@ class JacobianKernel:
         if "jit" not in self.maps and build:
             with CASADI_LOCK:  # compile once, even when two threads ask
                 if "jit" not in self.maps:
-                    self.maps["jit"] = _jit(self.fn)
+                    self.maps["jit"] = compile_function(self.fn)
         return self.maps.get("jit")
 
     def _function(self, jit: bool) -> tuple[ca.Function, bool]:

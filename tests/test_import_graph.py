@@ -50,6 +50,7 @@ ROOT = Path(__file__).resolve().parents[1] / PACKAGE
 #: (layer, module prefixes), lowest first; a prefix matches itself and its submodules
 LAYERS = (
     ("leaves", ("errors", "_arrays", "_names", "_casadi_lock", "_model_cache", "_complex_step", "_callable_module",
+                "compiled",
                 "io")),
     ("vehicle", ("vehicle", "vehicle_schema", "vehicle_checks", "inertia")),
     ("dynamics", ("dynamics",)),

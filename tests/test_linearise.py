@@ -306,7 +306,7 @@ def test_dask_sweep_bit_identical(nps_delayed):
                             dashboard_address=None) as client:
         # the workers compile the Jacobian (JIT) themselves: still the same bits as the serial VM
         par = linearise_arrays(nps_delayed, x, u, w, x_tau, executor=client.get_executor(), chunk_size=500)
-    from auv_symbolic.jacobians import c_compiler
+    from auv_symbolic.compiled import c_compiler
     assert par.method == ("casadi-jit-c" if c_compiler() else "casadi-sx-vm")
     _assert_batches_identical(serial, par)
 
@@ -431,7 +431,7 @@ def test_vertical_plane_eigenvalues_match_reference():
 
 
 def test_jit_gives_the_same_bits_as_the_sx_virtual_machine(nps_delayed):
-    from auv_symbolic.jacobians import c_compiler
+    from auv_symbolic.compiled import c_compiler
     if c_compiler() is None:
         pytest.skip("no C compiler")
     x, x_tau, u, w = _random_points(nps_delayed, 600, seed=5)

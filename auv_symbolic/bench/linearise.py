@@ -93,7 +93,8 @@ def run_bench(vehicle: str = "nps_auv2", points=(1000, 10000), repeat: int = 5, 
 
     from .. import build_model
     from ..dynamics.model import DELAY_TERMS, StateDelay
-    from ..jacobians import c_compiler, jacobian_kernel, linearise_arrays
+    from ..compiled import c_compiler
+    from ..jacobians import jacobian_kernel, linearise_arrays
     from ..linearise import linearise, linearise_many
     from ..operating_point import OperatingPoint
     from ..trim import StraightLevel, trim

@@ -10,13 +10,12 @@ CasADi's virtual machine or compiled to C (:class:`CompiledRun`).
 from __future__ import annotations
 
 import math
-import shutil
-import tempfile
 from dataclasses import dataclass, replace
 from typing import Any, ClassVar
 
 import numpy as np
 
+from ..compiled import FAST_FLAGS, compile_function
 from .base import SimulationSetupError
 from .closed_loop import StepOutputs, StepProgram
 
@@ -103,14 +102,13 @@ class CompiledRun:
         tr2 = ca.MX.sym("tr", 1, L * M)
         res = outer(a2, tr2)
         t1 = time.perf_counter()
-        try:
-            run = jit_function("run", [a2, tr2], [res[0], res[1]]) if jit else \
-                ca.Function("run", [a2, tr2], [res[0], res[1]])
-        except RuntimeError as exc:
-            if not jit:
-                raise
-            raise SimulationSetupError(f"CasADi JIT compilation failed ({str(exc).strip().splitlines()[-1]}); "
-                                       "it needs a C compiler on the PATH (cc/gcc), or run with jit=False") from None
+        run = ca.Function("run", [a2, tr2], [res[0], res[1]])
+        if jit:
+            compiled = compile_function(run, flags=FAST_FLAGS)
+            if compiled is None:
+                raise SimulationSetupError("jit=True needs a C compiler on the PATH (cc or gcc, or $CC) and "
+                                           "AUV_SYMBOLIC_JIT not set to 0; run with jit=False")
+            run = compiled
         return cls(program, K, run, L * M, "jit" if jit else "casadi"), time.perf_counter() - t1
 
     def outputs(self, acc0: np.ndarray, times: np.ndarray) -> StepOutputs:
@@ -129,23 +127,6 @@ class CompiledRun:
         """(nfev, njev) of ``n_steps`` steps: per stage and Newton iterate, Jacobians as ``newton`` evaluates them."""
         K, nit, s = n_steps, self.program.iterations, self.program.tab.stages
         return K * s * (nit + 1), {"exact": K * nit, "simplified": K, "frozen": 1}[newton]
-
-
-def jit_function(name, inputs, outputs):
-    """A CasADi Function compiled to C in a private temporary directory.
-
-    The directory is removed as soon as the shared object is loaded (a loaded
-    library needs no file; forked workers never run atexit handlers).
-    """
-    import casadi as ca
-
-    tmp = tempfile.mkdtemp(prefix="auv_symbolic_jit_")
-    try:
-        return ca.Function(name, inputs, outputs,
-                           {"jit": True, "compiler": "shell", "jit_cleanup": False, "jit_name": "auv_sim_run",
-                            "jit_options": {"flags": ["-O2"], "verbose": False, "directory": tmp, "cleanup": False}})
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
 
 
 def replay_steps(step, acc0: np.ndarray, times: np.ndarray) -> np.ndarray:
