@@ -2,16 +2,21 @@
 
 from __future__ import annotations
 
+import textwrap
 from typing import Sequence
 
 import numpy as np
 
 from ._figure import new_figure
+from .signals import signal_label
 
 
 def plot_responses(trajectories: dict, states: Sequence[str] | None = None, inputs: Sequence[str] | None = None,
                    title: str | None = None, fig=None):
     """Overlay several responses (deviation coordinates), one panel per signal.
+
+    Axes carry the signal's symbol and unit; angles, angular rates and fin
+    deflections are drawn in degrees.
 
     Parameters
     ----------
@@ -42,16 +47,17 @@ def plot_responses(trajectories: dict, states: Sequence[str] | None = None, inpu
     styles = ["-", "--", ":", "-.", (0, (5, 1, 1, 1, 1, 1)), (0, (1, 3))]
     for k, (kind, name) in enumerate(panels):
         ax = axes.flat[k]
-        for j, (label, traj) in enumerate(trajectories.items()):
+        label, factor = signal_label(name, kind, deviation=True)
+        for j, (run_label, traj) in enumerate(trajectories.items()):
             names = traj.state_names if kind == "state" else traj.input_names
             if name not in names:
                 continue
             values = getattr(traj, "x_dev" if kind == "state" else "u_dev", None)
             if values is None:
                 values = traj.x if kind == "state" else traj.u
-            ax.plot(traj.t, np.asarray(values)[list(names).index(name)], linestyle=styles[j % len(styles)],
-                    label=label, lw=1.4)
-        ax.set_ylabel(f"Δ{name}" if kind == "state" else f"Δ{name} (input)")
+            ax.plot(traj.t, factor * np.asarray(values)[list(names).index(name)],
+                    linestyle=styles[j % len(styles)], label=run_label, lw=1.4)
+        ax.set_ylabel(label)
         ax.grid(True, alpha=0.3)
     for ax in axes.flat[len(panels):]:
         ax.set_visible(False)
@@ -69,6 +75,9 @@ def plot_responses(trajectories: dict, states: Sequence[str] | None = None, inpu
 def plot_amplitude_sweep(sweep, ax=None, reference_slope: float = 2.0):
     """Linear-nonlinear difference against amplitude, log-log, with a slope-2 guide.
 
+    Amplitudes at which the nonlinear run failed (``sweep.extra["failures"]``)
+    are marked at the top of the frame, and their reasons written under it.
+
     Parameters
     ----------
     sweep : AmplitudeSweep
@@ -80,16 +89,28 @@ def plot_amplitude_sweep(sweep, ax=None, reference_slope: float = 2.0):
     -------
     matplotlib.figure.Figure
     """
+    failures = {float(a): str(m) for a, m in dict(sweep.extra.get("failures", {})).items()}
     if ax is None:
-        fig, ax = new_figure(figsize=(5.5, 4.0))
+        fig, ax = new_figure(figsize=(6.0, 4.4 + 0.5 * len(failures)))
     else:
         fig = ax.figure
     a, e = sweep.amplitudes, sweep.max_abs
     ax.loglog(a, e, "o-", label=f"measured (slope {sweep.slope:.2f} over "
                                   f"{sweep.fit_range[0]:.3g}–{sweep.fit_range[1]:.3g})")
     ax.loglog(a, e[0] * (a / a[0]) ** reference_slope, "k--", lw=0.8, label=f"slope {reference_slope:g}")
-    ax.set_xlabel("disturbance amplitude (scale of w0)")
-    ax.set_ylabel("max |nonlinear − linear| (normalised)")
+    ax.set_xlabel("wave amplitude: scale factor of the wave state $w_0$ (dimensionless)")
+    ax.set_ylabel("max |nonlinear − linear| / linear amplitude\nat the smallest scale (dimensionless)")
     ax.grid(True, which="both", alpha=0.3)
+    if failures:
+        amps = np.array(sorted(failures))
+        ax.set_xlim(min(a[0], amps[0]) / 1.5, max(a[-1], amps[-1]) * 1.5)
+        ax.plot(amps, np.full(amps.size, 0.97), "X", color="C3", ms=10, transform=ax.get_xaxis_transform(),
+                label="nonlinear run failed", clip_on=False)
+        reasons = "\n".join(textwrap.fill(f"failed at {x:g}: {failures[x]}", 95, subsequent_indent="    ")
+                            for x in amps)
+        fig.text(0.01, 0.01, reasons, fontsize=6.5, va="bottom", ha="left", color="C3")
+        if ax is fig.axes[0] and len(fig.axes) == 1:  # room under the axes for the reasons
+            bottom = (0.12 * (reasons.count("\n") + 1) + 0.08) / fig.get_figheight()
+            fig.get_layout_engine().set(rect=(0.0, bottom, 1.0, 1.0 - bottom))
     ax.legend(fontsize="small")
     return fig

@@ -1,6 +1,7 @@
-"""Figures of linear models: open-loop eigenvalues, eigenvalues against speed,
-and the sparsity pattern of a Jacobian. Each function takes an optional ``ax``
-and returns the Figure; no pyplot state is touched."""
+"""Figures of linear models: the open-loop spectrum (characteristic roots of the
+delayed plant), eigenvalues of the delay-free limit against speed, and the
+sparsity pattern of a Jacobian. Each function takes an optional ``ax`` and
+returns the Figure; no pyplot state is touched."""
 
 from __future__ import annotations
 
@@ -8,7 +9,9 @@ from typing import Sequence
 
 import numpy as np
 
+from ..linear.roots import characteristic_roots
 from ._figure import new_figure
+from .roots import draw_root_layers
 
 __all__ = ["plot_eigenvalues", "plot_eigenvalues_vs_speed", "plot_sparsity", "open_loop_eigenvalues"]
 
@@ -26,17 +29,28 @@ def _axes(ax, **kwargs):
     return ax.figure, ax
 
 
-def plot_eigenvalues(lin, ax=None, *, label: str | None = None, show_a0: bool = True):
-    """Open-loop eigenvalues in the complex plane.
+def plot_eigenvalues(lin, ax=None, *, label: str | None = None, show_a0: bool = False, roots=None,
+                     count: int | None = None):
+    """Open-loop spectrum in the complex plane: the characteristic roots of the delayed plant.
+
+    With a delay the plant's spectrum is the roots of
+    ``det(s I - A0 - A1 exp(-s tau)) = 0`` (:func:`auv_symbolic.characteristic_roots`),
+    drawn with the eigenvalues of the delay-free limit ``A0 + A1`` for
+    reference; without one it is ``eig(A0)``. Every point is inside the frame
+    (an inset zooms near the imaginary axis when far roots stretch it).
 
     Parameters
     ----------
     lin : LinearDelayModel
     ax : matplotlib Axes, optional
     label : str, optional
-        Legend label of the delay-free eigenvalues.
+        Legend label of the plant's roots (eigenvalues without a delay).
     show_a0 : bool
-        With a delay, also mark the eigenvalues of ``A0`` alone (the instantaneous part).
+        With a delay, also mark ``eig(A0)`` (the instantaneous part alone).
+    roots : CharacteristicRoots or array_like, optional
+        Characteristic roots already computed (1/s); computed when omitted.
+    count : int, optional
+        How many rightmost roots to compute (default ``n + 6``).
 
     Returns
     -------
@@ -47,28 +61,43 @@ def plot_eigenvalues(lin, ax=None, *, label: str | None = None, show_a0: bool = 
     >>> fig = plot_eigenvalues(lin)            # doctest: +SKIP
     >>> atomic_savefig(fig, "eigenvalues.png")  # doctest: +SKIP
     """
-    fig, ax = _axes(ax, figsize=(6.0, 4.5))
-    ev = open_loop_eigenvalues(lin)
-    ax.axvline(0.0, color="0.6", lw=0.8)
-    ax.axhline(0.0, color="0.6", lw=0.8)
+    fig, ax = _axes(ax, figsize=(6.5, 4.8))
     delayed = bool(getattr(lin, "has_delay", False))
-    ax.plot(ev.real, ev.imag, "x", ms=8, mew=1.5,
-            label=label or ("delay-free limit A0 + A1" if delayed else "eig(A0)"))
-    if delayed and show_a0:
-        e0 = np.linalg.eigvals(lin.A0)
-        ax.plot(e0.real, e0.imag, "o", mfc="none", ms=6, label="eig(A0), instantaneous part")
-    zeros = int(np.sum(np.abs(ev) < 1e-9))
-    title = "open-loop eigenvalues"
+    limit = open_loop_eigenvalues(lin)
+    if delayed:
+        if roots is None:
+            roots = characteristic_roots(lin, count=count or lin.n_states + 6)
+        plant = np.asarray(roots, dtype=complex).ravel()
+        layers = [(plant, dict(marker="x", ls="none", ms=8, mew=1.5, color="C0",
+                               label=label or f"characteristic roots, delay tau = {lin.tau:g} s")),
+                  (limit, dict(marker="o", ls="none", mfc="none", ms=7, color="0.55",
+                               label="delay-free limit eig(A0 + A1), for reference"))]
+        if show_a0:
+            e0 = np.linalg.eigvals(lin.A0)
+            layers.append((e0, dict(marker="s", ls="none", mfc="none", ms=6, color="C1",
+                                    label="eig(A0), instantaneous part")))
+    else:
+        plant = limit
+        layers = [(plant, dict(marker="x", ls="none", ms=8, mew=1.5, color="C0", label=label or "eig(A0)"))]
+    draw_root_layers(ax, layers, near=np.concatenate([plant[plant.real > _near_cut(plant)], limit]))
+    zeros = int(np.sum(np.abs(limit) < 1e-9))  # s = 0 solves both: det(-A0 - A1) = 0
+    title = "open-loop characteristic roots of the delayed plant" if delayed else "open-loop eigenvalues"
     speed = _speed_of(lin)
     if speed is not None:
         title += f" at {speed:g} m/s"
     if zeros:
         title += f" ({zeros} at the origin)"
-    ax.set_title(title)
-    ax.set_xlabel("Re (1/s)")
-    ax.set_ylabel("Im (rad/s)")
-    ax.legend(loc="best", fontsize="small")
+    ax.set_title(title, fontsize=10)
     return fig
+
+
+def _near_cut(points: np.ndarray) -> float:
+    """Real part right of which roots count as near the imaginary axis: within a tenth of the
+    spread of the rightmost root (the inset zooms on them)."""
+    if points.size < 2:
+        return -np.inf
+    right = points.real.max()
+    return right - 0.1 * np.ptp(points.real)
 
 
 def _speed_of(lin) -> float | None:
@@ -116,7 +145,8 @@ def plot_eigenvalues_vs_speed(speeds: Sequence[float], lins: Sequence, ax=None, 
     ax.axhline(0.0, color="0.6", lw=0.8)
     ax.set_xlabel("trim speed (m/s)")
     ax.set_ylabel("Re(eigenvalue) (1/s)" if part == "real" else "Im(eigenvalue) (rad/s)")
-    ax.set_title("open-loop eigenvalues against speed")
+    ax.set_title("delay-free limit eig(A0 + A1) against speed" if any(getattr(m, "has_delay", False) for m in lins)
+                 else "open-loop eigenvalues against speed")
     ax.legend(loc="best", fontsize="small")
     return fig
 

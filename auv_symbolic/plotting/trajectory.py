@@ -15,6 +15,18 @@ import numpy as np
 from .._names import indices_of
 from ..errors import ArgumentValueError, ShapeError
 from ._figure import new_figure
+from .signals import DISTURBANCES, signal_label
+
+
+def _disturbance_label(runs) -> str:
+    """``d = H w`` with the units of the channels that move (N, N m for the wave forces)."""
+    units = []
+    for r in runs:
+        for c, name in enumerate(r.disturbance_names):
+            unit = DISTURBANCES.get(name, ("", "", 1.0))[1]
+            if unit and unit not in units and np.any(r.d[c] != 0):
+                units.append(unit)
+    return "$d = H w$" + (f" ({', '.join(units)})" if units else "")
 
 
 def _as_list(trajectories):
@@ -31,6 +43,10 @@ def plot_trajectory(trajectories, *, states: Sequence[str] | None = None, output
                     deviation: bool = False, labels: Sequence[str] | None = None, ax=None,
                     title: str | None = None, figsize=None):
     """Plot one run or overlay several, one panel per signal.
+
+    Axes carry the signal's symbol and unit; angles, angular rates and fin
+    deflections are drawn in degrees (deg, deg/s), everything else in SI units
+    (see :func:`~auv_symbolic.plotting.signals.signal_label`).
 
     Parameters
     ----------
@@ -109,20 +125,21 @@ def plot_trajectory(trajectories, *, states: Sequence[str] | None = None, output
             raise ShapeError(f"{len(axes)} axes given for {len(panels)} panels")
         fig = axes[0].figure
     for a, (kind, k, name) in zip(axes, panels):
+        label, factor = signal_label(name, None if kind == "disturbance" else kind,
+                                     deviation=deviation and kind in ("state", "input"))
         for j, r in enumerate(runs):
             lab = labels[j] if labels is not None else (None if len(runs) == 1 else f"run {j + 1}")
             if kind == "state":
-                a.plot(r.t, (r.x_dev if deviation else r.x)[k], label=lab)
+                a.plot(r.t, factor * (r.x_dev if deviation else r.x)[k], label=lab)
             elif kind == "output":
-                a.plot(r.t, r.y[k], label=lab)
+                a.plot(r.t, factor * r.y[k], label=lab)
             elif kind == "input":
-                a.plot(r.t, (r.u_dev if deviation else r.u)[k], label=lab)
+                a.plot(r.t, factor * (r.u_dev if deviation else r.u)[k], label=lab)
             else:
                 for c, cname in enumerate(r.disturbance_names):
                     if np.any(r.d[c] != 0):
                         a.plot(r.t, r.d[c], label=cname if len(runs) == 1 else f"{cname} ({lab})")
-        suffix = " (dev.)" if deviation and kind in ("state", "input") else ""
-        a.set_ylabel({"disturbance": "d = H w"}.get(kind, f"{name}{suffix}"))
+        a.set_ylabel(_disturbance_label(runs) if kind == "disturbance" else label)
         a.grid(True, alpha=0.3)
     axes[-1].set_xlabel("t (s)")
     if len(runs) > 1 and labels is not None:
