@@ -27,7 +27,8 @@ from ._arrays import FrozenArrays, as_matrix, as_vector, finite_number, readonly
 from .disturbance import Exosystem
 from .errors import ArgumentTypeError, ArgumentValueError, DesignError, ShapeError
 from .linear.delay_free import DelayFreeModel
-from .linear.roots import CharacteristicRoots, characteristic_roots, match_roots, sort_roots
+from .linear.model import LinearDelayModel
+from .linear.roots import CharacteristicRoots, characteristic_roots, complex_array, match_roots, sort_roots
 
 
 class UncontrolledRootWarning(UserWarning):
@@ -301,9 +302,25 @@ class SuppressionLaw(FrozenArrays):
             "disturbance_names": list(self.disturbance_names),
             "exosystem_state_names": list(self.exosystem_state_names),
             "delay_free": {k: v for k, v in self.delay_free_model.to_dict().items() if k != "model"},
+            "model": self.delay_free_model.model.to_dict(),
             "sign_convention": "u = -K x_tilde - K_w w; (A - B K)^T P1 + P1 G + P D H = 0",
             "info": dict(self.info),
         }
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> "SuppressionLaw":
+        """Inverse of :meth:`to_dict`, also of its JSON (``design.json``): read, not solved, so K, P are bit-equal.
+        >>> from auv_symbolic.examples import liu2022
+        >>> bool(np.array_equal(SuppressionLaw.from_dict(liu2022.design().to_dict()).K, liu2022.design().K))
+        True
+        """
+        arr = lambda k, kind=float: readonly(complex_array(data[k]) if kind is complex else np.asarray(data[k], kind), kind)  # noqa: E731,E501
+        return cls(**{k: arr(k) for k in ("K", "K_w", "P", "P1", "DH", "Q", "R")}, eigenvalue_root_index=arr(
+            "eigenvalue_root_index", int), closed_loop_eigenvalues=arr("closed_loop_eigenvalues", complex),
+            uncontrolled_roots=arr("uncontrolled_roots", complex), exosystem=Exosystem.from_dict(data["exosystem"]),
+            open_loop_roots=CharacteristicRoots.from_dict(data["open_loop_roots"]), info=dict(data.get("info", {})),
+            care_residual=float(data["care_residual"]), sylvester_residual=float(data["sylvester_residual"]),
+            delay_free_model=DelayFreeModel.from_dict(data["delay_free"], LinearDelayModel.from_dict(data["model"])))
 
     def __repr__(self) -> str:
         return (f"SuppressionLaw(n={self.A.shape[0]}, p={self.B.shape[1]}, k={self.exosystem.n_states}, "

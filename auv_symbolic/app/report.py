@@ -6,12 +6,15 @@ an interrupted run leaves no half-written file.
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Sequence
 
 import numpy as np
 
 from ..io import atomic_save_npz, atomic_savefig, atomic_write_json, atomic_write_text, ensure_output_dir
+from ..law_files import LAW_AXES, LAW_ROLES
+from ..linear.files import AXES, ROLES
 from .case import closed_loop_margin
 from .figures import demo_figures, plot_sweep
 
@@ -150,7 +153,7 @@ def demo_report(result: "DemoResult", figures: Sequence[str]) -> str:
         lines.append(f"| {a:g} | {sweep.max_abs[k]:.3g} | {sweep.comparisons[k].worst.name} | "
                      f"{sweep.comparisons[k].max_rel:.3g} | {fraction} | {top} |")
     for a, message in sweep.extra.get("failures", {}).items():
-        lines.append(f"| {a:g} | diverged | - | - | - | {message} |")
+        lines.append(f"| {a:g} | failed (marked on the figure) | - | - | - | {message.replace('|', '/')} |")
     lines += [
         "",
         "Where the slope leaves 2, the fins saturate (fifth column) or a term's nonlinear part "
@@ -202,16 +205,32 @@ def write_demo_outputs(result: "DemoResult", out_dir) -> list[Path]:
     figures = demo_figures(result)
     written = [atomic_savefig(fig, out / name) for name, fig in figures.items()]
     written.append(atomic_write_json(out / "results.json", demo_results(result)))
-    case = result.case
-    lin, law, op = case.linear, case.law, case.op
-    written.append(atomic_save_npz(
-        out / "matrices.npz", A0=lin.A0, A1=lin.A1, B=lin.B, D=lin.D, C=lin.C, tau=lin.tau,
-        A=case.delay_free_model.A, P=law.P, P1=law.P1, K=law.K, K_w=law.K_w,
-        G=case.waves.G, H=case.waves.H, x_trim=op.x, u_trim=op.u,
-        state_names=np.array(lin.state_names), input_names=np.array(lin.input_names),
-        disturbance_names=np.array(lin.disturbance_names)))
+    written.append(atomic_save_npz(out / "matrices.npz", **demo_matrices(result)))
     written.append(atomic_write_text(out / "report.md", demo_report(result, list(figures))))
     return written
+
+
+def demo_matrices(result: "DemoResult") -> dict[str, Any]:
+    """What ``matrices.npz`` holds: the subsystem's model (the disturbance matrix as ``B_disturbance``:
+    it is no feedthrough), the law, the waves, the trim, every axis's names and the ``roles_json`` and
+    ``axes_json`` records saying what each matrix is and which names its rows and columns carry."""
+    case = result.case
+    lin, law, op = case.linear, case.law, case.op
+    names = {"state_names": lin.state_names, "input_names": lin.input_names,
+             "disturbance_names": lin.disturbance_names, "output_names": lin.output_names,
+             "exosystem_state_names": law.exosystem_state_names, "exo_disturbance_names": law.disturbance_names,
+             "trim_state_names": op.state_names, "trim_input_names": op.input_names}
+    axes = {k: list(v) for k, v in {**AXES, **LAW_AXES}.items() if k in _DEMO_MATRICES or k in ("x_trim", "u_trim")}
+    roles = {k: v for k, v in {**ROLES, **LAW_ROLES}.items() if k in axes or k in ("model", "law", "tau")}
+    return dict(A0=lin.A0, A1=lin.A1, B=lin.B, B_disturbance=lin.D, C=lin.C, tau=lin.tau,
+                A=case.delay_free_model.A, P=law.P, P1=law.P1, K=law.K, K_w=law.K_w,
+                G=case.waves.G, H=case.waves.H, x_trim=op.x, u_trim=op.u,
+                **{k: np.array(v, dtype=str) for k, v in names.items()},
+                roles_json=np.array(json.dumps(roles)), axes_json=np.array(json.dumps(axes)))
+
+
+#: the matrices of ``matrices.npz``
+_DEMO_MATRICES = ("A0", "A1", "B", "B_disturbance", "C", "A", "P", "P1", "K", "K_w", "G", "H")
 
 
 def write_sweep_outputs(result: "SweepResult", out_dir) -> list[Path]:

@@ -302,6 +302,26 @@ class DelayFreeModel(FrozenArrays):
             "contraction": dict(self.contraction), "model": self.model.to_dict(),
         }
 
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any], model: LinearDelayModel | None = None) -> "DelayFreeModel":
+        """Inverse of :meth:`to_dict`; ``model`` stands in for a missing ``data["model"]``.
+
+        ``A`` is read, not solved again, so it is the same matrix bit for bit.
+
+        Examples
+        --------
+        >>> from auv_symbolic.examples import liu2022
+        >>> d = delay_free(liu2022.model())
+        >>> bool(np.array_equal(DelayFreeModel.from_dict(d.to_dict()).A, d.A))
+        True
+        """
+        lin = model if model is not None else LinearDelayModel.from_dict(data["model"])
+        return cls(A=readonly(np.asarray(data["A"], dtype=float)), model=lin, residual=float(data["residual"]),
+                   residual_abs=float(data["residual_abs"]), iterations=int(data["iterations"]),
+                   method=str(data["method"]), residual_history=tuple(float(v) for v in data["residual_history"]),
+                   start=str(data["start"]), eigenvalue_check=readonly(np.asarray(data["eigenvalue_check"], float)),
+                   contraction=dict(data.get("contraction", {})))
+
     def __repr__(self) -> str:
         return (f"DelayFreeModel(n={self.n_states}, tau={self.tau:g} s, residual={self.residual:.1e}, "
                 f"iterations={self.iterations}, method={self.method!r})")

@@ -1,10 +1,25 @@
 """Linear models on disk: ``.npz``, ``.json`` and ``.mat``, each with a round trip.
 
 Every format holds the five matrices, tau, the four name lists, the
-operating point (as ``OperatingPoint.to_dict()``), the position frame and the
-``info`` mapping; the two mappings as JSON text in ``.npz`` and ``.mat``.
-Files written before the model held its operating point (the operating point
-and the position frame inside ``info``) load to the same model.
+operating point (as ``OperatingPoint.to_dict()``, and as the vectors
+``x_trim``, ``u_trim``, ``w_trim`` with their own names), the position frame,
+the ``info`` mapping, and two records that say what each entry is:
+
+* ``roles`` (:data:`ROLES`): the model ``x' = A0 x + A1 x(t - tau) + B u +
+  B_disturbance w``, ``y = C x``, one sentence per matrix. In files the
+  paper's disturbance matrix ``D`` is named ``B_disturbance``: a MATLAB or
+  python-control user reads ``D`` as the feedthrough of ``ss(A, B, C, D)``,
+  which this model does not have (``y = C x``). The API keeps ``lin.D``.
+* ``axes`` (:data:`AXES`): for each matrix or vector, the name lists of its
+  rows and columns (``B_disturbance``: rows ``state_names``, columns
+  ``disturbance_names``).
+
+In ``.npz`` the mappings are JSON text (``roles_json``, ``axes_json``,
+``info_json``, ``operating_point_json``); in ``.mat`` ``roles`` and ``axes``
+are structs (``roles.B_disturbance`` is a string, ``axes.B_disturbance`` a
+1x2 cell of the names of its rows and columns) and names are cell arrays.
+Files written before (``D``, no roles; the operating point and the position
+frame inside ``info``) load to the same model.
 
 This module needs numpy, json and (for ``.mat``) scipy.io, never CasADi: a
 tool that only reads linear models does not build vehicle models.
@@ -23,19 +38,80 @@ from ..errors import ArgumentValueError, ModelFileError, NameSelectionError, Sha
 from ..io import atomic_save_npz, atomic_write_bytes, atomic_write_json, to_jsonable
 from .model import LinearDelayModel
 
-__all__ = ["save_linear_model", "load_linear_model", "LINEAR_MODEL_SUFFIXES"]
+__all__ = ["save_linear_model", "load_linear_model", "LINEAR_MODEL_SUFFIXES", "ROLES", "AXES", "FILE_NAMES",
+           "export_record"]
 
 #: the file types :func:`save_linear_model` writes and :func:`load_linear_model` reads
 LINEAR_MODEL_SUFFIXES = (".npz", ".json", ".mat")
 _NAME_KEYS = ("state_names", "input_names", "disturbance_names", "output_names")
 _MAT_KEYS = ("A0", "A1", "B", "D", "C")
+#: the name a matrix has in a file (the disturbance matrix is ``B_disturbance`` there, ``D`` in the API)
+FILE_NAMES = {"A0": "A0", "A1": "A1", "B": "B", "D": "B_disturbance", "C": "C"}
+
+#: what each entry of a linear-model file is (the ``roles`` record of every export)
+ROLES = {
+    "model": "x'(t) = A0 x(t) + A1 x(t - tau) + B u(t) + B_disturbance w(t), y(t) = C x(t), in deviations "
+             "from the operating point (no feedthrough: y = C x)",
+    "A0": "current-state matrix (1/s): the Jacobian with respect to x(t)",
+    "A1": "delayed-state matrix (1/s): the Jacobian with respect to x(t - tau)",
+    "B": "control input matrix: the Jacobian with respect to the inputs u",
+    "B_disturbance": "disturbance input matrix (the paper's D): the Jacobian with respect to the disturbance w; "
+                     "NOT the feedthrough D of ss(A, B, C, D), which is zero here",
+    "C": "output matrix, y = C x",
+    "tau": "state delay (s) of A1",
+    "x_trim": "the operating point's state (SI units, rad) at t = 0, all states of the vehicle",
+    "u_trim": "the operating point's inputs (rad, rpm)",
+    "w_trim": "the operating point's disturbance (N, N m, m/s)",
+}
+
+#: rows and columns of each matrix and vector: the name lists of its axes
+AXES = {
+    "A0": ("state_names", "state_names"), "A1": ("state_names", "state_names"),
+    "B": ("state_names", "input_names"), "B_disturbance": ("state_names", "disturbance_names"),
+    "C": ("output_names", "state_names"), "x_trim": ("trim_state_names",),
+    "u_trim": ("trim_input_names",), "w_trim": ("trim_disturbance_names",),
+}
 #: the mappings stored as JSON text in .npz and .mat (key in the file -> to_dict key)
 _JSON_KEYS = {"info_json": "info", "operating_point_json": "operating_point"}
+
+
+def export_record(lin: LinearDelayModel) -> dict[str, Any]:
+    """What every export of ``lin`` holds, by the name it has in a file.
+
+    ``lin.to_dict()`` with ``D`` renamed ``B_disturbance``, the ``roles`` and
+    ``axes`` records, and, when the model holds an operating point, its vectors
+    ``x_trim``, ``u_trim``, ``w_trim`` with ``trim_state_names``,
+    ``trim_input_names``, ``trim_disturbance_names`` (the whole vehicle's:
+    after ``select`` they are longer than ``state_names``).
+
+    Examples
+    --------
+    >>> rec = export_record(LinearDelayModel(A0=[[-1.0]], B=[[1.0]], D=[[0.5]]))
+    >>> rec["B_disturbance"], rec["axes"]["B_disturbance"]
+    ([[0.5]], ['state_names', 'disturbance_names'])
+    """
+    data = lin.to_dict()
+    record: dict[str, Any] = {FILE_NAMES.get(k, k): v for k, v in data.items()}
+    op = lin.operating_point
+    keys = [k for k in AXES if not k.endswith("_trim") or op is not None]
+    record["roles"] = {k: ROLES[k] for k in ("model", "A0", "A1", "B", "B_disturbance", "C", "tau", *keys) if k in ROLES}
+    record["axes"] = {k: list(AXES[k]) for k in keys}
+    if op is not None:
+        record.update(x_trim=np.asarray(op.x).tolist(), u_trim=np.asarray(op.u).tolist(),
+                      w_trim=np.asarray(op.w).tolist(), trim_state_names=list(op.state_names),
+                      trim_input_names=list(op.input_names), trim_disturbance_names=list(op.disturbance_names))
+    return record
+
+
+_TRIM_NAMES = ("trim_state_names", "trim_input_names", "trim_disturbance_names")
 
 
 def save_linear_model(lin: LinearDelayModel, path: str | os.PathLike) -> Path:
     """Write ``lin`` atomically; the format follows the suffix (.npz, .json, .mat).
 
+    Every format holds :func:`export_record`: the matrices by their file names
+    (``B_disturbance`` for the API's ``D``), the ``roles`` and ``axes``
+    records, the names of every axis and the trim vectors with their names.
     Loads back with :func:`load_linear_model` to an equal model (matrices bit
     for bit, the operating point's vectors and condition included).
 
@@ -53,30 +129,41 @@ def save_linear_model(lin: LinearDelayModel, path: str | os.PathLike) -> Path:
     if suffix not in LINEAR_MODEL_SUFFIXES:
         raise ArgumentValueError(f"unknown linear-model file type {suffix!r} for {str(path)!r}; "
                                  "use .npz, .json or .mat")
-    data = lin.to_dict()
+    record = export_record(lin)
     if suffix == ".json":
-        return atomic_write_json(path, data)
-    texts = {key: json.dumps(to_jsonable(data[field])) for key, field in _JSON_KEYS.items()}
+        return atomic_write_json(path, record)
+    texts = {key: json.dumps(to_jsonable(record[field])) for key, field in _JSON_KEYS.items()}
+    trims = {k: np.asarray(record[k], dtype=float) for k in ("x_trim", "u_trim", "w_trim") if k in record}
     if suffix == ".npz":
-        arrays = {k: getattr(lin, k) for k in _MAT_KEYS}
-        arrays.update({k: np.array(list(getattr(lin, k)), dtype=str) for k in _NAME_KEYS})
+        arrays = {FILE_NAMES[k]: getattr(lin, k) for k in _MAT_KEYS}
+        arrays.update({k: np.array(record[k], dtype=str) for k in (*_NAME_KEYS, *_TRIM_NAMES) if k in record})
+        texts.update(roles_json=json.dumps(record["roles"]), axes_json=json.dumps(record["axes"]))
         return atomic_save_npz(path, tau=np.float64(lin.tau), position_frame=np.array(lin.position_frame),
-                               **{k: np.array(v) for k, v in texts.items()}, **arrays)
+                               **{k: np.array(v) for k, v in texts.items()}, **arrays, **trims)
     import io
 
     import scipy.io
 
-    mdict: dict[str, Any] = {k: np.asarray(getattr(lin, k)) for k in _MAT_KEYS}
-    for k in _NAME_KEYS:
-        cell = np.empty((len(getattr(lin, k)),), dtype=object)
-        cell[:] = list(getattr(lin, k))
-        mdict[k] = cell
+    mdict: dict[str, Any] = {FILE_NAMES[k]: np.asarray(getattr(lin, k)) for k in _MAT_KEYS}
+    for k in (*_NAME_KEYS, *_TRIM_NAMES):
+        if k in record:
+            mdict[k] = _cell(record[k])
     mdict["tau"] = float(lin.tau)
     mdict["position_frame"] = lin.position_frame
+    mdict["roles"] = dict(record["roles"])  # a MATLAB struct of strings
+    mdict["axes"] = {k: _cell(v).reshape(1, -1) for k, v in record["axes"].items()}  # struct of 1xk cells
+    mdict.update(trims)
     mdict.update(texts)
     buffer = io.BytesIO()
     scipy.io.savemat(buffer, mdict, do_compression=True, oned_as="column")
     return atomic_write_bytes(path, buffer.getvalue())
+
+
+def _cell(names) -> np.ndarray:
+    """A list of strings as a MATLAB cell array (an object array for scipy.io.savemat)."""
+    cell = np.empty((len(names),), dtype=object)
+    cell[:] = list(names)
+    return cell
 
 
 def load_linear_model(path: str | os.PathLike) -> LinearDelayModel:
@@ -123,6 +210,8 @@ def load_linear_model(path: str | os.PathLike) -> LinearDelayModel:
     for wrapper in ("linear_model", "model", "lin"):
         if isinstance(data, dict) and "A0" not in data and isinstance(data.get(wrapper), dict):
             data = data[wrapper]
+    if isinstance(data, dict) and "B_disturbance" in data and "D" not in data:
+        data = {**data, "D": data["B_disturbance"]}  # the file name of the API's D
     if not isinstance(data, dict) or "A0" not in data or "B" not in data:
         raise ModelFileError(f"{str(path)!r} holds no linear model (keys A0, B, ... of LinearDelayModel.to_dict)")
     if not isinstance(data.get("info", {}), dict):
@@ -167,7 +256,8 @@ def _mat_fields(path: Path) -> dict[str, Any]:
     shapes = {"A0": (n, n), "A1": (n, n), "B": (n, len(data["input_names"])),
               "D": (n, len(data["disturbance_names"])), "C": (len(data["output_names"]), n)}
     for k in _MAT_KEYS:
-        arr = np.asarray(z[k], dtype=float)
+        key = FILE_NAMES[k] if FILE_NAMES[k] in z else k  # files written before the roles hold "D"
+        arr = np.asarray(z[key], dtype=float)
         data[k] = arr.reshape(shapes[k]) if arr.size == 0 else arr
     data["tau"] = float(np.asarray(z["tau"]).reshape(-1)[0])
     for key, field in _JSON_KEYS.items():

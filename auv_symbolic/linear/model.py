@@ -18,7 +18,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from .._arrays import FrozenArrays, as_matrix, delay_seconds
+from .._arrays import FrozenArrays, as_matrix, delay_seconds, whole_number
 from .._names import checked_names, indices_of
 from ..errors import ArgumentTypeError, ArgumentValueError, ShapeError
 from ..operating_point import OperatingPoint
@@ -245,9 +245,13 @@ class LinearDelayModel(FrozenArrays):
         """A smaller model, chosen by name; ``None`` keeps an axis whole.
 
         States outside the selection are treated as held at zero deviation
-        (their columns are dropped). Unless ``outputs`` is given, the outputs
-        kept are those whose row of ``C`` involves only kept states. The
-        operating point (the same object) and the position frame are kept.
+        (their columns are dropped); the states come in the order given.
+        Unless ``outputs`` is given, the outputs kept are those whose row of
+        ``C`` involves only kept states, in the order of the states they read
+        (an output sits where the first kept state it reads sits; outputs
+        that read none come last), so with ``C = I`` the outputs are the
+        selected states in the same order. The operating point (the same
+        object) and the position frame are kept.
 
         Raises
         ------
@@ -264,7 +268,12 @@ class LinearDelayModel(FrozenArrays):
               else indices_of(disturbances, self.disturbance_names, "disturbance"))
         if outputs is None:
             dropped = np.setdiff1d(np.arange(self.n_states), si)
-            oi = [k for k in range(self.n_outputs) if not np.any(self.C[k, dropped] != 0.0)]
+            kept = [k for k in range(self.n_outputs) if not np.any(self.C[k, dropped] != 0.0)]
+            # in the order of the kept states: an output sits where the first state it reads sits
+            # (y = x stays y = x: states w, q, z_d, theta give outputs w, q, z_d, theta)
+            reads = self.C[np.ix_(kept, si)] != 0.0
+            first = [int(np.argmax(row)) if row.any() else len(si) for row in reads]
+            oi = [k for _, k in sorted(zip(first, kept), key=lambda pair: pair[0])]
         else:
             oi = indices_of(outputs, self.output_names, "output")
         return LinearDelayModel(
@@ -277,36 +286,74 @@ class LinearDelayModel(FrozenArrays):
         )
 
     # -- conversions -------------------------------------------------------
-    def to_statespace(self, pade_order: int | None = None):
+    #: how :meth:`to_statespace` treats the delay
+    STATESPACE_DELAY = ("limit", "pade", "exact")
+
+    def to_statespace(self, delay: str | None = None, *, pade_order: int | None = None):
         """python-control ``StateSpace`` with inputs ``[u, w]`` and names kept.
+
+        A state space has no place for ``x(t - tau)``; with a delay you say what
+        to do with it (no default):
+
+        * ``delay="limit"``: the delay-free limit ``tau -> 0``, ``A = A0 + A1``
+          (exact for slow signals, wrong near ``1 / tau``);
+        * ``delay="pade", pade_order=N``: ``x(t - tau)`` of every state that
+          ``A1`` reads replaced by a Pade approximant of order N (N states per
+          delayed state, named ``<state>_pade<k>``);
+        * ``delay="exact"`` is not a state space: use
+          :func:`auv_symbolic.frequency_response` (exact frequency responses of
+          the delayed loop) or, in MATLAB, the internal-delay model that
+          :func:`auv_symbolic.linear.matlab.write_matlab_script` writes.
+
+        A model without delay (``has_delay`` False) needs no choice.
 
         Parameters
         ----------
+        delay : {"limit", "pade", "exact"}, optional
+            Required when the model has a delay.
         pade_order : int, optional
-            ``None`` (default) gives the delay-free limit ``A0 + A1``. An
-            integer approximates ``x(t - tau)`` by a Pade approximant of that
-            order on every state that ``A1`` reads, adding
-            ``pade_order`` states per delayed state (named ``<state>_pade<k>``).
+            Order of the Pade approximant; given alone it means ``delay="pade"``.
 
         Returns
         -------
         control.StateSpace
 
+        Raises
+        ------
+        ArgumentValueError
+            No choice for a delayed model, ``"exact"``, an unknown choice, or
+            ``"pade"`` without a positive ``pade_order``.
+
         Examples
         --------
         >>> paper = LinearDelayModel(A0=[[-1.0]], A1=[[0.5]], B=[1.0], tau=0.1)
-        >>> paper.to_statespace(pade_order=2).nstates
+        >>> paper.to_statespace("pade", pade_order=2).nstates
         3
+        >>> paper.to_statespace("limit").A
+        array([[-0.5]])
         """
         import control
 
+        if delay is None and pade_order is not None:
+            delay = "pade"
+        if delay is not None and delay not in self.STATESPACE_DELAY:
+            raise ArgumentValueError(f"delay must be one of {self.STATESPACE_DELAY}, got {delay!r}")
+        if self.has_delay and delay in (None, "exact"):
+            raise ArgumentValueError(
+                f"this model has a state delay (tau = {self.tau:g} s), which a state space cannot hold: "
+                "choose to_statespace('limit') for the delay-free limit A0 + A1, "
+                "to_statespace('pade', pade_order=N) for a Pade approximation of order N, or keep the delay "
+                "exactly with auv_symbolic.frequency_response(lin, omega) (or the MATLAB internal-delay model "
+                "of auv_symbolic.linear.matlab.write_matlab_script)")
         inputs = list(self.input_names) + list(self.disturbance_names)
         BD = np.hstack([self.B, self.D])
         Dyu = np.zeros((self.n_outputs, BD.shape[1]))
-        if pade_order is None or not self.has_delay:
+        if delay != "pade" or not self.has_delay:
             return control.ss(self.A0 + self.A1, BD, self.C, Dyu, states=list(self.state_names),
                               inputs=inputs, outputs=list(self.output_names))
-        num, den = control.pade(self.tau, int(pade_order))
+        if pade_order is None:
+            raise ArgumentValueError("to_statespace('pade') needs pade_order=N (N >= 1), e.g. pade_order=3")
+        num, den = control.pade(self.tau, whole_number(pade_order, "pade_order", 1))
         pade = control.tf2ss(num, den)
         Ad, Bd, Cd, Dd = (np.atleast_2d(np.asarray(m, dtype=float)) for m in (pade.A, pade.B, pade.C, pade.D))
         delayed = [j for j in range(self.n_states) if np.any(self.A1[:, j] != 0.0)]

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Mapping
 
 import numpy as np
 import scipy.linalg as sla
@@ -23,7 +23,7 @@ from .._arrays import FrozenArrays, delay_seconds, readonly, whole_number
 from ..errors import ArgumentTypeError, ArgumentValueError, DelaySpecError
 from .model import LinearDelayModel, require_linear_model
 
-__all__ = ["CharacteristicRoots", "characteristic_roots", "generator_matrix", "sort_roots", "match_roots",
+__all__ = ["CharacteristicRoots", "characteristic_roots", "generator_matrix", "sort_roots", "match_roots", "complex_array",
            "root_residuals", "scalar_roots_lambertw"]
 
 
@@ -39,6 +39,18 @@ def sort_roots(roots) -> np.ndarray:
     roots = np.asarray(roots, dtype=complex)
     order = np.lexsort((-roots.imag, -np.round(roots.real, 12)))
     return roots[order]
+
+
+def complex_array(values) -> np.ndarray:
+    """A complex array from complex numbers, reals, or ``{"re", "im"}`` mappings (what ``to_jsonable`` writes).
+
+    Examples
+    --------
+    >>> complex_array([{"re": 1.0, "im": -2.0}, 3.0]).tolist()
+    [(1-2j), (3+0j)]
+    """
+    out = [complex(v["re"], v["im"]) if isinstance(v, Mapping) else complex(v) for v in list(values)]
+    return np.asarray(out, dtype=complex).reshape(-1)
 
 
 def match_roots(values, roots, tol: float) -> np.ndarray:
@@ -242,6 +254,22 @@ class CharacteristicRoots(FrozenArrays):
                 "requested": self.requested, "complete": self.complete,
                 "certified_real_part": self.certified_real_part,
                 "stable": self.stable, "spectral_abscissa": self.spectral_abscissa}
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> "CharacteristicRoots":
+        """Inverse of :meth:`to_dict` (also after ``to_jsonable``: roots as ``{"re", "im"}``).
+
+        Examples
+        --------
+        >>> r = CharacteristicRoots(np.array([-1 + 0j]), np.zeros(1), np.ones(1, bool), 0.0, 0, "eig", 1, -np.inf)
+        >>> CharacteristicRoots.from_dict(r.to_dict()).roots
+        array([-1.+0.j])
+        """
+        return cls(roots=readonly(complex_array(data["roots"]), complex),
+                   residuals=readonly(np.asarray(data["residuals"], dtype=float)),
+                   refined=readonly(np.asarray(data["refined"], dtype=bool), bool), tau=float(data["tau"]),
+                   n_nodes=int(data["n_nodes"]), method=str(data["method"]), requested=int(data.get("requested", 0)),
+                   certified_real_part=float(data.get("certified_real_part", float("nan"))))
 
     def __repr__(self) -> str:
         return (f"CharacteristicRoots(k={len(self.roots)}, spectral_abscissa={self.spectral_abscissa:.6g}, "

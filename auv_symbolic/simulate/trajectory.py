@@ -188,3 +188,75 @@ class Trajectory(FrozenArrays):
     def __repr__(self) -> str:
         return (f"Trajectory(t=[{self.t[0]:g}, {self.t[-1]:g}] s, {self.t.size} points, "
                 f"states={len(self.state_names)}, success={self.success}, h={self.h:g})")
+
+    #: the signal groups of :meth:`columns`, in their column order
+    TABLE_GROUPS = ("x", "x_dev", "u", "u_dev", "w", "d", "y", "x_tilde")
+
+    def columns(self, groups=None) -> tuple[list[str], np.ndarray]:
+        """The run as a table: column names and an (N, k) array, time first.
+
+        Columns are ``t`` (s), then ``<group>.<name>`` for each signal of each
+        group: ``x.theta``, ``x_dev.theta``, ``u.delta_s``, ``d.Z_ext``,
+        ``y.z_d``, ``x_tilde.w``; the exosystem state is ``w.1``, ``w.2``, ...
+        Units are the package's: SI, angles in rad, shaft speed in rpm.
+
+        Parameters
+        ----------
+        groups : sequence of str, optional
+            Any of :attr:`TABLE_GROUPS` (default: all, ``x_tilde`` when the run had a law).
+        """
+        groups = [g for g in self.TABLE_GROUPS if g != "x_tilde" or self.x_tilde is not None] \
+            if groups is None else list(groups)
+        names = {"x": self.state_names, "x_dev": self.state_names, "u": self.input_names,
+                 "u_dev": self.input_names, "d": self.disturbance_names, "y": self.output_names,
+                 "x_tilde": self.law_state_names, "w": tuple(str(k + 1) for k in range(self.w.shape[0]))}
+        header, blocks = ["t"], [self.t[None, :]]
+        for g in groups:
+            if g not in names or getattr(self, g) is None:
+                raise ArgumentValueError(f"unknown or empty signal group {g!r}; choose from "
+                                         f"{', '.join(k for k in self.TABLE_GROUPS if getattr(self, k) is not None)}")
+            header += [f"{g}.{n}" for n in names[g]]
+            blocks.append(np.asarray(getattr(self, g), dtype=float).reshape(len(names[g]), self.t.size))
+        return header, np.vstack(blocks).T
+
+    def to_csv(self, path, groups=None):
+        """Write :meth:`columns` as CSV (a header line, then one row per grid time, 17 digits), atomically.
+
+        Examples
+        --------
+        >>> from auv_symbolic.examples import liu2022
+        >>> import auv_symbolic as auv, tempfile, os
+        >>> traj = auv.simulate(auv.LinearPlant(liu2022.model()), liu2022.design(), w0=[1.0, 1.0], t_end=1.0)
+        >>> path = traj.to_csv(os.path.join(tempfile.mkdtemp(), "run.csv"))
+        >>> open(path).readline().split(",")[:3]
+        ['t', 'x.x1', 'x.x2']
+        """
+        import io
+
+        from ..io import atomic_write_text
+
+        header, table = self.columns(groups)
+        buffer = io.StringIO()
+        np.savetxt(buffer, table, delimiter=",", fmt="%.17g", header=",".join(header), comments="")
+        return atomic_write_text(path, buffer.getvalue())
+
+    def to_dataframe(self, groups=None):
+        """:meth:`columns` as a ``pandas.DataFrame`` indexed by ``t`` (s); needs pandas.
+
+        Raises
+        ------
+        ImportError
+            pandas is not installed (``pip install pandas``).
+
+        Examples
+        --------
+        >>> df = traj.to_dataframe()                  # doctest: +SKIP
+        >>> df["x.theta"].plot()                      # doctest: +SKIP
+        """
+        try:
+            import pandas as pd
+        except ImportError:
+            raise ImportError("Trajectory.to_dataframe needs pandas: pip install pandas "
+                              "(or write the run with Trajectory.to_csv)") from None
+        header, table = self.columns(groups)
+        return pd.DataFrame(table[:, 1:], columns=header[1:], index=pd.Index(table[:, 0], name="t"))
