@@ -44,7 +44,10 @@ def as_matrix(value, name: str, shape: tuple[int | None, int | None] | None = No
         rows, cols = shape
         if (rows is not None and arr.shape[0] != rows) or (cols is not None and arr.shape[1] != cols):
             want = f"({rows if rows is not None else 'any'}, {cols if cols is not None else 'any'})"
-            raise ShapeError(f"{name} has shape {arr.shape}, expected {want}")
+            hint = ""
+            if rows is not None and rows == cols and rows > 1 and sorted(arr.shape) == [1, rows]:
+                hint = f"; {rows} numbers make a diagonal, not a matrix. Fix: {name}=np.diag([...]) for a diagonal {name}"
+            raise ShapeError(f"{name} has shape {arr.shape}, expected {want}{hint}")
     if not np.all(np.isfinite(arr)):
         bad = np.argwhere(~np.isfinite(arr))[0]
         raise ArgumentValueError(f"{name} has a non-finite entry at {tuple(int(i) for i in bad)}: "

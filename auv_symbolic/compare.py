@@ -244,7 +244,7 @@ def amplitude_sweep(run: Callable[[float], tuple[Any, Any]], amplitudes: Sequenc
             lin, nl = run(float(a))
         except SimulationError as exc:
             # where the nonlinear plant diverges is itself the answer; larger amplitudes would too
-            failures[float(a)] = str(exc).splitlines()[0]
+            failures[float(a)] = " ".join(str(exc).split())  # the whole message, on one line
             break
         cmp = compare(lin, nl, states=states, inputs=[])
         comparisons.append(cmp)

@@ -24,7 +24,7 @@ import numpy as np
 
 from ._arrays import FrozenArrays, as_matrix, as_vector, finite_number, positive_number, whole_number
 from ._names import DISTURBANCE_NAMES_6DOF, checked_names, indices_of
-from .errors import ArgumentValueError, ShapeError
+from .errors import ArgumentValueError, NameSelectionError, ShapeError
 
 #: the body-axis generalised force channels a wave exosystem drives
 FORCE_CHANNELS: tuple[str, ...] = DISTURBANCE_NAMES_6DOF[:6]
@@ -145,6 +145,13 @@ class Exosystem(FrozenArrays):
                     f"the exosystem's H has {self.H.shape[0]} rows but the plant has {D.shape[1]} disturbance "
                     f"channels {tuple(disturbance_names)}; give Exosystem(disturbance_names=...) to pick them")
             return D @ self.H
+        missing = [n for n in self.disturbance_names if n not in tuple(disturbance_names)]
+        if missing:  # the names are right, the model lacks channels: no did-you-mean to another channel
+            raise NameSelectionError(
+                f"the exosystem drives the disturbance channels {', '.join(missing)}, which the model does not "
+                f"have (its channels: {', '.join(disturbance_names) or 'none'}). Fix: keep them in the model "
+                f"(select(disturbances=[...]) or --disturbances with {', '.join(self.disturbance_names)}), or "
+                "use an exosystem that drives only the model's channels")
         idx = indices_of(self.disturbance_names, disturbance_names, "disturbance")
         return D[:, idx] @ self.H
 

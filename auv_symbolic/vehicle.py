@@ -203,6 +203,9 @@ class Vehicle:
         **changes
             Top-level physical parameters by name (``rho`` kg/m^3, ``g`` m/s^2,
             ``mass`` kg, ``buoyancy`` N, ``length`` m, ``z_g`` m, ``Ix`` kg m^2, ...),
+            With ``buoyancy = 'neutral'`` in the file, the buoyancy follows a new
+            ``mass`` or ``g`` (B = W; a ``UserWarning`` says so): give
+            ``buoyancy`` too for a heavy or light vehicle.
             or any other value by its dotted path, e.g.
             ``**{"propulsion.roll_torque_factor": 0.0}`` or
             ``**{"hydrodynamics.coefficients.Zq.value": -0.14}``.
@@ -216,7 +219,7 @@ class Vehicle:
 
         Examples
         --------
-        >>> heavy = load_vehicle("nps_auv2").with_parameters(mass=5500.0)
+        >>> heavy = load_vehicle("nps_auv2").with_parameters(mass=5500.0, buoyancy=53400.0)
         """
         data = _thaw(self.data)
         where = f"{self.path or self.name} (with_parameters)"
@@ -233,7 +236,16 @@ class Vehicle:
                 value = value.item()
             table[parts[-1]] = value
         merged = {**self.changes, **changes}
-        return Vehicle.from_dict(data, path=self.path, changes=merged, where=where)
+        out = Vehicle.from_dict(data, path=self.path, changes=merged, where=where)
+        moved = [k for k in ("mass", "g") if k in changes]
+        if moved and "buoyancy" not in changes and data.get("physical", {}).get("buoyancy") == "neutral":
+            import warnings
+
+            warnings.warn(f"{where}: {' and '.join(moved)} changed with buoyancy = 'neutral', so the buoyancy "
+                          f"follows the weight (B = W = {out.derived['W']:.6g} N) and the vehicle stays neutrally "
+                          "buoyant. Fix: give buoyancy=<N> as well for a heavy or light vehicle.",
+                          UserWarning, stacklevel=2)
+        return out
 
     def parse_parameter(self, key: str, text: str) -> Any:
         """A value given as text (``--set key=value``) read by the kind its key has in :data:`SCHEMA`.

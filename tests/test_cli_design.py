@@ -84,7 +84,7 @@ def test_waves_exosystem_on_a_vehicle_model(tmp_path):
     path.write_text(json.dumps(_vehicle_like_model().to_dict()))
     out = tmp_path / "waves"
     assert main(["design", str(path), "--exosystem", "waves", "--components", "3", "--hs", "1.5",
-                 "--tp", "7", "--depth", "8", "--out", str(out)]) == 0
+                 "--tp", "7", "--depth", "8", "--speed", "1.5", "--out", str(out)]) == 0
     data = json.loads((out / "design.json").read_text())
     assert np.asarray(data["K_w"]).shape == (2, 6)
     assert data["disturbance_names"] == ["X_ext", "Y_ext", "Z_ext", "K_ext", "M_ext", "N_ext"]
@@ -98,7 +98,8 @@ def test_waves_exosystem_on_a_vehicle_model(tmp_path):
     (["design", "--paper", "--tau", "-0.1"], "--tau must be a finite delay > 0 s"),
     (["design", "--paper", "--states", "x1", "x9"], "unknown state name"),
     (["design", "--paper", "--r", "0"], "positive definite"),
-    (["design", "--paper", "--exosystem", "waves"], "unknown disturbance name"),
+    (["design", "--paper", "--exosystem", "waves"], "no operating point with speed, depth"),
+    (["design", "--paper", "--exosystem", "waves", "--speed", "1", "--depth", "5"], "which the model does not have"),
 ])
 def test_bad_input_is_one_line_and_exit_2(tmp_path, capsys, argv, message):
     assert main(argv + ["--out", str(tmp_path / "o")]) == 2

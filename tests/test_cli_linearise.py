@@ -35,15 +35,15 @@ def test_linearise_writes_everything(tmp_path, capsys):
     assert main(["linearise", "nps_auv2", "--speed", "1.5", "--delay-terms", "restoring", "hydrodynamics",
                  "--tau", "0.1", "--out", str(out)]) == 0
     names = sorted(p.name for p in out.iterdir())
-    assert names == ["eigenvalues.png", "linear.json", "linear.mat", "linear.npz", "operating_point.json",
-                     "sparsity_A0.png"]
+    assert names == ["eigenvalues.png", "linear.json", "linear.m", "linear.mat", "linear.npz",
+                     "operating_point.json", "sparsity_A0.png"]
     models = [load_linear_model(out / f"linear{s}") for s in (".npz", ".json", ".mat")]
     for lin in models[1:]:
         for k in ("A0", "A1", "B", "D", "C"):
             assert np.array_equal(getattr(lin, k), getattr(models[0], k))
     assert models[0].tau == 0.1 and models[0].has_delay
     assert (out / "eigenvalues.png").read_bytes()[:4] == b"\x89PNG"
-    assert "open-loop eigenvalues" in capsys.readouterr().out
+    assert "characteristic roots of the delayed plant" in capsys.readouterr().out
 
 
 def test_linearise_selection(tmp_path):
@@ -66,8 +66,8 @@ def test_linearise_selection(tmp_path):
     (["trim", "remus100", "--speed", "1.5", "--turn-rate", "0.5"], "delta_r"),
     (["trim", "remus100", "--speed", "1.5", "--pitch", "-1.2"], "delta_s"),
     (["trim", "no_such_vehicle", "--speed", "1.5"], "no_such_vehicle"),
-    (["trim", "nps_auv2", "--speed", "1.5", "--delay-terms", "restoring"], "--tau"),
-    (["trim", "nps_auv2", "--speed", "1.5", "--tau", "0.1"], "--delay-terms"),
+    (["trim", "nps_auv2", "--speed", "1.5", "--no-delay", "--tau", "0.1"], "--no-delay excludes"),
+    (["trim", "nps_auv2", "--speed", "1.5", "--no-delay", "--delay-terms", "restoring"], "--no-delay excludes"),
     (["trim", "nps_auv2", "--speed", "1.5", "--delay-terms", "restorng", "--tau", "0.1"], "restoring"),
     (["trim", "nps_auv2", "--speed", "1.5", "--delay-terms", "restoring", "--tau", "-0.1"], "tau"),
     (["linearise", "nps_auv2", "--speed", "1.5", "--states", "w", "thetaa", "--out", "{tmp}/x"], "theta"),

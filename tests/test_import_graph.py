@@ -19,7 +19,7 @@ layers below it, never from a layer above::
                  delay-free transformation, characteristic roots
     linearise    jacobians.py (the Jacobian kernel, JIT, batches) and linearise.py
                  (operating points -> LinearDelayModel, so above linear)
-    design       disturbance.py (exosystems, waves), gains.py (the law)
+    design       disturbance.py (exosystems, waves), gains.py (the law), law_files.py (a law on disk)
     analysis     analysis/: frequency responses, margins, delay interval
     simulate     simulate/: plants, Radau collocation, Trajectory
     compare      compare.py: linear against nonlinear runs
@@ -27,7 +27,7 @@ layers below it, never from a layer above::
     examples     examples/: the paper's data and its reproduction
     app          app/: design case, demo, sweep, report, figures, CLI argument types
     face         auv_symbolic/__init__.py: lazy re-exports for users
-    commands     cli/, bench/
+    commands     cli/, bench/, __main__.py (``python -m auv_symbolic``)
 
 so the application tier imports the library's modules, never the face.
 Two rules within the top layer: ``bench`` never imports ``cli``, and
@@ -57,7 +57,7 @@ LAYERS = (
     ("trim", ("operating_point", "trim")),
     ("linear", ("linear",)),
     ("linearise", ("jacobians", "linearise")),
-    ("design", ("disturbance", "gains")),
+    ("design", ("disturbance", "gains", "law_files")),
     ("analysis", ("analysis",)),
     ("simulate", ("simulate",)),
     ("compare", ("compare",)),
@@ -65,7 +65,7 @@ LAYERS = (
     ("examples", ("examples",)),
     ("app", ("app",)),
     ("face", ("",)),  # the package's __init__ only (matched exactly, see layer_of)
-    ("commands", ("cli", "bench")),
+    ("commands", ("cli", "bench", "__main__")),
 )
 
 

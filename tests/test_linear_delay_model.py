@@ -54,7 +54,7 @@ def test_round_trip_and_delay_free_limit():
     back = LinearDelayModel.from_dict(lin.to_dict())
     for name in ("A0", "A1", "B", "D", "C"):
         np.testing.assert_array_equal(getattr(back, name), getattr(lin, name))
-    sys = lin.to_statespace()
+    sys = lin.to_statespace("limit")
     np.testing.assert_array_equal(np.asarray(sys.A), lin.A0 + lin.A1)
 
 

@@ -316,6 +316,8 @@ def test_law_and_delay_free_to_dict_keep_their_content():
     from auv_symbolic.examples import liu2022
 
     law = json.loads(json.dumps(to_jsonable(liu2022.design().to_dict())))
+    # the law's dict gained the model it was designed on (so SuppressionLaw.from_dict can rebuild it)
+    assert law.pop("model") == json.loads(json.dumps(to_jsonable(liu2022.model().to_dict())))
     assert law == json.loads((DATA / "liu2022_law_to_dict_b65c6bc.json").read_text())
     dfree = json.loads(json.dumps(to_jsonable(auv.delay_free(liu2022.model()).to_dict())))
     old = json.loads((DATA / "liu2022_delay_free_to_dict_b65c6bc.json").read_text())

@@ -385,7 +385,7 @@ def test_export_bad_suffix(nps, nps_op, tmp_path):
 def test_to_statespace_names_and_delay_free_limit(nps_delayed):
     control = pytest.importorskip("control")
     lin = linearise(nps_delayed, trim(nps_delayed, StraightLevel(1.5)))
-    ss = lin.to_statespace()
+    ss = lin.to_statespace("limit")
     assert np.array_equal(ss.A, lin.A0 + lin.A1)
     assert list(ss.state_labels) == list(lin.state_names)
     assert list(ss.input_labels) == list(lin.input_names) + list(lin.disturbance_names)

@@ -22,7 +22,7 @@ def runs():
 
 def test_paper_layout_four_panels_five_runs(runs, tmp_path):
     fig = plot_trajectory(runs, labels=[f"w0 = {v:g}" for v in liu2022.W0_VALUES], title="Liu 2022, Figs 3-6")
-    assert [a.get_ylabel() for a in fig.axes] == ["x1", "x2", "y", "u"]
+    assert [a.get_ylabel() for a in fig.axes] == ["$x_{1}$", "$x_{2}$", "$y$", "$u$"]  # mathtext, no units
     assert all(len(a.get_lines()) == 5 for a in fig.axes)
     assert np.allclose(fig.axes[3].get_lines()[3].get_ydata(), runs[3].u[0])
     path = atomic_savefig(fig, tmp_path / "figs3-6.png")
@@ -31,7 +31,7 @@ def test_paper_layout_four_panels_five_runs(runs, tmp_path):
 
 def test_single_run_with_disturbance_panel(runs):
     fig = plot_trajectory(runs[0])
-    assert fig.axes[-1].get_ylabel() == "d = H w" and len(fig.axes[-1].get_lines()) == 2
+    assert fig.axes[-1].get_ylabel() == "$d = H w$" and len(fig.axes[-1].get_lines()) == 2
 
 
 def test_given_axes_and_errors(runs):
@@ -66,4 +66,4 @@ def test_nonlinear_run_shows_the_law_states_input_and_disturbance():
     exo = auv.Exosystem(G=[[-0.1]], disturbance_names=("w",))
     traj = simulate(NonlinearPlant(model, op), law, exo, w0=[1.0], t_end=2.0)
     fig = plot_trajectory(traj, deviation=True)
-    assert [a.get_ylabel() for a in fig.axes] == ["a (dev.)", "b (dev.)", "u (dev.)", "d = H w"]
+    assert [a.get_ylabel() for a in fig.axes] == [r"$\Delta a$", r"$\Delta b$", r"$\Delta u$", "$d = H w$"]

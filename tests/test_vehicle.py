@@ -319,7 +319,7 @@ def test_cli_model_command_and_its_errors():
 
     out = io.StringIO()
     with contextlib.redirect_stdout(out):
-        assert main(["model", "nps_auv2", "--tau", "0.1", "--terms", "restoring,crossflow"]) == 0
+        assert main(["model", "nps_auv2", "--tau", "0.1", "--delay-terms", "restoring,crossflow"]) == 0
     text = out.getvalue()
     for fragment in ("states (12)", "delta_bp", "current_e", "tau = 0.1 s on: restoring, crossflow",
                      "mass matrix", "1193.662", "straight-and-level"):

@@ -83,7 +83,7 @@ class CellResult:
 
 
 def _failure(exc: AuvSymbolicError) -> str:
-    return f"{type(exc).__name__}: {str(exc).splitlines()[0]}"
+    return f"{type(exc).__name__}: {' '.join(str(exc).split())}"  # the whole message, on one line
 
 
 @one_thread_in_casadi  # a threaded executor (a Dask worker) runs cells one at a time

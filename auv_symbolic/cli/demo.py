@@ -4,28 +4,32 @@ from __future__ import annotations
 
 import time
 
-from ..dynamics.model import DELAY_TERMS
+from ..app.arguments import VehicleHelpFormatter, add_case_options, name_list, show_progress
 
 
 def register(subparsers) -> None:
     parser = subparsers.add_parser(
         "demo", help="end to end: trim, linearise, design the law against waves, check it on the "
-                     "linear and on the nonlinear delayed plant, write figures and a report")
-    parser.add_argument("--vehicle", default="nps_auv2", help="vehicle name under models/ or a TOML path "
-                                                              "(default nps_auv2; also remus100)")
-    parser.add_argument("--speed", type=float, default=None, help="trim speed (m/s), default 1.5")
-    parser.add_argument("--tau", type=float, default=None, help="state delay (s), default 0.2")
-    parser.add_argument("--delay-terms", nargs="+", default=None, metavar="TERM",
-                        help=f"terms evaluated at x(t - tau), default hydrodynamics; any of {', '.join(DELAY_TERMS)}")
-    parser.add_argument("--hs", type=float, default=None, help="significant wave height (m)")
-    parser.add_argument("--tp", type=float, default=None, help="peak period (s)")
-    parser.add_argument("--t-end", type=float, default=None, help="simulated time (s), default 40")
-    parser.add_argument("--out", default="auv_symbolic_out", help="output directory (default ./auv_symbolic_out)")
-    parser.add_argument("--quiet", action="store_true", help="no progress bars")
+                     "linear and on the nonlinear delayed plant, write figures and a report",
+        description="Trim the vehicle straight and level, linearise it exactly with the state delay, design "
+                    "the optimal disturbance-suppression law on the heave-pitch subsystem against a JONSWAP "
+                    "sea, check it on the linearised and on the nonlinear delayed vehicle, and write figures, "
+                    "results.json, matrices.npz and report.md into --out.",
+        formatter_class=VehicleHelpFormatter)
+    parser.add_argument("--vehicle", default="nps_auv2",
+                        help="vehicle name under models/ (nps_auv2, remus100) or a TOML path")
+    add_case_options(parser)
+    parser.add_argument("--hs", type=float, default=None, help="significant wave height (m); default per vehicle")
+    parser.add_argument("--tp", type=float, default=None, help="wave peak period (s); default per vehicle")
+    parser.add_argument("--t-end", type=float, default=None, help="simulated time (s) (default: 40)")
+    parser.add_argument("--out", default="auv_symbolic_out", help="output directory")
+    parser.add_argument("--quiet", action="store_true",
+                        help="no progress bars (they are off anyway when stderr is not a terminal)")
     parser.set_defaults(func=run)
 
 
 def run(args) -> int:
+    from ..app.arguments import messages_beside_progress_bars
     from ..app.case import CaseConfig
     from ..app.demo import run_demo
     from ..app.report import write_demo_outputs
@@ -33,18 +37,21 @@ def run(args) -> int:
     from ..io import check_output_dir
     from ..vehicle import load_vehicle
 
-    config = CaseConfig.for_vehicle(args.vehicle, speed=args.speed, tau=args.tau,
-                                    delay_terms=tuple(args.delay_terms) if args.delay_terms else None,
+    terms = name_list(args.delay_terms)
+    config = CaseConfig.for_vehicle(args.vehicle, speed=args.speed, depth=args.depth, tau=args.tau,
+                                    delay_terms=tuple(terms) if terms else None,
                                     hs=args.hs, tp=args.tp, t_end=args.t_end)
     # fail on a bad vehicle, delay or --out before the work, and before any file exists
     load_vehicle(config.vehicle)
     StateDelay(tau=config.tau, terms=tuple(config.delay_terms))
     check_output_dir(args.out)
     start = time.perf_counter()
-    result = run_demo(config, progress=not args.quiet)
+    with messages_beside_progress_bars():
+        result = run_demo(config, progress=show_progress(args))
     written = write_demo_outputs(result, args.out)
     op, law, sweep = result.case.op, result.case.law, result.sweep
-    print(f"{config.vehicle} at {config.speed:g} m/s, tau = {config.tau:g} s on {', '.join(config.delay_terms)}")
+    print(f"{config.vehicle} at {config.speed:g} m/s and {config.depth:g} m depth, tau = {config.tau:g} s on "
+          f"{', '.join(config.delay_terms)}")
     print(f"  trim: {', '.join(f'{n}={v:.4g}' for n, v in zip(op.input_names, op.u))} "
           f"(residual {op.residual:.1e})")
     print(f"  K = {law.K.round(4).tolist()}")

@@ -6,13 +6,13 @@ Examples
 
     auv-symbolic trim nps_auv2 --speed 1.5 --json
     auv-symbolic trim remus100 --speed 1.5 --turn-rate 0.05
-    auv-symbolic linearise nps_auv2 --speed 1.5 --delay-terms restoring --tau 0.1 \\
+    auv-symbolic linearise nps_auv2 --speed 1.5 --delay-terms hydrodynamics --tau 0.2 \\
         --states w q z_d theta --inputs delta_s --out out/heave_pitch
 """
 
 from __future__ import annotations
 
-from ..app.arguments import name_list
+from ..app.arguments import VehicleHelpFormatter, add_case_options, name_list
 
 import json
 from pathlib import Path
@@ -26,36 +26,39 @@ _CONDITION_HELP = ("Trim condition: straight and level by default; --turn-rate g
 
 
 def _common(parser) -> None:
-    parser.add_argument("vehicle", metavar="VEHICLE", help="vehicle name under models/ (nps_auv2, remus100) or a TOML path")
-    parser.add_argument("--speed", type=float, required=True, help="speed through the water (m/s), > 0")
+    parser.add_argument("vehicle", metavar="VEHICLE",
+                        help="vehicle name under models/ (nps_auv2, remus100) or a TOML path")
+    add_case_options(parser)
     group = parser.add_mutually_exclusive_group()
     group.add_argument("--turn-rate", type=float, default=None, help="steady turn: yaw rate psi_dot (rad/s)")
     group.add_argument("--pitch", type=float, default=None, help="steady dive: pitch angle theta (rad, < 0 dives)")
-    parser.add_argument("--depth", type=float, default=0.0, help="depth z_d (m, positive down; initial depth in a dive)")
-    parser.add_argument("--delay-terms", nargs="+", default=None, metavar="TERM",
-                        help="term groups evaluated at x(t - tau): kinematics rigid_body hydrodynamics crossflow "
-                             "restoring control_surfaces propulsion (needs --tau)")
-    parser.add_argument("--tau", type=float, default=None, help="state delay (s) of --delay-terms")
+    parser.add_argument("--no-delay", action="store_true",
+                        help="the undelayed model (A1 = 0), instead of the default delay")
 
 
 def _model(args):
+    from ..app.arguments import vehicle_default
     from ..dynamics.model import StateDelay, build_model
-    terms = name_list(args.delay_terms)
-    if terms and args.tau is None:
-        raise DelaySpecError("--delay-terms needs --tau (the delay in seconds), e.g. --tau 0.1")
-    if args.tau is not None and not terms:
-        raise DelaySpecError("--tau needs --delay-terms (which term groups are delayed), e.g. --delay-terms restoring")
-    delay = StateDelay(args.tau, tuple(terms)) if terms else None
-    return build_model(args.vehicle, delay=delay)
+
+    if args.no_delay:
+        if args.tau is not None or args.delay_terms:
+            raise DelaySpecError("--no-delay excludes --tau and --delay-terms. Fix: give either --no-delay "
+                                 "or the delay you want")
+        return build_model(args.vehicle, delay=None)
+    terms = name_list(args.delay_terms) or vehicle_default(args, "delay_terms")
+    return build_model(args.vehicle, delay=StateDelay(vehicle_default(args, "tau"), tuple(terms)))
 
 
 def _condition(args):
+    from ..app.arguments import vehicle_default
     from ..trim import Dive, SteadyTurn, StraightLevel
+
+    speed, depth = vehicle_default(args, "speed"), vehicle_default(args, "depth")
     if args.turn_rate is not None:
-        return SteadyTurn(speed=args.speed, yaw_rate=args.turn_rate, depth=args.depth)
+        return SteadyTurn(speed=speed, yaw_rate=args.turn_rate, depth=depth)
     if args.pitch is not None:
-        return Dive(speed=args.speed, pitch=args.pitch, depth=args.depth)
-    return StraightLevel(speed=args.speed, depth=args.depth)
+        return Dive(speed=speed, pitch=args.pitch, depth=depth)
+    return StraightLevel(speed=speed, depth=depth)
 
 
 def _op_summary(op) -> dict:
@@ -93,6 +96,8 @@ def run_trim(args) -> int:
 def run_linearise(args) -> int:
     from ..io import atomic_savefig, atomic_write_json, check_output_dir, ensure_output_dir
     from ..linear.files import save_linear_model
+    from ..linear.matlab import write_matlab_script
+    from ..linear.roots import characteristic_roots
     from ..jacobians import jacobian_sparsity
     from ..linearise import linearise
     from ..plotting.linear import open_loop_eigenvalues, plot_eigenvalues, plot_sparsity
@@ -114,15 +119,21 @@ def run_linearise(args) -> int:
     written = []
     for suffix in (".npz", ".json", ".mat"):
         written.append(save_linear_model(lin, out / f"linear{suffix}"))
+    written.append(write_matlab_script(lin, out / "linear.m"))
     written.append(atomic_write_json(out / "operating_point.json", _op_summary(op)))
-    fig = plot_eigenvalues(lin)
+    roots = characteristic_roots(lin, count=lin.n_states + 6) if lin.has_delay else None
+    fig = plot_eigenvalues(lin, roots=roots)
     written.append(atomic_savefig(fig, out / "eigenvalues.png"))
     fig = plot_sparsity(lin, "A0", structure=structure)
     written.append(atomic_savefig(fig, out / "sparsity_A0.png"))
     print(f"{model.name}: {op.condition!r}, residual {op.residual:.3g}; "
           f"{lin.n_states} states, {lin.n_inputs} inputs, {lin.n_disturbances} disturbances, tau = {lin.tau:g} s")
     ev = open_loop_eigenvalues(lin)
-    print("  open-loop eigenvalues (delay-free limit): " + ", ".join(f"{e:.4g}" for e in ev))
+    if roots is not None:
+        print(f"  rightmost characteristic roots of the delayed plant (tau = {lin.tau:g} s): "
+              + ", ".join(f"{e:.4g}" for e in roots.roots))
+    print(f"  eigenvalues of {'the delay-free limit A0 + A1' if roots is not None else 'A0'}: "
+          + ", ".join(f"{e:.4g}" for e in ev))
     for path in written:
         print(f"  wrote {path}")
     return 0
@@ -130,7 +141,8 @@ def run_linearise(args) -> int:
 
 def register(subparsers) -> None:
     p = subparsers.add_parser("trim", help="trim a vehicle: straight-level, steady turn or dive",
-                              description="Solve for the states and inputs of a steady motion. " + _CONDITION_HELP)
+                              description="Solve for the states and inputs of a steady motion. " + _CONDITION_HELP,
+                              formatter_class=VehicleHelpFormatter)
     _common(p)
     p.add_argument("--json", action="store_true", help="print the operating point as JSON")
     p.set_defaults(func=run_trim)
@@ -138,13 +150,15 @@ def register(subparsers) -> None:
     q = subparsers.add_parser("linearise", help="trim and linearise exactly; write matrices and plots",
                               description="Trim, linearise exactly (A0, A1, B, D, C about the trim trajectory) "
                                           "and write linear.{npz,json,mat}, operating_point.json, "
-                                          "eigenvalues.png and sparsity_A0.png into --out. " + _CONDITION_HELP)
+                                          "linear.m (MATLAB), eigenvalues.png (characteristic roots of the "
+                                          "delayed plant) and sparsity_A0.png into --out. " + _CONDITION_HELP,
+                              formatter_class=VehicleHelpFormatter)
     _common(q)
     q.add_argument("--states", nargs="+", default=None, metavar="NAME", help="keep only these states (by name)")
     q.add_argument("--inputs", nargs="+", default=None, metavar="NAME", help="keep only these inputs (by name)")
     q.add_argument("--disturbances", nargs="+", default=None, metavar="NAME",
                    help="keep only these disturbance channels (by name)")
     q.add_argument("--position-frame", choices=("ned", "path"), default="ned",
-                   help="horizontal position deviation in NED (default) or in the frame turning with the path")
+                   help="horizontal position deviation in NED or in the frame turning with the path")
     q.add_argument("--out", required=True, type=Path, help="output directory (created if needed)")
     q.set_defaults(func=run_linearise)

@@ -12,20 +12,22 @@ import math
 
 import numpy as np
 
-from ..errors import ModelFileError, TrimError
+from ..app.arguments import VehicleHelpFormatter, add_case_options, name_list, vehicle_default
+from ..errors import DelaySpecError, ModelFileError, TrimError
 
 
 def register(subparsers) -> None:
     parser = subparsers.add_parser(
         "model", help="build a vehicle model and print a summary",
-        description="Build the symbolic 6-DOF model of VEHICLE (a name under models/ or a .toml path) "
-                    "and print states, inputs, disturbances, delay terms, the mass matrix and the "
-                    "right-hand side at straight-and-level flight.")
-    parser.add_argument("vehicle", nargs="?", default="nps_auv2", help="vehicle name or .toml path (default nps_auv2)")
-    parser.add_argument("--speed", type=float, default=1.5, help="straight-and-level speed in m/s (default 1.5)")
-    parser.add_argument("--tau", type=float, default=None, help="state delay in s (with --terms)")
-    parser.add_argument("--terms", default="restoring",
-                        help="comma-separated delayed term groups (default restoring; used with --tau)")
+        description="Build the symbolic 6-DOF model of VEHICLE (a name under models/ or a .toml path) with "
+                    "its state delay and print states, inputs, disturbances, delay terms, the mass matrix and "
+                    "the right-hand side at straight-and-level flight.",
+        formatter_class=VehicleHelpFormatter)
+    parser.add_argument("vehicle", nargs="?", default="nps_auv2", metavar="VEHICLE",
+                        help="vehicle name under models/ (nps_auv2, remus100) or a .toml path")
+    add_case_options(parser, depth=False)
+    parser.add_argument("--no-delay", action="store_true",
+                        help="the undelayed model (x_tau has no effect), instead of the default delay")
     parser.add_argument("--set", dest="changes", action="append", default=[], metavar="KEY=VALUE",
                         help="change a parameter, e.g. --set rho=1025 (repeatable)")
     parser.set_defaults(func=run)
@@ -85,14 +87,20 @@ def run(args: argparse.Namespace) -> int:
     if changes:
         vehicle = vehicle.with_parameters(**changes)
     delay = None
-    if args.tau is not None:
-        delay = StateDelay(args.tau, tuple(t.strip() for t in args.terms.split(",") if t.strip()))
+    if args.no_delay:
+        if args.tau is not None or args.delay_terms:
+            raise DelaySpecError("--no-delay excludes --tau and --delay-terms. Fix: give either --no-delay "
+                                 "or the delay you want")
+    else:
+        terms = name_list(args.delay_terms) or vehicle_default(args, "delay_terms")
+        delay = StateDelay(vehicle_default(args, "tau"), tuple(terms))
     model = build_model(vehicle, delay=delay)
-    if not (math.isfinite(args.speed) and args.speed > 0):
-        raise TrimError(f"--speed must be positive and finite, got {args.speed!r}. Fix: e.g. --speed 1.5.")
-    n_trim = straight_level_rpm(model, args.speed)
+    speed = vehicle_default(args, "speed")
+    if not (math.isfinite(speed) and speed > 0):
+        raise TrimError(f"--speed must be positive and finite, got {speed!r}. Fix: e.g. --speed 1.5.")
+    n_trim = straight_level_rpm(model, speed)
     x = np.zeros(model.n_states)
-    x[model.state_names.index("u")] = args.speed
+    x[model.state_names.index("u")] = speed
     u = np.zeros(model.n_inputs)
     u[model.input_names.index("n_rpm")] = n_trim
     xdot = model.xdot(x, u)
@@ -120,7 +128,7 @@ def run(args: argparse.Namespace) -> int:
         for term in delay.terms:
             lines.append(f"             {term}: {model.info['term_doc'][term]}")
     lines += ["", "mass matrix M = M_RB + M_A:", _matrix(model.mass_matrix(), model.state_names[6:]), "",
-              f"straight-and-level flight at u = {args.speed:g} m/s, fins 0, n = {n_trim:.6f} rpm (u_dot = 0):",
+              f"straight-and-level flight at u = {speed:g} m/s, fins 0, n = {n_trim:.6f} rpm (u_dot = 0):",
               "  " + "  ".join(f"{n}={v:.4g}" for n, v in zip(model.state_names, xdot))]
     print("\n".join(lines))
     return 0

@@ -8,12 +8,19 @@ and P1 against what eqs (24)-(25) give.
 
 from __future__ import annotations
 
+from ..app.arguments import HelpFormatter, show_progress
+
+
 def register(subparsers) -> None:
-    parser = subparsers.add_parser("reproduce-paper", help="the example of Liu et al. (2022): Figs 3-6 and the "
-                                                           "P/P1 discrepancy table")
+    parser = subparsers.add_parser(
+        "reproduce-paper", help="the example of Liu et al. (2022): Figs 3-6 and the P/P1 discrepancy table",
+        description="Design the law on the data of Liu et al. (2022), Section V, simulate the delayed closed loop "
+                    "for w(0) = c [1, 1], c in -10, -2, 1, 10, 30, draw the equivalents of Figs 3-6 and write the "
+                    "printed P and P1 against what eqs (24)-(25) give.", formatter_class=HelpFormatter)
     parser.add_argument("--out", default="auv_symbolic_out/paper", help="output directory")
-    parser.add_argument("--t-end", type=float, default=10.0, help="simulated time (s), default 10")
-    parser.add_argument("--quiet", action="store_true")
+    parser.add_argument("--t-end", type=float, default=10.0, help="simulated time (s)")
+    parser.add_argument("--quiet", action="store_true",
+                        help="no progress bar (it is off anyway when stderr is not a terminal)")
     parser.set_defaults(func=run)
 
 
@@ -36,7 +43,7 @@ def run(args) -> int:
     law = liu2022.design()
     plant = LinearPlant(liu2022.model())
     runs = [simulate(plant, law, law.exosystem, w0=c * np.ones(2), t_end=args.t_end)
-            for c in tqdm(liu2022.W0_VALUES, desc="paper runs", unit="run", disable=args.quiet)]
+            for c in tqdm(liu2022.W0_VALUES, desc="paper runs", unit="run", disable=not show_progress(args))]
     labels = [f"w(0) = {c:g}·[1, 1]" for c in liu2022.W0_VALUES]
 
     directory = ensure_output_dir(args.out)

@@ -6,7 +6,7 @@ from __future__ import annotations
 import contextlib
 
 from ..errors import AuvSymbolicError
-from ..app.arguments import positive_int
+from ..app.arguments import VehicleHelpFormatter, add_case_options, name_list, positive_int, show_progress
 
 
 class ExecutorError(AuvSymbolicError):
@@ -14,19 +14,30 @@ class ExecutorError(AuvSymbolicError):
 
 
 def register(subparsers) -> None:
-    parser = subparsers.add_parser("sweep", help="margin and linear-vs-nonlinear error over speed x tau x amplitude")
-    parser.add_argument("--vehicle", default="nps_auv2")
-    parser.add_argument("--speeds", type=float, nargs="+", default=[1.0, 1.5], metavar="U")
-    parser.add_argument("--taus", type=float, nargs="+", default=[0.1, 0.2], metavar="TAU")
-    parser.add_argument("--amplitudes", type=float, nargs="+", default=[0.3, 1.0], metavar="A")
-    parser.add_argument("--delay-terms", nargs="+", default=None, metavar="TERM")
-    parser.add_argument("--t-end", type=float, default=20.0, help="simulated time per run (s), default 20")
-    parser.add_argument("--executor", choices=("serial", "process", "dask"), default="serial")
-    parser.add_argument("--workers", type=positive_int, default=2, help="process-pool / local-cluster size (default 2)")
+    parser = subparsers.add_parser(
+        "sweep", help="margin and linear-vs-nonlinear error over speed x tau x amplitude",
+        description="For every (speed, tau) cell: set up the demo's design case, design the law, take the "
+                    "rightmost closed-loop root, and compare the linear and the nonlinear closed loop at every "
+                    "wave amplitude; write sweep.json, sweep.npz and sweep.png (heatmaps) into --out.",
+        formatter_class=VehicleHelpFormatter)
+    parser.add_argument("--vehicle", default="nps_auv2",
+                        help="vehicle name under models/ (nps_auv2, remus100) or a TOML path")
+    parser.add_argument("--speeds", type=float, nargs="+", default=[1.0, 1.5], metavar="U",
+                        help="trim speeds (m/s), the rows of the grid")
+    parser.add_argument("--taus", type=float, nargs="+", default=[0.1, 0.2], metavar="TAU",
+                        help="state delays (s), the columns of the grid")
+    parser.add_argument("--amplitudes", type=float, nargs="+", default=[0.3, 1.0], metavar="A",
+                        help="scale factors of the wave state (dimensionless)")
+    add_case_options(parser, speed=False, tau=False)  # the grid's --speeds and --taus stand for them
+    parser.add_argument("--t-end", type=float, default=20.0, help="simulated time per run (s)")
+    parser.add_argument("--executor", choices=("serial", "process", "dask"), default="serial",
+                        help="where the cells run")
+    parser.add_argument("--workers", type=positive_int, default=2, help="process-pool / local-cluster size")
     parser.add_argument("--scheduler", default=None,
                         help="Dask scheduler address (tcp://host:port); a local cluster when omitted")
-    parser.add_argument("--out", default="auv_symbolic_out/sweep")
-    parser.add_argument("--quiet", action="store_true")
+    parser.add_argument("--out", default="auv_symbolic_out/sweep", help="output directory")
+    parser.add_argument("--quiet", action="store_true",
+                        help="no progress bar (it is off anyway when stderr is not a terminal)")
     parser.set_defaults(func=run)
 
 
@@ -64,6 +75,7 @@ def open_executor(kind: str, workers: int = 2, scheduler: str | None = None):
 
 
 def run(args) -> int:
+    from ..app.arguments import messages_beside_progress_bars
     from ..app.case import CaseConfig
     from ..app.report import SWEEP_FILES, write_sweep_outputs
     from ..app.sweep import run_sweep
@@ -71,15 +83,17 @@ def run(args) -> int:
     from ..io import check_output_dir
     from ..vehicle import load_vehicle
 
-    base = CaseConfig.for_vehicle(args.vehicle, t_end=args.t_end,
-                                  delay_terms=tuple(args.delay_terms) if args.delay_terms else None)
+    terms = name_list(args.delay_terms)
+    base = CaseConfig.for_vehicle(args.vehicle, t_end=args.t_end, depth=args.depth,
+                                  delay_terms=tuple(terms) if terms else None)
     load_vehicle(base.vehicle)
     for tau in args.taus:
         StateDelay(tau=tau, terms=tuple(base.delay_terms))
     check_output_dir(args.out)
     with open_executor(args.executor, args.workers, args.scheduler) as executor:
-        result = run_sweep(base, args.speeds, args.taus, args.amplitudes, executor=executor,
-                           progress=not args.quiet)
+        with messages_beside_progress_bars():
+            result = run_sweep(base, args.speeds, args.taus, args.amplitudes, executor=executor,
+                               progress=show_progress(args))
     written = write_sweep_outputs(result, args.out)
     print(f"margin (rightmost closed-loop root, 1/s), rows speed {result.speeds.tolist()}, "
           f"columns tau {result.taus.tolist()}:")
