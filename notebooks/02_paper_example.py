@@ -28,7 +28,7 @@ from IPython.display import Markdown, display
 import auv_symbolic as auv
 from auv_symbolic.examples import liu2022
 from auv_symbolic.plotting.spectra import plot_law_spectrum, plot_wave_spectrum
-from auv_symbolic.plotting._figure import new_figure
+from auv_symbolic.plotting import new_figure, signal_label
 
 np.set_printoptions(precision=5, suppress=True)
 
@@ -110,10 +110,11 @@ for c in liu2022.W0_VALUES:
     axes[0].plot(t, z[0], label=f"w0 = {c:g}")
     axes[1].plot(t, z[1])
     axes[2].plot(t, u[0])
-axes[0].set_ylabel("x~1")
-axes[1].set_ylabel("x~2")
-axes[2].set_ylabel("u")
-axes[2].set_xlabel("t (s)")
+axes[0].set_ylabel(signal_label("x1", tilde=True)[0])  # the transformed state, $\tilde{x}_{1}$
+axes[1].set_ylabel(signal_label("x2", tilde=True)[0])
+axes[2].set_ylabel("$u$")
+axes[2].set_xlabel("$t$ (s)")
+fig.suptitle("closed loop of the transformed system (the paper's data are dimensionless)")
 axes[0].legend(fontsize=8)
 fig
 
