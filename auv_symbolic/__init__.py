@@ -67,6 +67,8 @@ _LAZY = {
     "delay_free": ".linear.delay_free",
     "characteristic_roots": ".linear.roots",
     "SuppressionLaw": ".gains",
+    "load_law": ".law_files",
+    "save_law": ".law_files",
     "design_law": ".gains",
     "Exosystem": ".disturbance",
     "Jonswap": ".disturbance",
