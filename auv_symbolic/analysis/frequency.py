@@ -11,7 +11,7 @@ from .._arrays import FrozenArrays, delay_seconds, readonly
 from .._names import indices_of
 from ..errors import ArgumentValueError
 from .loop import (FEEDFORWARD_MODES, check_model, check_omega, check_pade_order, feedforward_matrix, plant_delta,
-                   wire_law)
+                   solve, wire_law)
 
 
 @dataclass(frozen=True, eq=False)
@@ -209,7 +209,7 @@ def frequency_response(model, omega, *, law=None, inputs: Sequence[str] | None =
         if feedforward != "none":
             raise ArgumentValueError(f"feedforward={feedforward!r} needs a law; the open loop has none")
         rhs = np.hstack([model.B, model.D])[:, ii]
-        X = np.linalg.solve(plant_delta(model, s, tau_p, pade_order), np.broadcast_to(rhs, (w.size,) + rhs.shape))
+        X = solve(plant_delta(model, s, tau_p, pade_order), rhs)
         out_names = tuple(model.output_names)
         Y = model.C @ X
         law_tau = None
@@ -227,7 +227,7 @@ def frequency_response(model, omega, *, law=None, inputs: Sequence[str] | None =
             rhs[:, :, p:] += wiring.B_l @ Phi
             direct[:, :, p:] = Phi
         rhs = rhs[:, :, ii]
-        X = np.linalg.solve(delta, rhs)
+        X = solve(delta, rhs)
         Y = np.concatenate([model.C @ X, -Fb @ X + direct[:, :, ii]], axis=1)
         out_names = tuple(model.output_names) + tuple(wiring.command_names)
         law_tau = wiring.tau_law

@@ -89,6 +89,21 @@ def delay_factor(s: np.ndarray, tau: float, pade_order: int | None = None) -> np
     return pade_factor(s, tau, pade_order)
 
 
+def solve(M: np.ndarray, rhs: np.ndarray) -> np.ndarray:
+    """Batched ``M^-1 rhs``; where ``M`` is exactly singular (a root on the grid) the result is NaN."""
+    rhs = np.broadcast_to(rhs, M.shape[:1] + rhs.shape[-2:])
+    try:
+        return np.linalg.solve(M, rhs)
+    except np.linalg.LinAlgError:
+        out = np.full(rhs.shape, np.nan, dtype=complex)
+        for k in range(M.shape[0]):
+            try:
+                out[k] = np.linalg.solve(M[k], rhs[k])
+            except np.linalg.LinAlgError:
+                pass
+        return out
+
+
 def plant_delta(model, s, tau: float | None = None, pade_order: int | None = None) -> np.ndarray:
     """``Delta_p(s) = s I - A0 - A1 e^{-s tau}`` at every point of ``s``: (F, n, n)."""
     s = np.atleast_1d(np.asarray(s, dtype=complex))

@@ -49,7 +49,7 @@ from scipy.optimize import minimize, minimize_scalar
 import auv_symbolic as auv
 
 from .._arrays import FrozenArrays, positive_number, readonly
-from .loop import check_model, plant_delta, wire_law
+from .loop import check_model, plant_delta, solve, wire_law
 from .roots import closed_loop_roots
 from .search import grid_zeros
 
@@ -159,8 +159,7 @@ class LoopMargins(FrozenArrays):
 def loop_transfer(wiring, s) -> np.ndarray:
     """``L(s) = K T(s) E Delta_p(s)^-1 B_l`` at every point of ``s``: (F, p, p)."""
     model = wiring.model
-    X = np.linalg.solve(plant_delta(model, s), np.broadcast_to(wiring.B_l.astype(complex),
-                                                               (np.size(s),) + wiring.B_l.shape))
+    X = solve(plant_delta(model, s), wiring.B_l.astype(complex))
     return wiring.feedback(s) @ X
 
 
@@ -173,7 +172,7 @@ def loop_at_a_time(L: np.ndarray) -> np.ndarray:
     for j in range(p):
         o = [k for k in range(p) if k != j]
         Loo = np.eye(p - 1) + L[:, o][:, :, o]
-        out[:, j] = L[:, j, j] - (L[:, j, o][:, None, :] @ np.linalg.solve(Loo, L[:, o, j][:, :, None]))[:, 0, 0]
+        out[:, j] = L[:, j, j] - (L[:, j, o][:, None, :] @ solve(Loo, L[:, o, j][:, :, None]))[:, 0, 0]
     return out
 
 
@@ -212,9 +211,9 @@ def _grid(wiring, omega_hi: float, roots) -> np.ndarray:
     model = wiring.model
     taus = [t for t in (model.tau if np.any(model.A1) else 0.0, wiring.tau_law) if t > 0]
     nonzero = np.abs(np.asarray(roots))
-    nonzero = nonzero[nonzero > 1e-9]
+    nonzero = nonzero[nonzero > 1e-6]
     scale = min([1.0 / t for t in taus] + nonzero.tolist() + [1.0])
-    lo = 1e-4 * scale
+    lo = max(1e-4 * scale, 1e-8)
     parts = [np.geomspace(lo, omega_hi, int(100 * math.log10(omega_hi / lo)) + 2)]
     if taus:
         parts.append(np.arange(0.0, omega_hi, math.pi / (8.0 * max(taus)))[1:])
@@ -276,6 +275,8 @@ def loop_margins(model, law, *, gain_limit: float = 1e3) -> LoopMargins:
         return loop_at_a_time(loop_transfer(wiring, 1j * np.asarray(w, dtype=float)))
 
     ell = loops(grid)
+    finite = np.all(np.isfinite(ell), axis=1)   # a grid point exactly on a root of the plant is dropped
+    grid, ell = grid[finite], ell[finite]
     zero = _at_zero(wiring)
     gm_lo, gm_hi = np.zeros(p), np.full(p, np.inf)
     gm_lo_w, gm_hi_w = np.full(p, np.nan), np.full(p, np.nan)

@@ -187,10 +187,10 @@ class MemoryTransfer:
             return (Z, Z.copy()) if derivative else Z
         if self.method == "eigen":
             m, dm = _scalar_memory(s, self._lam, self.tau, derivative)
-            M = np.einsum("ij,fj,jk->fik", self._V, m, self._Vinv, optimize=True)
+            M = (self._V[None] * m[:, None, :]) @ self._Vinv
             if not derivative:
                 return M
-            return M, np.einsum("ij,fj,jk->fik", self._V, dm, self._Vinv, optimize=True)
+            return M, (self._V[None] * dm[:, None, :]) @ self._Vinv
         return _block_expm_memory(self.A, self.tau, s, derivative)
 
     def T(self, s, derivative: bool = False):
@@ -203,16 +203,22 @@ class MemoryTransfer:
     def bound(self, sigma: float = 0.0) -> float:
         """An upper bound of ``||T(s)||_2`` on the half-plane ``Re s >= sigma``.
 
-        ``||M(s)|| <= int_0^tau ||expm(A (r - tau))|| e^{-sigma r} dr
-        <= int_0^tau e^{a (tau - r) - sigma r} dr`` with ``a = ||A||_2``.
+        ``||M(s)|| <= int_0^tau ||expm(-A u)|| e^{-sigma (tau - u)} du``; on each of
+        64 pieces ``[u_k, u_k + h]``, ``||expm(-A u)|| <= ||expm(-A u_k)|| e^{a (u - u_k)}``
+        with ``a = ||A||_2``, integrated exactly: rigorous, and close to the
+        integral itself (``e^{a h}`` is near 1).
         """
         if self.method == "identity":
             return 1.0
-        a = float(np.linalg.norm(self.A, 2))
-        c = a + float(sigma)
         tau = self.tau
-        integral = tau if abs(c * tau) < 1e-12 else np.exp(a * tau) * (-np.expm1(-c * tau)) / c
-        return 1.0 + float(np.linalg.norm(self.A1, 2)) * float(integral)
+        m = 64
+        h = tau / m
+        u = h * np.arange(m)
+        norms = np.linalg.norm(sla.expm(-self.A[None] * u[:, None, None]), 2, axis=(1, 2))
+        c = float(np.linalg.norm(self.A, 2)) + float(sigma)
+        piece = h if abs(c * h) < 1e-12 else np.expm1(c * h) / c
+        integral = float(np.sum(norms * np.exp(-float(sigma) * (tau - u))) * piece)
+        return 1.0 + float(np.linalg.norm(self.A1, 2)) * integral
 
 
 def _eigen_decomposition(A: np.ndarray):

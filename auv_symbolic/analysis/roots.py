@@ -86,8 +86,8 @@ class ClosedLoopRoots(FrozenArrays):
 
     @property
     def spectral_abscissa(self) -> float:
-        """Largest real part (1/s); ``-inf`` when no root is listed."""
-        return float(self.roots.real.max()) if self.roots.size else float("-inf")
+        """Largest real part (1/s); when no root is listed, the certified line (no root lies right of it)."""
+        return float(self.roots.real.max()) if self.roots.size else float(self.certified_real_part)
 
     @property
     def stable(self) -> bool:
@@ -328,7 +328,9 @@ def closed_loop_roots(model, law, *, plant_tau: float | None = None, count: int 
                 roots.append(complex(s))
         roots_arr = _sort(np.array(roots, dtype=complex))
         enough = roots_arr.size >= count and line <= right_of
-        if n_nodes is not None or enough or roots_arr.size <= found and line <= right_of \
+        # stop: enough roots; or refining found no more (a deep spectrum no practical N reaches) once
+        # right_of is certified and some root is listed; or the next matrix would be too large
+        if n_nodes is not None or enough or (0 < roots_arr.size <= found and line <= right_of) \
                 or n * ((3 * N) // 2 + 1) > _MAX_SIZE:
             break
         found = roots_arr.size

@@ -2,8 +2,10 @@
 
 A grid finds a sign change; a zero the grid steps over twice (a tangency,
 or two zeros between neighbouring points) shows up as a local minimum of
-``|f|`` instead, which is minimised locally to decide. Every zero is refined
-by Brent's method on the exact function.
+``|f|`` instead, which is minimised locally to decide (when it is small
+against the change to the neighbouring points: a smooth function cannot
+dip further than that between them). Every zero is refined by Brent's
+method on the exact function.
 """
 
 from __future__ import annotations
@@ -54,6 +56,10 @@ def grid_zeros(f, grid: np.ndarray, values: np.ndarray | None = None, *, xtol: f
         if bracketed[k]:
             continue
         if not (av[k] <= av[k - 1] and av[k] <= av[k + 1]) or av[k] == 0.0:
+            continue
+        # between the grid points, the parabola through three values dips below the middle one by at
+        # most a quarter of the larger change to a neighbour; a zero is looked for up to twice that
+        if av[k] > 2.0 * max(abs(v[k] - v[k - 1]), abs(v[k + 1] - v[k])):
             continue
         lo, hi = float(grid[k - 1]), float(grid[k + 1])
         res = minimize_scalar(lambda x: abs(scalar(x)), bounds=(lo, hi), method="bounded",
