@@ -47,6 +47,7 @@ from .._arrays import FrozenArrays, readonly
 from ..errors import DesignError
 from .loop import check_model
 from .roots import closed_loop_roots, reduced_wiring
+from .roots import residuals as backward_error
 from .search import grid_zeros
 
 #: relative offset from an end of the interval at which the roots confirm it
@@ -73,8 +74,8 @@ class DelayInterval(FrozenArrays):
         imaginary axis, with ``crossing_phases`` ``arg mu`` (rad): the
         crossing delays are ``(arg mu + 2 pi m) / omega``.
     crossing_residuals : (c,) ndarray
-        ``sigma_min / sigma_max`` of ``Delta_cl(j omega)`` at each crossing
-        (with its smallest delay): about 1e-16 for a true crossing.
+        Backward error of ``Delta_cl(j omega)`` at each crossing with its
+        smallest delay (:func:`.roots.residuals`): about 1e-16 for a true crossing.
     abscissa : dict
         The spectral abscissa (1/s) at the design delay and just inside and
         just outside each finite end (relative offset 1e-3): negative
@@ -264,8 +265,7 @@ def delay_interval(model, law) -> DelayInterval:
         j = int(np.argmin(np.abs(np.log(np.abs(mu)))))
         phases[k] = float(np.angle(mu[j]))
         tau0 = (phases[k] % (2 * math.pi)) / w
-        sv = np.linalg.svd(wiring.closed_delta(np.array([1j * w]), tau0)[0], compute_uv=False)
-        residuals[k] = sv[-1] / sv[0]
+        residuals[k] = backward_error(wiring, tau0, 1j * w)[0]
     ends = _ends(freqs, phases, tau_d)
     tau_min, omega_min, tau_max, omega_max = 0.0, float("nan"), float("inf"), float("nan")
     # the nearest crossing delay that changes stability on each side (a touching root does not)

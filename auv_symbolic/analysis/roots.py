@@ -57,7 +57,7 @@ class ClosedLoopRoots(FrozenArrays):
     roots : (k,) complex ndarray
         Roots (1/s), sorted by real part, descending.
     residuals : (k,) ndarray
-        ``sigma_min(Delta_cl(s)) / sigma_max(Delta_cl(s))`` at each root.
+        Backward error at each root (:func:`residuals`), about 1e-16.
     plant_tau, law_tau : float
         The delays (s).
     n_nodes : int
@@ -246,11 +246,18 @@ def _trace(Dl, Dp) -> complex:
         return complex(np.inf)
 
 
-def _residuals(wiring, tau_p, roots) -> np.ndarray:
+def residuals(wiring, tau_p: float, roots) -> np.ndarray:
+    """Backward error of each root: ``sigma_min(Delta_cl(s))`` over the size of its terms,
+    ``|s| + ||A0|| + ||A1|| |e^{-s tau_p}| + ||B_l K T(s) E||`` (2-norms): about 1e-16 at a root."""
+    roots = np.atleast_1d(np.asarray(roots, dtype=complex))
     if roots.size == 0:
         return np.zeros(0)
+    model = wiring.model
     sv = np.linalg.svd(wiring.closed_delta(roots, tau_p), compute_uv=False)
-    return sv[:, -1] / np.maximum(sv[:, 0], np.finfo(float).tiny)
+    fb = np.linalg.norm(wiring.B_l @ wiring.feedback(roots), 2, axis=(1, 2))
+    scale = (np.abs(roots) + np.linalg.norm(model.A0, 2) + np.linalg.norm(model.A1, 2)
+             * np.abs(np.exp(-roots * tau_p)) + fb)
+    return sv[:, -1] / scale
 
 
 def _sort(roots) -> np.ndarray:
@@ -302,7 +309,7 @@ def closed_loop_roots(model, law, *, plant_tau: float | None = None, count: int 
         Mx = model.A0 + model.A1
         Mx[:, full.state_idx] -= full.B_l @ full.K
         r = _sort(np.linalg.eigvals(Mx))
-        return ClosedLoopRoots(readonly(r, complex), readonly(_residuals(full, tau_p, r)), tau_p, tau_l, 0,
+        return ClosedLoopRoots(readonly(r, complex), readonly(residuals(full, tau_p, r)), tau_p, tau_l, 0,
                                float("-inf"), names)
     tau_max = max(tau_p, tau_l)
     if n_nodes is None:
@@ -342,5 +349,5 @@ def closed_loop_roots(model, law, *, plant_tau: float | None = None, count: int 
             cut += 1  # keep a complex pair together
         roots_arr = roots_arr[:cut]
         line = max(line, float(roots_arr[-1].real))
-    return ClosedLoopRoots(readonly(roots_arr, complex), readonly(_residuals(full, tau_p, roots_arr)), tau_p,
+    return ClosedLoopRoots(readonly(roots_arr, complex), readonly(residuals(full, tau_p, roots_arr)), tau_p,
                            tau_l, N, float(line), names)
