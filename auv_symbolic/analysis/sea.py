@@ -128,14 +128,23 @@ class ResponseStatistics(FrozenArrays):
         return f"ResponseStatistics(std: {rows})"
 
 
-def _condition(model, key: str, given, what: str) -> float:
-    if given is not None:
-        return finite_number(given, what)
+def _conditions(model, given: dict[str, Any]) -> dict[str, float]:
+    """heading (rad), speed (m/s), depth (m): as given, else from the operating point the model records."""
     cond = ((getattr(model, "info", None) or {}).get("operating_point") or {}).get("condition") or {}
-    if key in cond:
-        return float(cond[key])
-    raise ArgumentValueError(f"response_statistics needs {what}: the model does not record its operating "
-                             f"point's {key}. Fix: pass {key}=...")
+    units = {"heading": "rad", "speed": "m/s", "depth": "m"}
+    out, missing = {}, []
+    for key, value in given.items():
+        if value is not None:
+            out[key] = finite_number(value, f"{key} ({units[key]})")
+        elif key in cond:
+            out[key] = float(cond[key])
+        else:
+            missing.append(key)
+    if missing:
+        raise ArgumentValueError(
+            f"response_statistics needs the vehicle's {', '.join(f'{k} ({units[k]})' for k in missing)}: the model "
+            f"does not record its operating point. Fix: pass {', '.join(f'{k}=...' for k in missing)}")
+    return out
 
 
 def _limits(limits, model, names) -> np.ndarray:
@@ -266,9 +275,8 @@ def response_statistics(model, law, sea, *, outputs: Sequence[str] | None = None
             f"and the sea acts through the body forces and moments {list(FORCE_CHANNELS)}. Fix: keep them in the "
             "model, e.g. lin.select(..., disturbances=['X_ext', 'Y_ext', 'Z_ext', 'K_ext', 'M_ext', 'N_ext'])")
     wiring = wire_law(model, law, "response_statistics")
-    heading = _condition(model, "heading", heading, "heading (rad)")
-    speed = _condition(model, "speed", speed, "speed (m/s)")
-    depth = _condition(model, "depth", depth, "depth (m)")
+    vals = _conditions(model, {"heading": heading, "speed": speed, "depth": depth})
+    heading, speed, depth = vals["heading"], vals["speed"], vals["depth"]
     if depth < 0.0:
         raise ArgumentValueError(f"depth must be >= 0 m, got {depth!r}")
     wave_direction = finite_number(wave_direction, "wave_direction (rad)")
