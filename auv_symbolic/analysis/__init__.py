@@ -10,8 +10,8 @@ form (:mod:`.memory`).
 from .frequency import FrequencyResponse, frequency_response
 from .interval import DelayInterval, delay_interval
 from .margins import LoopMargins, loop_margins
-from .roots import ClosedLoopRoots, closed_loop_roots
+from .roots import ClosedLoopRoots, abscissa_over_delay, closed_loop_roots
 from .sea import ResponseStatistics, response_statistics
 
 __all__ = ["ClosedLoopRoots", "DelayInterval", "FrequencyResponse", "LoopMargins", "ResponseStatistics",
-           "closed_loop_roots", "delay_interval", "frequency_response", "loop_margins", "response_statistics"]
+           "abscissa_over_delay", "closed_loop_roots", "delay_interval", "frequency_response", "loop_margins", "response_statistics"]

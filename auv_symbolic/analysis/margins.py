@@ -207,7 +207,9 @@ def _mu_upper(M: np.ndarray, optimise: bool = True) -> np.ndarray:
     return out
 
 
-def _grid(wiring, omega_hi: float, roots) -> np.ndarray:
+def loop_grid(wiring, omega_hi: float, roots) -> np.ndarray:
+    """The frequencies (rad/s) the loop is sampled at: log-spaced, a spacing of pi / (8 tau) for the delays,
+    and 65 points within 8 damping widths of every root with 0 < Im s <= omega_hi (its resonance)."""
     model = wiring.model
     taus = [t for t in (model.tau if np.any(model.A1) else 0.0, wiring.tau_law) if t > 0]
     nonzero = np.abs(np.asarray(roots))
@@ -268,8 +270,8 @@ def loop_margins(model, law, *, gain_limit: float = 1e3) -> LoopMargins:
     c = float(np.linalg.norm(wiring.K, 2)) * wiring.memory.bound(0.0) * float(np.linalg.norm(wiring.B_l, 2))
     omega_hi = 1.01 * (a + (1.0 + max(gain_limit, 1.0)) * c) + 1e-6
     cl = closed_loop_roots(model, law, count=3 * model.n_states, right_of=-1.0)
-    ol = _open_loop_roots(model)
-    grid = _grid(wiring, omega_hi, np.concatenate([cl.roots, ol]))
+    ol = open_loop_roots(model)
+    grid = loop_grid(wiring, omega_hi, np.concatenate([cl.roots, ol]))
 
     def loops(w):
         return loop_at_a_time(loop_transfer(wiring, 1j * np.asarray(w, dtype=float)))
@@ -333,7 +335,7 @@ def loop_margins(model, law, *, gain_limit: float = 1e3) -> LoopMargins:
                        {"grid_points": int(grid.size), "plant_tau": model.tau, "law_tau": wiring.tau_law})
 
 
-def _open_loop_roots(model) -> np.ndarray:
+def open_loop_roots(model) -> np.ndarray:
     """The plant's lightly damped roots (Re s > -1 1/s), where its response has sharp features."""
     try:
         roots = auv.characteristic_roots(model, count=2 * model.n_states, right_of=-1.0)

@@ -351,3 +351,19 @@ def closed_loop_roots(model, law, *, plant_tau: float | None = None, count: int 
         line = max(line, float(roots_arr[-1].real))
     return ClosedLoopRoots(readonly(roots_arr, complex), readonly(residuals(full, tau_p, roots_arr)), tau_p,
                            tau_l, N, float(line), names)
+
+
+def abscissa_over_delay(model, law, plant_taus) -> np.ndarray:
+    """The closed loop's spectral abscissa (1/s) at each plant delay (s): the data of a stability chart.
+
+    Examples
+    --------
+    >>> from auv_symbolic.analysis import abscissa_over_delay
+    >>> from auv_symbolic.examples import liu2022
+    >>> bool(abscissa_over_delay(liu2022.model(), liu2022.design(), [0.1])[0] < 0)
+    True
+    """
+    from .._arrays import as_vector
+
+    taus = as_vector(plant_taus, "plant_taus (s)")
+    return np.array([closed_loop_roots(model, law, plant_tau=float(t), count=2).spectral_abscissa for t in taus])
