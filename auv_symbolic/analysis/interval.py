@@ -232,11 +232,17 @@ def delay_interval(model, law) -> DelayInterval:
     red = wiring.model
     tau_d = wiring.tau_law
     nominal = closed_loop_roots(red, law, plant_tau=tau_d, count=2)
+    if not nominal.stable and not (nominal.roots.size and nominal.roots[0].real >= 0.0):
+        raise DesignError(
+            f"cannot decide whether the closed loop is stable at the design delay tau = {tau_d:g} s: the "
+            f"characteristic roots are certified only right of Re s = {nominal.certified_real_part:.3g} 1/s "
+            f"(Chebyshev degree {nominal.n_nodes}, the size limit). Fix: a smaller model (select the states "
+            "the law acts on and those coupled to them)")
     if not nominal.stable:
-        top = nominal.roots[0] if nominal.roots.size else complex("nan")
+        top = nominal.roots[0]
         raise DesignError(
             f"the closed loop is unstable at the design delay tau = {tau_d:g} s (rightmost root "
-            f"{top.real:.6g}{top.imag:+.6g}j, certified right of Re s = {nominal.certified_real_part:.3g}), so no "
+            f"{top.real:.6g}{top.imag:+.6g}j 1/s), so no "
             "interval of plant delays around it is stable. Fix: redesign the law (weights Q, R) or check that "
             "the model is the one it was designed for; states the law does not control must be stable on "
             "their own (select the subsystem the law acts on)")

@@ -91,7 +91,7 @@ def delay_factor(s: np.ndarray, tau: float, pade_order: int | None = None) -> np
 
 def solve(M: np.ndarray, rhs: np.ndarray) -> np.ndarray:
     """Batched ``M^-1 rhs``; where ``M`` is exactly singular (a root on the grid) the result is NaN."""
-    rhs = np.broadcast_to(rhs, M.shape[:1] + rhs.shape[-2:])
+    rhs = np.broadcast_to(np.asarray(rhs, dtype=M.dtype), M.shape[:1] + rhs.shape[-2:])  # cast once, not per matrix
     try:
         return np.linalg.solve(M, rhs)
     except np.linalg.LinAlgError:
@@ -109,8 +109,11 @@ def plant_delta(model, s, tau: float | None = None, pade_order: int | None = Non
     s = np.atleast_1d(np.asarray(s, dtype=complex))
     tau = model.tau if tau is None else tau
     n = model.n_states
-    e = delay_factor(s, tau, pade_order)
-    return s[:, None, None] * np.eye(n) - model.A0 - model.A1 * e[:, None, None]
+    out = np.multiply.outer(-delay_factor(s, tau, pade_order), model.A1) if np.any(model.A1) else \
+        np.zeros((s.size, n, n), dtype=complex)
+    out -= model.A0
+    out.reshape(s.size, n * n)[:, :: n + 1] += s[:, None]   # + s I, on the diagonal only
+    return out
 
 
 def plant_delta_derivative(model, s, tau: float | None = None) -> np.ndarray:

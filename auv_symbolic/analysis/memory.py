@@ -41,6 +41,7 @@ distributed delay; nothing is approximated.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -200,6 +201,12 @@ class MemoryTransfer:
             return np.eye(self.n) + M @ self.A1, dM @ self.A1
         return np.eye(self.n) + self.M(s) @ self.A1
 
+    @functools.cached_property
+    def _kernel_norms(self) -> tuple[np.ndarray, np.ndarray]:
+        """``u_k = k tau / 64`` and ``||expm(-A u_k)||_2`` (k = 0..63), for :meth:`bound`."""
+        u = self.tau / 64 * np.arange(64)
+        return u, np.linalg.norm(sla.expm(-self.A[None] * u[:, None, None]), 2, axis=(1, 2))
+
     def bound(self, sigma: float = 0.0) -> float:
         """An upper bound of ``||T(s)||_2`` on the half-plane ``Re s >= sigma``.
 
@@ -211,10 +218,8 @@ class MemoryTransfer:
         if self.method == "identity":
             return 1.0
         tau = self.tau
-        m = 64
-        h = tau / m
-        u = h * np.arange(m)
-        norms = np.linalg.norm(sla.expm(-self.A[None] * u[:, None, None]), 2, axis=(1, 2))
+        u, norms = self._kernel_norms
+        h = u[1] - u[0]
         c = float(np.linalg.norm(self.A, 2)) + float(sigma)
         piece = h if abs(c * h) < 1e-12 else np.expm1(c * h) / c
         integral = float(np.sum(norms * np.exp(-float(sigma) * (tau - u))) * piece)
