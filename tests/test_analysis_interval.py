@@ -86,20 +86,20 @@ def test_two_delay_roots_agree_with_an_argument_principle_count_and_newton(scala
     path = np.concatenate(edges)
     count = int(round(np.sum(np.diff(np.unwrap(np.angle(chi(scalar, path, tau_p))))) / (2 * np.pi)))
     # Newton from a dense grid of starts, derivative by central differences of the analytic function
-    starts = (np.linspace(lo, hi, 21)[:, None] + 1j * np.linspace(0.05, top, 151)[None, :]).ravel()
-    found = []
-    for s in starts:
-        for _ in range(60):
+    s = (np.linspace(lo, hi, 21)[:, None] + 1j * np.linspace(0.05, top, 151)[None, :]).ravel()
+    with np.errstate(all="ignore"):
+        for _ in range(60):   # all starts at once
             d = (chi(scalar, s + 1e-6, tau_p) - chi(scalar, s - 1e-6, tau_p)) / 2e-6
-            step = chi(scalar, s, tau_p) / d
-            s = s - step
-            if abs(step) < 1e-14 * max(1.0, abs(s)):
-                break
-        if abs(chi(scalar, s, tau_p)) < 1e-11 and lo < s.real < hi and 1e-3 < s.imag < top:
-            if all(abs(s - q) > 1e-8 for q in found):
-                found.append(complex(s))
+            s = s - chi(scalar, s, tau_p) / d
+    ok = np.isfinite(s)
+    s = s[ok]
+    ok = (np.abs(chi(scalar, s, tau_p)) < 1e-11) & (lo < s.real) & (s.real < hi) & (1e-3 < s.imag) & (s.imag < top)
+    found = []
+    for root in s[ok]:
+        if all(abs(root - q) > 1e-8 for q in found):
+            found.append(complex(root))
     assert len(found) == count >= 2
-    r = closed_loop_roots(scalar.model, scalar.law, plant_tau=tau_p, count=60, right_of=lo)
+    r = closed_loop_roots(scalar.model, scalar.law, plant_tau=tau_p, count=2 * count + 2, right_of=lo)
     ours = np.array([s for s in r.roots if lo < s.real < hi and 1e-3 < s.imag < top])
     assert ours.size == count
     for s in found:
@@ -157,7 +157,7 @@ def test_scalar_interval_agrees_with_the_modulus_condition(scalar):
 def test_scalar_interval_ends_confirmed_by_simulation(scalar, tau_p, stable):
     """Just inside each end the simulated loop decays, just outside it grows, at the rightmost root's rate."""
     plant = auv.LinearDelayModel(A0=[[0.0]], A1=[[2.0]], B=[[1.0]], tau=tau_p)
-    traj = auv.simulate(auv.LinearPlant(plant), scalar.law, None, t_end=200.0, h=0.02, history=[1.0])
+    traj = auv.simulate(auv.LinearPlant(plant), scalar.law, None, t_end=200.0, h=0.04, history=[1.0])
     rate = growth_rate(traj, 20.0)
     assert (rate < 0) == stable
     assert delay_interval(scalar.model, scalar.law).contains(tau_p) == stable

@@ -14,4 +14,5 @@ from .roots import ClosedLoopRoots, abscissa_over_delay, closed_loop_roots
 from .sea import ResponseStatistics, response_statistics
 
 __all__ = ["ClosedLoopRoots", "DelayInterval", "FrequencyResponse", "LoopMargins", "ResponseStatistics",
-           "abscissa_over_delay", "closed_loop_roots", "delay_interval", "frequency_response", "loop_margins", "response_statistics"]
+           "abscissa_over_delay", "closed_loop_roots", "delay_interval", "frequency_response", "loop_margins",
+           "response_statistics"]

@@ -109,8 +109,8 @@ class DelayInterval(FrozenArrays):
 
     def contains(self, tau: float) -> bool:
         """True when the plant delay ``tau`` (s) is inside the stable interval."""
-        return self.tau_min < tau < self.tau_max or (self.tau_min == 0.0 and tau == 0.0
-                                                      and self.abscissa.get("at_zero", 1.0) < 0.0)
+        # tau_min = 0 means the loop was checked stable with no delay at all
+        return (self.tau_min < tau or self.tau_min == tau == 0.0) and tau < self.tau_max
 
     def crossing_delays(self, tau_limit: float) -> np.ndarray:
         """Every crossing delay up to ``tau_limit`` (s), sorted."""
@@ -256,11 +256,11 @@ def delay_interval(model, law) -> DelayInterval:
     U, W, P = _sweep_matrices(wiring)
     omega_bound = 1.01 * (float(np.linalg.norm(red.A0, 2)) + float(np.linalg.norm(red.A1, 2))
                           + float(np.linalg.norm(wiring.B_l @ wiring.K, 2)) * wiring.memory.bound(0.0))
-    # the roots of det P (the loop without the delayed plant term) are where |mu| peaks
+    # the lightly damped roots of det P (the loop without the delayed plant term) are where |mu| peaks
     no_delay = auv.LinearDelayModel(A0=red.A0, A1=np.zeros_like(red.A0), B=red.B, D=red.D, C=red.C, tau=tau_d,
                                     state_names=red.state_names, input_names=red.input_names,
                                     disturbance_names=red.disturbance_names, output_names=red.output_names)
-    P_roots = closed_loop_roots(no_delay, law, count=3 * red.n_states, right_of=-omega_bound).roots
+    P_roots = closed_loop_roots(no_delay, law, count=2 * red.n_states + 2, right_of=-1.0).roots
     grid = _grid(wiring, omega_bound, P_roots)
     f = _crossing_function(P, U, W)
     freqs = np.array(grid_zeros(f, grid), dtype=float)

@@ -174,7 +174,6 @@ def generator(wiring, tau_p: float, N: int) -> np.ndarray:
     tau_max = max(tau_p, tau_l)
     x, Dm = _cheb(N)
     Dm = Dm * (2.0 / tau_max)
-    theta = 0.5 * tau_max * (x - 1.0)
     M = np.zeros((n * (N + 1), n * (N + 1)))
     M[n:, :] = np.kron(Dm[1:, :], np.eye(n))
     top = np.zeros((n, n * (N + 1)))
@@ -187,7 +186,7 @@ def generator(wiring, tau_p: float, N: int) -> np.ndarray:
     top[:, idx] -= BK                              # the x(t) part of x~
     mem = wiring.memory
     if mem.method != "identity":
-        G = N + 32
+        G = N // 2 + 40   # exact for the degree-N basis times the smooth kernel's first 80 Taylor terms
         g, gw = np.polynomial.legendre.leggauss(G)
         th = 0.5 * tau_l * (g - 1.0)              # [-tau_l, 0]
         wt = 0.5 * tau_l * gw

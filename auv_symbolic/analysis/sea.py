@@ -159,7 +159,8 @@ def _limits(limits, model, names) -> np.ndarray:
                                      "deviations from trim")
         for k, name in enumerate(names):
             j = list(limits.input_names).index(name)
-            out[k] = (float(limits.input_lower[j]) - float(trim[name]), float(limits.input_upper[j]) - float(trim[name]))
+            u0 = float(trim[name])
+            out[k] = (float(limits.input_lower[j]) - u0, float(limits.input_upper[j]) - u0)
         return out
     if not isinstance(limits, Mapping):
         raise ArgumentTypeError(f"limits must be a mapping {{input name: (lower, upper) or a symmetric bound}} "

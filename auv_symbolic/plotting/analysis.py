@@ -96,7 +96,8 @@ def plot_bode(model, omega, *, law=None, output: str | None = None, input: str |
     ap.semilogx(w, exact.phase()[0, 0], color="k", lw=2.0)
     for k, (N, fr) in enumerate(pade):
         err = np.abs(fr.H[0, 0] - exact.H[0, 0]).max() / np.abs(exact.H[0, 0]).max()
-        am.semilogx(w, fr.magnitude_db()[0, 0], ls="--", color=f"C{k}", label=f"Pade order {N} (max rel. error {err:.1e})")
+        am.semilogx(w, fr.magnitude_db()[0, 0], ls="--", color=f"C{k}",
+                    label=f"Pade order {N} (max rel. error {err:.1e})")
         ap.semilogx(w, fr.phase()[0, 0], ls="--", color=f"C{k}")
     units = (signal_unit(output), signal_unit(input))
     ref = "dB" if units == ("-", "-") else f"dB re 1 {units[0]} / {units[1]}"
