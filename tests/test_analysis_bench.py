@@ -16,7 +16,7 @@ def test_bench_analysis_quick(capsys):
     assert args.func(args) == 0
     text = capsys.readouterr().out
     assert "open loop, exact (frequency_response)" in text and "python-control" in text
-    assert "plain loop of numpy.linalg.solve (error" in text
+    assert "plain loop of numpy.linalg.solve (diff" in text
     assert "delay_interval (12 states)" in text and "tau_max=0.7935" in text
 
 

@@ -213,6 +213,11 @@ def test_margins_result_object(scalar):
     # the disk's gain range lies inside the loop-at-a-time gain margins
     assert lo[0] >= m.gain_margin_lower[0]
     assert "GM" in repr(m)
+    import pickle
+
+    back = pickle.loads(pickle.dumps(m))
+    assert not back.gain_crossovers[0].flags.writeable and not back.disk_margin.flags.writeable
+    np.testing.assert_array_equal(back.gain_crossovers[0], m.gain_crossovers[0])
 
 
 def test_bad_margin_input(scalar, nps):

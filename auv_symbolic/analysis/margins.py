@@ -116,6 +116,12 @@ class LoopMargins(FrozenArrays):
     gain_limit: float = 1e3
     info: dict = field(default_factory=dict)
 
+    def __setstate__(self, state: dict) -> None:
+        # the crossover arrays sit in tuples, which FrozenArrays does not look into
+        for key in ("gain_crossovers", "phase_crossovers"):
+            state[key] = tuple(readonly(a) for a in state.get(key, ()))
+        super().__setstate__(state)
+
     @staticmethod
     def disk_gain_range(alpha) -> tuple[np.ndarray, np.ndarray]:
         """Gain factors ``((2 - a)/(2 + a), (2 + a)/(2 - a))`` a disk margin ``a`` guarantees."""

@@ -117,19 +117,18 @@ def run(args) -> int:
     print(f"auv-symbolic bench analysis: NPS AUV II, {full.n_states} states, {full.n_inputs} inputs, "
           f"{full.n_disturbances} disturbance channels, tau = {full.tau:g} s; heave-pitch law "
           f"({law.A.shape[0]} states); {F} frequencies, {rep} runs (median; min beside it)")
-    print(f"{'case':66s} {'median ms':>10s} {'min ms':>8s} {'ratio':>8s}")
+    print(f"{'case':70s} {'median ms':>10s} {'min ms':>8s} {'peer/ours':>9s}")
 
-    def row(label, t, peer=None):
-        ratio = f"{peer[0] / t[0]:.1f}x" if peer else ""
-        print(f"{label:66s} {t[0] * ms:10.3f} {t[1] * ms:8.3f} {ratio:>8s}")
+    def row(label, t, ours=None):
+        ratio = f"{t[0] / ours[0]:.1f}x" if ours else ""
+        print(f"{label:70s} {t[0] * ms:10.3f} {t[1] * ms:8.3f} {ratio:>9s}")
     row("open loop, exact (frequency_response)", t_ol)
-    row(f"  peer: plain loop of numpy.linalg.solve (error {rel(ours_ol.H, ref_ol):.1e})", t_ol_plain)
-    row(f"  peer: python-control frequency_response, Pade {args.pade} ({pade.nstates} states, "
-        f"error {rel(pade_H, ours_ol.H):.1e})", t_pade)
+    row(f"  peer: plain loop of numpy.linalg.solve (diff {rel(ours_ol.H, ref_ol):.1e})", t_ol_plain, t_ol)
+    row(f"  peer: python-control, Pade {args.pade} ({pade.nstates} states, error {rel(pade_H, ours_ol.H):.1e})",
+        t_pade, t_ol)
     row("closed loop with the memory term, exact (frequency_response)", t_cl)
-    row(f"  peer: plain loop (error {rel(ours_cl.H, ref_cl):.1e})", t_cl_plain)
-    print(f"speed-up of the exact open loop: {t_ol_plain[0] / t_ol[0]:.1f}x the plain loop, "
-          f"{t_pade[0] / t_ol[0]:.1f}x python-control on the Pade model")
+    row(f"  peer: plain loop (diff {rel(ours_cl.H, ref_cl):.1e})", t_cl_plain, t_cl)
+    print("(diff/error: max over frequencies of ||H - H_exact||_F / ||H_exact||_F)")
 
     sea = auv.Jonswap(hs=2.0, tp=8.0)
     for label, fn in (("loop_margins (heave-pitch law on 12 states)", lambda: loop_margins(full, law)),
@@ -139,7 +138,7 @@ def run(args) -> int:
                        lambda: response_statistics(lin, law, sea))):
         t0 = time.perf_counter()
         result = fn()
-        print(f"{label:66s} {(time.perf_counter() - t0) * ms:10.1f}  once: {result!r}")
+        print(f"{label:70s} {(time.perf_counter() - t0) * ms:10.1f}  once: {result!r}")
     return 0
 
 
