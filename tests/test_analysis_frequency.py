@@ -244,7 +244,7 @@ def feedback_only(law, k):
     """The law without its feedforward, for an exosystem of k states (duck-typed like SuppressionLaw)."""
     return SimpleNamespace(K=law.K, K_w=np.zeros((law.K.shape[0], k)), A=law.A, A1=law.A1, tau=law.tau,
                            state_names=law.state_names, input_names=law.input_names, disturbance_names=None,
-                           exosystem=None)
+                           exosystem=None, position_frame="ned")
 
 
 def harmonic(omega, H, channels):

@@ -42,13 +42,13 @@ def nps():
     lin = full.select(states=["w", "q", "z_d", "theta"], inputs=["delta_s"], disturbances=FORCES)
     waves = auv.wave_exosystem(SEA, n_components=6, seed=7, depth=10.0, speed=1.5)
     law = auv.design_law(auv.delay_free(lin), Q=np.diag([25.0, 100.0, 4.0, 100.0]), R=[[8.0]], exosystem=waves)
-    return SimpleNamespace(model=model, full=full, lin=lin, law=law)
+    return SimpleNamespace(model=model, op=op, full=full, lin=lin, law=law)
 
 
 def feedback_only(law, k):
     return SimpleNamespace(K=law.K, K_w=np.zeros((law.K.shape[0], k)), A=law.A, A1=law.A1, tau=law.tau,
                            state_names=law.state_names, input_names=law.input_names, disturbance_names=None,
-                           exosystem=None)
+                           exosystem=None, position_frame="ned")
 
 
 def component_phasors(lin, law, exo, names, feedforward="none"):
@@ -165,8 +165,8 @@ def test_saturation_fraction_is_the_gaussian_tail(nps):
     assert sym.saturation_fraction[0] == pytest.approx(2 * ndtr(-0.1 / sigma), rel=1e-12)
     # limits from the vehicle file (absolute, taken about the trim recorded in the linearisation)
     veh = response_statistics(nps.lin, nps.law, SEA, limits=nps.model)
-    trim = nps.lin.info["operating_point"]["u"]["delta_s"]
     j = list(nps.model.input_names).index("delta_s")
+    trim = float(nps.op.u[j])
     assert veh.limits[0, 1] == pytest.approx(nps.model.input_upper[j] - trim)
     lo, hi = veh.limits[0]
     assert veh.saturation_fraction[0] == pytest.approx(ndtr(lo / sigma) + ndtr(-hi / sigma), rel=1e-12)

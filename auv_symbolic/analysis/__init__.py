@@ -10,9 +10,9 @@ form (:mod:`.memory`).
 from .frequency import FrequencyResponse, frequency_response
 from .interval import DelayInterval, delay_interval
 from .margins import LoopMargins, loop_margins
-from .roots import ClosedLoopRoots, abscissa_over_delay, closed_loop_roots
+from .roots import ClosedLoopRoots, abscissa_over_delay, closed_loop_roots, open_loop_roots
 from .sea import ResponseStatistics, response_statistics
 
 __all__ = ["ClosedLoopRoots", "DelayInterval", "FrequencyResponse", "LoopMargins", "ResponseStatistics",
            "abscissa_over_delay", "closed_loop_roots", "delay_interval", "frequency_response", "loop_margins",
-           "response_statistics"]
+           "open_loop_roots", "response_statistics"]

@@ -41,8 +41,6 @@ from typing import Any
 
 import numpy as np
 
-import auv_symbolic as auv
-
 from .._arrays import FrozenArrays, readonly
 from ..errors import DesignError
 from .loop import check_model
@@ -257,9 +255,7 @@ def delay_interval(model, law) -> DelayInterval:
     omega_bound = 1.01 * (float(np.linalg.norm(red.A0, 2)) + float(np.linalg.norm(red.A1, 2))
                           + float(np.linalg.norm(wiring.B_l @ wiring.K, 2)) * wiring.memory.bound(0.0))
     # the lightly damped roots of det P (the loop without the delayed plant term) are where |mu| peaks
-    no_delay = auv.LinearDelayModel(A0=red.A0, A1=np.zeros_like(red.A0), B=red.B, D=red.D, C=red.C, tau=tau_d,
-                                    state_names=red.state_names, input_names=red.input_names,
-                                    disturbance_names=red.disturbance_names, output_names=red.output_names)
+    no_delay = red.with_matrices(A1=np.zeros_like(red.A0))
     P_roots = closed_loop_roots(no_delay, law, count=2 * red.n_states + 2, right_of=-1.0).roots
     grid = _grid(wiring, omega_bound, P_roots)
     f = _crossing_function(P, U, W)

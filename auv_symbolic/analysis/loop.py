@@ -28,21 +28,29 @@ from dataclasses import dataclass
 
 import numpy as np
 
-import auv_symbolic as auv
-
 from .._arrays import as_vector, delay_seconds, whole_number
 from .._names import indices_of
 from ..errors import ArgumentTypeError, ArgumentValueError, NameSelectionError
 from .memory import MemoryTransfer
 
 
+#: what the analysis reads from a linear delay model
+MODEL_ATTRIBUTES = ("A0", "A1", "B", "D", "C", "tau", "state_names", "input_names", "disturbance_names",
+                    "output_names", "select")
+
+
 def check_model(model, who: str):
-    """``model`` if it is a LinearDelayModel; a specific error naming the fix otherwise."""
-    if not isinstance(model, auv.LinearDelayModel):
-        hint = (" (a DelayFreeModel: pass its .model)" if hasattr(model, "model") and hasattr(model, "A")
-                else "")
+    """``model`` if it reads like a LinearDelayModel; a specific error naming the fix otherwise.
+
+    A DelayFreeModel (which delegates the same names to its ``.model``) is refused: the
+    analysis needs the delay model itself.
+    """
+    if hasattr(model, "model") and hasattr(model, "A") and hasattr(model, "residual"):
+        raise ArgumentTypeError(f"{who} needs the LinearDelayModel, got a {type(model).__name__}: pass its .model")
+    missing = [a for a in MODEL_ATTRIBUTES if not hasattr(model, a)]
+    if missing:
         raise ArgumentTypeError(f"{who} needs a LinearDelayModel (from auv.linearise or auv.LinearDelayModel), "
-                                f"got {type(model).__name__}{hint}")
+                                f"got {type(model).__name__} without {', '.join(missing)}")
     return model
 
 

@@ -46,11 +46,9 @@ from typing import Any
 import numpy as np
 from scipy.optimize import minimize, minimize_scalar
 
-import auv_symbolic as auv
-
 from .._arrays import FrozenArrays, positive_number, readonly
 from .loop import check_model, plant_delta, solve, wire_law
-from .roots import closed_loop_roots
+from .roots import closed_loop_roots, open_loop_roots
 from .search import grid_zeros
 
 
@@ -339,15 +337,6 @@ def loop_margins(model, law, *, gain_limit: float = 1e3) -> LoopMargins:
                        readonly(pm), readonly(wc), readonly(dm), readonly(disk), readonly(disk_w), float(multi),
                        float(multi_w), tuple(gcs), tuple(pcs), cl.spectral_abscissa, float(omega_hi), gain_limit,
                        {"grid_points": int(grid.size), "plant_tau": model.tau, "law_tau": wiring.tau_law})
-
-
-def open_loop_roots(model) -> np.ndarray:
-    """The plant's lightly damped roots (Re s > -1 1/s), where its response has sharp features."""
-    try:
-        roots = auv.characteristic_roots(model, count=2 * model.n_states, right_of=-1.0)
-    except TypeError:  # a characteristic_roots without right_of
-        roots = auv.characteristic_roots(model, count=2 * model.n_states)
-    return np.asarray(roots.roots if hasattr(roots, "roots") else roots, dtype=complex)
 
 
 def _at_zero(wiring):

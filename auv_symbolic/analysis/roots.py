@@ -366,3 +366,24 @@ def abscissa_over_delay(model, law, plant_taus) -> np.ndarray:
 
     taus = as_vector(plant_taus, "plant_taus (s)")
     return np.array([closed_loop_roots(model, law, plant_tau=float(t), count=2).spectral_abscissa for t in taus])
+
+
+def open_loop_roots(model, right_of: float = -1.0) -> np.ndarray:
+    """Rightmost roots of the plant alone, ``det(s I - A0 - A1 e^{-s tau}) = 0``, right of ``right_of`` (1/s).
+
+    :func:`closed_loop_roots` with a law that does nothing (gain 0 on the first
+    state and input); the analyses use these roots to put grid points through
+    the plant's lightly damped resonances.
+
+    Examples
+    --------
+    >>> from auv_symbolic.analysis import open_loop_roots
+    >>> from auv_symbolic.examples import liu2022
+    >>> open_loop_roots(liu2022.model())[:2].round(4)
+    array([-0.6265+2.4781j, -0.6265-2.4781j])
+    """
+    from types import SimpleNamespace
+
+    idle = SimpleNamespace(K=np.zeros((1, 1)), A=np.zeros((1, 1)), A1=np.zeros((1, 1)), tau=0.0,
+                           state_names=tuple(model.state_names[:1]), input_names=tuple(model.input_names[:1]))
+    return closed_loop_roots(model, idle, count=2 * model.n_states, right_of=right_of).roots

@@ -35,10 +35,9 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 from scipy.special import ndtr
 
-import auv_symbolic as auv
-
 from .._arrays import FrozenArrays, finite_number, readonly, whole_number
 from .._names import DISTURBANCE_NAMES_6DOF, indices_of
+from ..disturbance import Exosystem, SlenderBody, wave_force_map
 from ..errors import ArgumentTypeError, ArgumentValueError
 from .frequency import frequency_response
 from .loop import check_model, wire_law
@@ -128,9 +127,24 @@ class ResponseStatistics(FrozenArrays):
         return f"ResponseStatistics(std: {rows})"
 
 
+def recorded_point(model) -> dict[str, Any]:
+    """The operating point a linearisation records: ``condition`` (speed, depth, heading) and the trim ``u``.
+
+    Read from ``model.operating_point`` (an OperatingPoint) or, for models that only
+    carry it in their provenance, ``model.info["operating_point"]``; empty when neither.
+    """
+    op = getattr(model, "operating_point", None)
+    if op is not None:
+        cond = getattr(op, "condition", None)
+        condition = {k: getattr(cond, k) for k in ("speed", "depth", "heading") if hasattr(cond, k)}
+        return {"condition": condition, "u": dict(zip(op.input_names, np.asarray(op.u, dtype=float).tolist()))}
+    info = ((getattr(model, "info", None) or {}).get("operating_point") or {})
+    return {"condition": dict(info.get("condition") or {}), "u": dict(info.get("u") or {})}
+
+
 def _conditions(model, given: dict[str, Any]) -> dict[str, float]:
     """heading (rad), speed (m/s), depth (m): as given, else from the operating point the model records."""
-    cond = ((getattr(model, "info", None) or {}).get("operating_point") or {}).get("condition") or {}
+    cond = recorded_point(model)["condition"]
     units = {"heading": "rad", "speed": "m/s", "depth": "m"}
     out, missing = {}, []
     for key, value in given.items():
@@ -152,7 +166,7 @@ def _limits(limits, model, names) -> np.ndarray:
     if limits is None:
         return out
     if hasattr(limits, "input_lower") and hasattr(limits, "input_upper") and hasattr(limits, "input_names"):
-        trim = ((getattr(model, "info", None) or {}).get("operating_point") or {}).get("u")
+        trim = recorded_point(model)["u"]
         if not trim:
             raise ArgumentValueError("limits from a vehicle model need the trim input; this model does not "
                                      "record its operating point. Fix: give limits={name: (lower, upper)} as "
@@ -226,7 +240,7 @@ def response_statistics(model, law, sea, *, outputs: Sequence[str] | None = None
         Model outputs to report (all by default); the law's commands always follow.
     heading, speed, depth : float, optional
         Vehicle heading (rad), forward speed (m/s) and depth (m); default:
-        the operating point recorded in ``model.info`` (``auv.linearise`` records it).
+        the operating point the linearisation records (``auv.linearise`` does).
     wave_direction : float
         Direction the waves travel towards (rad, NED); pi (from the north) by default.
     body : SlenderBody, optional
@@ -234,7 +248,7 @@ def response_statistics(model, law, sea, *, outputs: Sequence[str] | None = None
     limits : mapping or VehicleModel, optional
         Actuator limits for the saturation fractions: ``{input: (lower,
         upper)}`` or ``{input: bound}`` as deviations from trim, or a
-        VehicleModel (absolute limits, the trim input from ``model.info``).
+        VehicleModel (absolute limits, taken about the trim input the linearisation records).
     feedforward : {"none", "ideal"}
         ``"none"`` (default): the feedback-only loop; a real sea does not
         give the law its exosystem state. ``"ideal"``: the feedforward the
@@ -265,7 +279,7 @@ def response_statistics(model, law, sea, *, outputs: Sequence[str] | None = None
     >>> st = response_statistics(lin, law, auv.Jonswap(hs=2.0, tp=8.0))   # doctest: +SKIP
     """
     model = check_model(model, "response_statistics")
-    if isinstance(sea, auv.Exosystem) or not (callable(sea) and hasattr(sea, "peak_frequency")):
+    if isinstance(sea, Exosystem) or not (callable(sea) and hasattr(sea, "peak_frequency")):
         raise ArgumentTypeError(f"sea must be a wave spectrum (auv.Jonswap(hs=..., tp=...) or "
                                 f"auv.PiersonMoskowitz(hs=...)), got {type(sea).__name__}; the statistics "
                                 "integrate over the continuous spectrum, not over an exosystem's components")
@@ -282,7 +296,7 @@ def response_statistics(model, law, sea, *, outputs: Sequence[str] | None = None
         raise ArgumentValueError(f"depth must be >= 0 m, got {depth!r}")
     wave_direction = finite_number(wave_direction, "wave_direction (rad)")
     panels = whole_number(panels, "panels", 2)
-    body = auv.SlenderBody() if body is None else body
+    body = SlenderBody() if body is None else body
     g = float(getattr(sea, "g", GRAVITY))
     beta = wave_direction - heading
     cb = math.cos(beta)
@@ -297,7 +311,7 @@ def response_statistics(model, law, sea, *, outputs: Sequence[str] | None = None
     omega = (0.5 * (edges[:-1] + edges[1:])[:, None] + half[:, None] * _KRONROD_X[None, :]).ravel()
     signed = omega - omega**2 / g * speed * cb
     omega_e = np.maximum(np.abs(signed), 1e-9)
-    Hw = np.stack([auv.wave_force_map(float(w), depth, beta, body, g) for w in omega])     # (F, 6, 2)
+    Hw = np.stack([wave_force_map(float(w), depth, beta, body, g) for w in omega])     # (F, 6, 2)
     rows = [FORCE_CHANNELS.index(c) for c in channels]
     h = np.where(signed[:, None] >= 0.0, np.array([1.0, 1j])[None, :], np.array([1.0, -1j])[None, :])
     force = np.einsum("fcj,fj->fc", Hw[:, rows, :], h)                                         # (F, c)

@@ -28,13 +28,19 @@ import time
 
 import numpy as np
 
-from . import _timed
+try:  # main after the architecture refactor
+    from . import timed
+except ImportError:  # this branch's base (the fallbacks go once merged)
+    from . import _timed as timed
 
 FORCES = ["X_ext", "Y_ext", "Z_ext", "K_ext", "M_ext", "N_ext"]
 
 
 def register(sub) -> None:
-    from ..cli import positive_int
+    try:
+        from ..app.arguments import positive_int
+    except ImportError:  # this branch's base
+        from ..cli import positive_int
 
     p = sub.add_parser("analysis", help="exact frequency responses (12 states, 1000 frequencies) and the analyses")
     p.add_argument("--repeat", type=positive_int, default=30, help="timed repetitions per case (median reported)")
@@ -103,11 +109,11 @@ def run(args) -> int:
     pade = full.to_statespace(pade_order=int(args.pade))
     pade_H = np.asarray(control.frequency_response(pade, omega).complex).reshape(ours_ol.H.shape)
 
-    t_ol = _timed(lambda: frequency_response(full, omega), rep)
-    t_ol_plain = _timed(lambda: plain_open_loop(full, omega), max(3, rep // 5))
-    t_pade = _timed(lambda: control.frequency_response(pade, omega), max(3, rep // 5))
-    t_cl = _timed(lambda: frequency_response(full, omega, law=law), rep)
-    t_cl_plain = _timed(lambda: plain_closed_loop(full, law, omega), max(3, rep // 5))
+    t_ol = timed(lambda: frequency_response(full, omega), rep)
+    t_ol_plain = timed(lambda: plain_open_loop(full, omega), max(3, rep // 5))
+    t_pade = timed(lambda: control.frequency_response(pade, omega), max(3, rep // 5))
+    t_cl = timed(lambda: frequency_response(full, omega, law=law), rep)
+    t_cl_plain = timed(lambda: plain_closed_loop(full, law, omega), max(3, rep // 5))
 
     def rel(H, ref):
         return float(np.max(np.linalg.norm(H - ref, axis=(0, 1)) / np.linalg.norm(ref, axis=(0, 1))))

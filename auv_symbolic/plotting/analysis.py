@@ -11,10 +11,9 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
-from ..analysis import frequency_response, loop_margins
+from ..analysis import closed_loop_roots, frequency_response, loop_margins, open_loop_roots
 from ..analysis.loop import wire_law
-from ..analysis import closed_loop_roots
-from ..analysis.margins import loop_at_a_time, loop_grid, loop_transfer, open_loop_roots
+from ..analysis.margins import loop_at_a_time, loop_grid, loop_transfer
 from ._figure import new_figure
 
 __all__ = ["plot_bode", "plot_singular_values", "plot_nyquist", "plot_stability_chart", "plot_rms", "signal_unit"]
