@@ -28,19 +28,13 @@ import time
 
 import numpy as np
 
-try:  # main after the architecture refactor
-    from . import timed
-except ImportError:  # this branch's base (the fallbacks go once merged)
-    from . import _timed as timed
+from . import timed
 
 FORCES = ["X_ext", "Y_ext", "Z_ext", "K_ext", "M_ext", "N_ext"]
 
 
 def register(sub) -> None:
-    try:
-        from ..app.arguments import positive_int
-    except ImportError:  # this branch's base
-        from ..cli import positive_int
+    from ..app.arguments import positive_int
 
     p = sub.add_parser("analysis", help="exact frequency responses (12 states, 1000 frequencies) and the analyses")
     p.add_argument("--repeat", type=positive_int, default=30, help="timed repetitions per case (median reported)")
