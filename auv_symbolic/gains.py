@@ -476,9 +476,9 @@ def design_law(dfree: DelayFreeModel, Q, R, exosystem: Exosystem | None = None, 
         roots = characteristic_roots(dfree.model, count=n + 1, right_of=-stability_margin)
     else:
         roots = characteristic_roots(dfree.model, count=whole_number(root_count, "root_count", 1))
-    idx = match_roots(dfree.eigenvalues, np.asarray(roots.roots), 1e-7)
-    mask = np.ones(len(roots.roots), dtype=bool)
-    mask[idx[idx >= 0]] = False
+    idx = match_roots(dfree.eigenvalues, np.asarray(roots.roots), 1e-7, roots.multiplicities)
+    # a multiple root stays (in part) uncontrolled when A holds fewer copies of it than its multiplicity
+    mask = np.asarray(roots.multiplicities) > np.bincount(idx[idx >= 0], minlength=len(roots.roots))
     unc = np.asarray(roots.roots)[mask]
     near = unc[unc.real > -stability_margin]
     if roots.certified_real_part > -stability_margin:

@@ -312,7 +312,7 @@ def test_right_of_far_left_refines_like_the_default(paper):
 
 def test_reduced_generator_has_the_same_characteristic_eigenvalues():
     """A1 = U W of rank r: size n + r N, eigenvalues those of the full collocation minus eig(D_11)."""
-    from auv_symbolic.linear.roots import _cheb, _low_rank_factors, _reduced_generator_matrix
+    from auv_symbolic.linear.generator import chebyshev as _cheb, low_rank_factors as _low_rank_factors, reduced_generator_matrix as _reduced_generator_matrix
 
     lin = _low_rank_model(6, 2, seed=1, tau=0.3)
     U, W = _low_rank_factors(lin.A1)
@@ -333,13 +333,14 @@ def test_reduced_generator_has_the_same_characteristic_eigenvalues():
 
 
 def test_reduced_and_full_generator_give_the_same_roots():
-    from auv_symbolic.linear.roots import _low_rank_factors, _refined_generator_roots
+    from auv_symbolic.linear.generator import low_rank_factors as _low_rank_factors
+    from auv_symbolic.linear.roots import _refined_generator_roots
 
     lin = _low_rank_model(8, 3, seed=2)
     factors = _low_rank_factors(lin.A1)
     for N in (8, 20):
-        a, la = _refined_generator_roots(lin.A0, lin.A1, lin.tau, N, 30)
-        b, lb = _refined_generator_roots(lin.A0, lin.A1, lin.tau, N, 30, factors=factors)
+        a, _, la = _refined_generator_roots(lin.A0, lin.A1, lin.tau, N, 30)
+        b, _, lb = _refined_generator_roots(lin.A0, lin.A1, lin.tau, N, 30, factors=factors)
         assert la == lb and len(a) == len(b) >= 5
         np.testing.assert_allclose(a, b, atol=1e-10)
 
@@ -388,7 +389,7 @@ def test_right_of_certificate_on_random_models():
         fast = auv.characteristic_roots(lin, count=n + 1, right_of=-margin)
         assert fast.certified_real_part <= -margin or fast.complete
         # reference: one pass of the full (unreduced) generator at twice the degree, no growth
-        deep, deep_line = _refined_generator_roots(A0, A1, tau, max(48, 2 * fast.n_nodes), 6 * n + 10)
+        deep, _, deep_line = _refined_generator_roots(A0, A1, tau, max(48, 2 * fast.n_nodes), 6 * n + 10)
         assert deep_line <= fast.certified_real_part
         for s in deep[deep.real > fast.certified_real_part + 1e-7]:
             assert np.min(np.abs(fast.roots - s)) <= 1e-8 * max(1.0, abs(s))

@@ -4,9 +4,12 @@ The rightmost roots of ``det(s I - A0 - A1 e^{-s tau}) = 0``: eigenvalues of
 a Chebyshev collocation of the infinitesimal generator (Breda, Maset and
 Vermiglio 2005), each refined by Newton's method on the exact equation, with
 a certified line right of which no root is missed; the scalar equation in
-closed form (Lambert W). Root sorting and matching are public helpers of this
-module (:func:`sort_roots`, :func:`match_roots`, :func:`root_residuals`):
-the delay-free transformation and the law design use them.
+closed form (Lambert W). A multiple root is listed once with its algebraic
+multiplicity (:attr:`CharacteristicRoots.multiplicities`, counted by the
+argument principle on the exact equation, :mod:`.multiplicity`). Root sorting
+and matching are public helpers of this module (:func:`sort_roots`,
+:func:`match_roots`, :func:`root_residuals`): the delay-free transformation
+and the law design use them.
 """
 
 from __future__ import annotations
@@ -22,6 +25,8 @@ from scipy.special import lambertw
 from .._arrays import FrozenArrays, delay_seconds, readonly, whole_number
 from ..errors import ArgumentTypeError, ArgumentValueError, DelaySpecError
 from .model import LinearDelayModel, require_linear_model
+from .generator import generator_matrix, low_rank_factors, reduced_generator_matrix
+from .multiplicity import cluster_roots
 
 __all__ = ["CharacteristicRoots", "characteristic_roots", "generator_matrix", "sort_roots", "match_roots", "complex_array",
            "root_residuals", "scalar_roots_lambertw"]
@@ -53,9 +58,10 @@ def complex_array(values) -> np.ndarray:
     return np.asarray(out, dtype=complex).reshape(-1)
 
 
-def match_roots(values, roots, tol: float) -> np.ndarray:
-    """For each of ``values``, the index of the nearest unused entry of ``roots`` within
-    ``|v - s| <= tol max(1, |s|)``, or -1 (each root is matched at most once).
+def match_roots(values, roots, tol: float, multiplicities=None) -> np.ndarray:
+    """For each of ``values``, the index of the nearest entry of ``roots`` not yet used up within
+    ``|v - s| <= tol max(1, |s|)``, or -1 (root ``j`` is matched at most ``multiplicities[j]``
+    times, once without ``multiplicities``).
 
     Parameters
     ----------
@@ -65,6 +71,10 @@ def match_roots(values, roots, tol: float) -> np.ndarray:
         E.g. :attr:`CharacteristicRoots.roots`.
     tol : float
         Relative distance for a match.
+    multiplicities : (r,) array_like of int, optional
+        How often each root may be matched (e.g.
+        :attr:`CharacteristicRoots.multiplicities`: an eigenvalue of A that
+        is a multiple root matches it as often as its multiplicity).
 
     Returns
     -------
@@ -74,11 +84,14 @@ def match_roots(values, roots, tol: float) -> np.ndarray:
     --------
     >>> match_roots([-1.0, 5.0], [-2.0, -1.0 + 1e-12], 1e-9).tolist()
     [1, -1]
+    >>> match_roots([0.0, 0.0, -1.0, 0.0], [0.0, -1.0], 1e-9, multiplicities=[2, 1]).tolist()
+    [0, 0, 1, -1]
     """
     values = np.asarray(values, dtype=complex).reshape(-1)
     roots = np.asarray(roots, dtype=complex).reshape(-1)
+    left = (np.ones(len(roots), dtype=int) if multiplicities is None
+            else np.array(multiplicities, dtype=int).reshape(-1).copy())
     out = np.full(len(values), -1, dtype=int)
-    used: set[int] = set()
     for k, v in enumerate(values):
         if len(roots) == 0:
             break
@@ -86,9 +99,9 @@ def match_roots(values, roots, tol: float) -> np.ndarray:
         for j in np.argsort(dist):
             if dist[j] > tol * max(1.0, abs(roots[j])):
                 break
-            if int(j) not in used:
+            if left[j] > 0:
                 out[k] = int(j)
-                used.add(int(j))
+                left[j] -= 1
                 break
     return out
 
@@ -97,10 +110,15 @@ def root_residuals(lams, A0, A1, tau: float) -> np.ndarray:
     """``sigma_min(Delta(s)) / sigma_max(Delta(s))`` at each ``s`` of ``lams``, with
     ``Delta(s) = s I - A0 - A1 e^{-s tau}`` (one batched SVD): about 1e-16 at a root.
 
+    A scalar ``Delta`` has ``sigma_min = sigma_max``; its backward error is
+    ``|Delta(s)| / (|s| + |A0| + |A1| |e^{-s tau}|)`` instead.
+
     Examples
     --------
     >>> float(root_residuals([-0.5], [[-1.0]], [[0.5]], 0.0)[0])
     0.0
+    >>> bool(root_residuals([-0.3], [[-1.0]], [[0.5]], 1.0)[0] > 0.01)   # no root: not small
+    True
     """
     lams = np.asarray(lams, dtype=complex).reshape(-1)
     A0 = np.asarray(A0, dtype=float)
@@ -109,64 +127,11 @@ def root_residuals(lams, A0, A1, tau: float) -> np.ndarray:
         return np.empty(0)
     n = A0.shape[0]
     stack = lams[:, None, None] * np.eye(n) - A0 - A1 * np.exp(-lams * tau)[:, None, None]
+    if n == 1:
+        scale = np.abs(lams) + abs(A0[0, 0]) + abs(A1[0, 0]) * np.abs(np.exp(-lams * tau))
+        return np.abs(stack[:, 0, 0]) / np.maximum(scale, np.finfo(float).tiny)
     sv = np.linalg.svd(stack, compute_uv=False)
     return sv[:, -1] / np.maximum(sv[:, 0], np.finfo(float).tiny)
-
-
-def _cheb(N: int) -> tuple[np.ndarray, np.ndarray]:
-    """Chebyshev points ``x_j = cos(j pi / N)`` and differentiation matrix (Trefethen 2000)."""
-    x = np.cos(np.pi * np.arange(N + 1) / N)
-    c = np.ones(N + 1)
-    c[0] = c[-1] = 2.0
-    c *= (-1.0) ** np.arange(N + 1)
-    X = np.tile(x, (N + 1, 1)).T
-    dX = X - X.T
-    Dm = np.outer(c, 1.0 / c) / (dX + np.eye(N + 1))
-    Dm -= np.diag(Dm.sum(axis=1))
-    return x, Dm
-
-
-def generator_matrix(A0, A1, tau: float, n_nodes: int) -> np.ndarray:
-    """Chebyshev collocation of the infinitesimal generator (Breda, Maset, Vermiglio 2005).
-
-    The state space ``C([-tau, 0], R^n)`` is replaced by the values at the
-    ``N + 1`` Chebyshev points ``theta_j = tau (cos(j pi / N) - 1) / 2``
-    (``theta_0 = 0``, ``theta_N = -tau``). On ``theta_1..theta_N`` the
-    generator acts as ``d/dtheta`` (the scaled Chebyshev differentiation
-    matrix); at ``theta_0`` the domain condition gives the DDE itself,
-    ``A0 u(0) + A1 u(-tau)``. The eigenvalues of the resulting
-    ``n (N + 1)`` square matrix converge spectrally to the rightmost
-    characteristic roots, as in DDE-BIFTOOL's ``mxorder``/``psd`` method.
-
-    Parameters
-    ----------
-    A0, A1 : (n, n) array_like
-        Model matrices (1/s).
-    tau : float
-        Delay (s), > 0.
-    n_nodes : int
-        ``N``, the polynomial degree (``N + 1`` nodes).
-
-    Returns
-    -------
-    (n (N + 1), n (N + 1)) ndarray
-
-    Examples
-    --------
-    >>> generator_matrix([[-1.0]], [[0.5]], 1.0, 4).shape
-    (5, 5)
-    """
-    A0 = np.asarray(A0, dtype=float)
-    A1 = np.asarray(A1, dtype=float)
-    n = A0.shape[0]
-    N = int(n_nodes)
-    _, Dm = _cheb(N)
-    Dm = Dm * (2.0 / tau)
-    M = np.zeros((n * (N + 1), n * (N + 1)))
-    M[:n, :n] = A0
-    M[:n, n * N:] = A1
-    M[n:, :] = np.kron(Dm[1:, :], np.eye(n))
-    return M
 
 
 @dataclass(frozen=True, eq=False)
@@ -179,8 +144,8 @@ class CharacteristicRoots(FrozenArrays):
     Attributes
     ----------
     roots : (k,) complex ndarray
-        Roots (1/s), sorted by real part, descending (ties: positive
-        imaginary part first).
+        Distinct roots (1/s), sorted by real part, descending (ties: positive
+        imaginary part first); a multiple root is listed once.
     residuals : (k,) ndarray
         ``sigma_min(Delta(s)) / ||Delta(s)||_2`` at each root (about 1e-16).
     refined : (k,) bool ndarray
@@ -201,6 +166,13 @@ class CharacteristicRoots(FrozenArrays):
         :attr:`roots` (1/s); ``-inf`` without delay. When fewer roots than
         requested are returned, it is the line given by the disk the
         discretisation resolves (see ``_certified_line``).
+    multiplicities : (k,) int ndarray
+        Algebraic multiplicity of each root (the order of the zero of
+        ``det Delta``, counted by the argument principle on the exact
+        equation; see :mod:`auv_symbolic.linear.multiplicity`). Without
+        delay (method ``"eig"``) the roots are the eigenvalues as
+        ``numpy.linalg.eigvals`` lists them, each with multiplicity 1.
+        ``count`` and :attr:`complete` count roots with their multiplicity.
 
     Examples
     --------
@@ -209,6 +181,14 @@ class CharacteristicRoots(FrozenArrays):
     >>> r = auv.characteristic_roots(lin, count=3)
     >>> r.stable
     True
+
+    Two states that nothing reads give a double root at 0:
+
+    >>> two = auv.LinearDelayModel(A0=[[0.0, 0.0, 1.0], [0.0, 0.0, 0.0], [0.0, 0.0, -1.0]],
+    ...                            A1=[[0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.5]], B=[0, 0, 1], tau=1.0)
+    >>> r = auv.characteristic_roots(two, count=3)
+    >>> r.roots[:2].round(6).tolist(), r.multiplicities[:2].tolist()
+    ([0j, (-0.314923+0j)], [2, 1])
     """
 
     roots: np.ndarray
@@ -219,11 +199,34 @@ class CharacteristicRoots(FrozenArrays):
     method: str
     requested: int = 0
     certified_real_part: float = float("nan")
+    multiplicities: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        if self.multiplicities is None:
+            object.__setattr__(self, "multiplicities", readonly(np.ones(len(self.roots)), int))
+
+    @property
+    def total(self) -> int:
+        """Number of roots counted with their multiplicity."""
+        return int(np.sum(self.multiplicities))
+
+    def repeated(self) -> np.ndarray:
+        """The roots, each listed as often as its multiplicity: ``(total,)`` complex, sorted as :attr:`roots`.
+
+        Examples
+        --------
+        >>> r = CharacteristicRoots(np.array([0j, -1 + 0j]), np.zeros(2), np.ones(2, bool), 1.0, 8, "x", 3, -2.0,
+        ...                         np.array([2, 1]))
+        >>> r.repeated().tolist()
+        [0j, 0j, (-1+0j)]
+        """
+        return np.repeat(self.roots, self.multiplicities)
 
     @property
     def complete(self) -> bool:
-        """True when as many roots as requested were found (a delay-free model has only n)."""
-        return len(self.roots) >= self.requested or self.method == "eig"
+        """True when as many roots as requested were found, counted with multiplicity (a delay-free
+        model has only n)."""
+        return self.total >= self.requested or self.method == "eig"
 
     @property
     def spectral_abscissa(self) -> float:
@@ -253,6 +256,7 @@ class CharacteristicRoots(FrozenArrays):
                 "tau": self.tau, "n_nodes": self.n_nodes, "method": self.method,
                 "requested": self.requested, "complete": self.complete,
                 "certified_real_part": self.certified_real_part,
+                "multiplicities": self.multiplicities.tolist(),
                 "stable": self.stable, "spectral_abscissa": self.spectral_abscissa}
 
     @classmethod
@@ -265,14 +269,18 @@ class CharacteristicRoots(FrozenArrays):
         >>> CharacteristicRoots.from_dict(r.to_dict()).roots
         array([-1.+0.j])
         """
-        return cls(roots=readonly(complex_array(data["roots"]), complex),
+        roots = complex_array(data["roots"])
+        mult = data.get("multiplicities")
+        return cls(roots=readonly(roots, complex),
                    residuals=readonly(np.asarray(data["residuals"], dtype=float)),
                    refined=readonly(np.asarray(data["refined"], dtype=bool), bool), tau=float(data["tau"]),
                    n_nodes=int(data["n_nodes"]), method=str(data["method"]), requested=int(data.get("requested", 0)),
-                   certified_real_part=float(data.get("certified_real_part", float("nan"))))
+                   certified_real_part=float(data.get("certified_real_part", float("nan"))),
+                   multiplicities=readonly(np.ones(len(roots)) if mult is None else mult, int))
 
     def __repr__(self) -> str:
-        return (f"CharacteristicRoots(k={len(self.roots)}, spectral_abscissa={self.spectral_abscissa:.6g}, "
+        multiple = "" if self.total == len(self.roots) else f", with multiplicity {self.total}"
+        return (f"CharacteristicRoots(k={len(self.roots)}{multiple}, spectral_abscissa={self.spectral_abscissa:.6g}, "
                 f"stable={self.stable}, n_nodes={self.n_nodes})")
 
 
@@ -304,16 +312,21 @@ def characteristic_roots(lin, count: int = 10, *, n_nodes: int | None = None,
     ``det(s I - A0 - A1 e^{-s tau}) = 0``: eigenvalues of the Chebyshev
     collocation of the infinitesimal generator (:func:`generator_matrix`),
     each refined by Newton's method on the exact equation; duplicates
-    (two approximations converging to one root) are merged.
+    (two approximations converging to one root) are merged, and each root's
+    algebraic multiplicity is counted on the exact equation
+    (:func:`~auv_symbolic.linear.multiplicity.cluster_roots`): a multiple
+    root is listed once, with its multiplicity in
+    :attr:`CharacteristicRoots.multiplicities`.
 
     Parameters
     ----------
     lin : LinearDelayModel or DelayFreeModel
         The delay model (A0, A1 in 1/s, tau in s).
     count : int
-        How many rightmost roots to return (complex pairs count twice; one
-        more is returned when the cut would split a pair). A delay-free
-        model (``tau = 0`` or ``A1 = 0``) has only ``n``.
+        How many rightmost roots to return, counted with multiplicity
+        (complex pairs count twice; one more is returned when the cut would
+        split a pair). A delay-free model (``tau = 0`` or ``A1 = 0``) has
+        only ``n``.
     n_nodes : int, optional
         Chebyshev degree N. Default ``max(12, 4 ceil(count / n) + 8)``
         (with ``right_of``: the smallest N that certifies ``right_of``, at
@@ -357,7 +370,7 @@ def characteristic_roots(lin, count: int = 10, *, n_nodes: int | None = None,
     a few states only), ``A1 = U W`` is factored and only ``W x`` is
     collocated on the delay interval: an eigenproblem of size ``n + r N``
     instead of ``n (N + 1)`` with the same characteristic eigenvalues (see
-    :func:`_reduced_generator_matrix`).
+    :func:`~auv_symbolic.linear.generator.reduced_generator_matrix`).
 
     Examples
     --------
@@ -392,31 +405,36 @@ def characteristic_roots(lin, count: int = 10, *, n_nodes: int | None = None,
             if need <= cap:
                 n_nodes = need
     N = whole_number(n_nodes, "n_nodes (Chebyshev degree)", 2)
-    factors = _low_rank_factors(A1)
+    factors = low_rank_factors(A1)
     found = -1
     while True:
-        roots, line = _refined_generator_roots(A0, A1, tau, N, count, factors=factors, norms=norms)
+        roots, mult, line = _refined_generator_roots(A0, A1, tau, N, count, factors=factors, norms=norms)
+        total = int(mult.sum())
         # too few certified roots: refine the discretisation (the certified
         # line moves left like -ln(N) / tau); stop when refining adds
         # nothing (a low-rank A1 puts the deeper roots so far left,
         # Re s ~ -(d / tau) ln|s|, that no practical N reaches them), or
-        # when the caller needs nothing left of the certified line
-        if (len(roots) >= count or len(roots) <= found or n * (N + 1) > 1200
+        # when the caller needs nothing left of the certified line (while
+        # no root is certified, refining goes on: a long delay with a
+        # strong A1 needs a fine discretisation for the first one)
+        if (total >= count or 0 < total <= found or n * (N + 1) > 1200
                 or (right_of is not None and line <= right_of)):
             break
-        found = len(roots)
+        found = total
         N = (3 * N) // 2
-    cut = count
+    # the first roots whose multiplicities reach count
+    cut = int(np.searchsorted(np.cumsum(mult), count)) + 1 if total >= count else len(roots)
     # keep complex-conjugate pairs together
     if cut < len(roots) and roots[cut - 1].imag != 0.0 and abs(roots[cut] - np.conj(roots[cut - 1])) <= (
             1e-9 * max(1.0, abs(roots[cut]))):
         cut += 1
-    roots = roots[:cut]
+    roots, mult = roots[:cut], mult[:cut]
     ok = np.ones(len(roots), dtype=bool)
-    if len(roots) >= count:
+    if total >= count:
         line = float(roots[-1].real)  # complete up to the last root returned
     return CharacteristicRoots(readonly(roots, complex), readonly(root_residuals(roots, A0, A1, tau)),
-                               readonly(ok, bool), tau, N, "chebyshev-generator+newton", count, line)
+                               readonly(ok, bool), tau, N, "chebyshev-generator+newton", count, line,
+                               readonly(mult, int))
 
 
 def _newton_roots(s0: np.ndarray, A0, A1, tau, tol=1e-14, max_iter=15) -> tuple[np.ndarray, np.ndarray]:
@@ -511,50 +529,10 @@ def _nodes_for_line(norms: tuple[float, float], tau: float, line: float) -> int:
     return N
 
 
-def _low_rank_factors(A1: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
-    """``(U, W)`` with ``A1 = U W`` (``U`` n x r, ``W`` r x n) when the numerical rank r < n, else None.
-
-    From the SVD; singular values below ``n eps sigma_max`` (the rank
-    threshold of ``numpy.linalg.matrix_rank``) are dropped. The error is at
-    rounding level and only reaches the starting points of Newton's method,
-    which works on the exact ``A1``.
-    """
-    n = A1.shape[0]
-    Us, sv, Vh = np.linalg.svd(A1)
-    r = int(np.count_nonzero(sv > n * np.finfo(float).eps * sv[0])) if sv.size and sv[0] > 0 else 0
-    if r >= n or r == 0:
-        return None
-    return Us[:, :r] * sv[:r], Vh[:r]
-
-
-def _reduced_generator_matrix(A0, U, W, tau: float, n_nodes: int) -> np.ndarray:
-    """The generator of :func:`generator_matrix` with only ``z = W u`` collocated on the delay nodes.
-
-    With ``A1 = U W`` (rank r), an eigenvector ``(u_0, ..., u_N)`` of the
-    full collocation has ``(lambda - D_11) [u_1..u_N] = d_10 u_0^T``, so
-    ``u_N = rho(lambda) u_0`` for a scalar rational ``rho`` and
-    ``(lambda I - A0 - A1 rho(lambda)) u_0 = 0``. The unknowns
-    ``(u_0, z_1 .. z_N)``, ``z_j = W u_j`` (r each), obey the same
-    collocation equations, ``lambda z_i = D_i0 W u_0 + sum_j D_ij z_j`` and
-    ``lambda u_0 = A0 u_0 + U z_N``, and give the same ``rho`` and so
-    exactly the same characteristic eigenvalues; what is lost are only the
-    ``(n - r) N`` eigenvalues of ``D_11`` (eigenvectors with ``u_0 = 0``
-    and ``A1 u_N = 0``), which are no roots. Size ``n + r N``.
-    """
-    n, r = U.shape
-    N = int(n_nodes)
-    _, Dm = _cheb(N)
-    Dm = Dm * (2.0 / tau)
-    M = np.zeros((n + r * N, n + r * N))
-    M[:n, :n] = A0
-    M[:n, n + r * (N - 1):] = U
-    M[n:, :n] = np.kron(Dm[1:, :1], W)
-    M[n:, n:] = np.kron(Dm[1:, 1:], np.eye(r))
-    return M
-
-
-def _refined_generator_roots(A0, A1, tau, N, count, *, factors=None, norms=None) -> tuple[np.ndarray, float]:
-    """Newton-refined rightmost eigenvalues of the generator, those certified complete.
+def _refined_generator_roots(A0, A1, tau, N, count, *, factors=None,
+                             norms=None) -> tuple[np.ndarray, np.ndarray, float]:
+    """Newton-refined rightmost eigenvalues of the generator, those certified complete, with
+    their multiplicities (:func:`~auv_symbolic.linear.multiplicity.cluster_roots`).
 
     Resolution: the collocation polynomial of degree N on ``[-tau, 0]``
     represents ``e^{s theta}`` accurately while ``|s| tau <= N / 2`` (the
@@ -566,13 +544,13 @@ def _refined_generator_roots(A0, A1, tau, N, count, *, factors=None, norms=None)
     or does not converge from are spurious and dropped.
 
     ``factors``: ``(U, W)`` with ``A1 = U W`` of low rank (from
-    :func:`_low_rank_factors`): the smaller :func:`_reduced_generator_matrix`
+    :func:`~.generator.low_rank_factors`): the smaller :func:`~.generator.reduced_generator_matrix`
     is used. ``norms``: ``(||A0||_2, ||A1||_2)`` if already known.
     """
     if factors is None:
         M = generator_matrix(A0, A1, tau, N)
     else:
-        M = _reduced_generator_matrix(A0, factors[0], factors[1], tau, N)
+        M = reduced_generator_matrix(A0, factors[0], factors[1], tau, N)
     approx = sort_roots(sla.eigvals(M, overwrite_a=True, check_finite=False))
     radius = 0.5 * N / tau
     if norms is None:
@@ -590,7 +568,12 @@ def _refined_generator_roots(A0, A1, tau, N, count, *, factors=None, norms=None)
             s = complex(s.real, 0.0)
         if all(abs(s - r) > 1e-9 * max(1.0, abs(s)) for r in roots):
             roots.append(complex(s))
-    return sort_roots(np.array(roots, dtype=complex)), line
+    # where Newton stopped short of convergence (linearly convergent at a defective multiple root)
+    loose = ~good & np.isfinite(refined) & (moved <= 1e-2) & (refined.real >= line)
+    distinct, mult = cluster_roots(sort_roots(np.array(roots, dtype=complex)), approx, A0, A1, tau,
+                                   unsettled=refined[loose])
+    order = np.lexsort((-distinct.imag, -np.round(distinct.real, 12)))  # as sort_roots
+    return distinct[order], mult[order], line
 
 
 def scalar_roots_lambertw(a: float, b: float, tau: float, branches=range(-3, 4)) -> np.ndarray:
