@@ -123,10 +123,14 @@ def test_memory_transfer_of_a_defective_matrix_uses_block_exponentials():
 
 
 def test_memory_transfer_survives_the_round_off_entries_delay_free_leaves(nps):
-    """The heave-pitch A holds entries of 1e-30 where the exact value is 0 (eigenvectors from LAPACK are then
-    off by 1.5e-3); the decomposition of the cleaned matrix passes the residual test on the original one."""
-    A = np.asarray(nps.law.A)
-    assert np.any((np.abs(A) > 0) & (np.abs(A) < 1e-20))
+    """delay_free used to leave entries of 1e-30 where the heave-pitch A is exactly 0 (eigenvectors from LAPACK
+    are then off by 1.5e-3); it keeps those zeros exact now, and a matrix that still holds such entries (here
+    the values it used to leave) passes: the decomposition of the cleaned matrix passes the residual test on
+    the original one."""
+    A = np.array(nps.law.A)
+    assert not np.any((np.abs(A) > 0) & (np.abs(A) < 1e-20))
+    A[:, 2] += [9.43e-30, -3.63e-30, -3.17e-29, -4.23e-30]   # z_d column
+    A[3, 3] += -3.30e-25                                      # theta, theta
     mt = MemoryTransfer(A, nps.law.A1, nps.law.tau)
     assert mt.method == "eigen"
     s = 1j * np.array([1e-5, 0.3, 25.0])

@@ -318,11 +318,16 @@ def test_law_and_delay_free_to_dict_keep_their_content():
     law = json.loads(json.dumps(to_jsonable(liu2022.design().to_dict())))
     # the law's dict gained the model it was designed on (so SuppressionLaw.from_dict can rebuild it)
     assert law.pop("model") == json.loads(json.dumps(to_jsonable(liu2022.model().to_dict())))
+    # and the roots' multiplicities, the delay-free solution's principal flag (issue 11, item 6)
+    assert law["open_loop_roots"].pop("multiplicities") == [1] * len(law["open_loop_roots"]["roots"])
+    if "delay_free" in law:
+        assert law["delay_free"].pop("principal") is True
     assert law == json.loads((DATA / "liu2022_law_to_dict_b65c6bc.json").read_text())
     dfree = json.loads(json.dumps(to_jsonable(auv.delay_free(liu2022.model()).to_dict())))
     old = json.loads((DATA / "liu2022_delay_free_to_dict_b65c6bc.json").read_text())
     # the model's dict gains the two fields (no operating point for the paper's model)
     assert dfree["model"].pop("operating_point") is None and dfree["model"].pop("position_frame") == "ned"
+    assert dfree.pop("principal") is True
     assert dfree == old
 
 

@@ -21,6 +21,8 @@ from scipy.special import lambertw
 from .._arrays import FrozenArrays, as_matrix, as_vector, delay_seconds, positive_number, readonly, whole_number
 from ..errors import ArgumentValueError, DelaySpecError, DesignError
 from .model import LinearDelayModel, require_linear_model
+from .branch import NoRealSolutionError, RightmostCheck, rightmost_check, rightmost_solution
+from .pattern import project, respects, solution_pattern
 from .roots import CharacteristicRoots, characteristic_roots, match_roots, root_residuals, sort_roots
 
 __all__ = ["DelayFreeModel", "delay_free", "delay_free_residual", "fixed_point_contraction"]
@@ -185,7 +187,7 @@ class DelayFreeModel(FrozenArrays):
     residual_history : tuple of float
         Relative residual after every iterate, start-up included.
     start : str
-        Which start converged: ``"fixed-point"``, ``"A0+A1"``, ``"given"`` or ``"no-delay"``.
+        Which start converged: ``"fixed-point"``, ``"A0+A1"``, ``"rightmost"``, ``"given"`` or ``"no-delay"``.
     eigenvalue_check : (n,) ndarray
         For each eigenvalue ``l`` of ``A`` (order of :attr:`eigenvalues`),
         ``sigma_min(Delta(l)) / ||Delta(l)||_2`` with
@@ -193,6 +195,13 @@ class DelayFreeModel(FrozenArrays):
         characteristic root, as it must be for any solution ``A``.
     contraction : dict
         :func:`fixed_point_contraction` of the model.
+    principal : bool or None
+        True when the eigenvalues of ``A`` are the n rightmost
+        characteristic roots, counted with multiplicity (certified: the
+        roots were resolved down to the lowest eigenvalue); False when a
+        root right of them is left out (only from an explicit ``start``);
+        None when the roots could not be certified that far left (or, read
+        from a file, when it was not recorded).
 
     Examples
     --------
@@ -214,6 +223,7 @@ class DelayFreeModel(FrozenArrays):
     start: str
     eigenvalue_check: np.ndarray
     contraction: Mapping[str, Any]
+    principal: bool | None = None
 
     # delegating properties: a DelayFreeModel reads like its LinearDelayModel
     A0 = property(lambda self: self.model.A0, doc="Current-state matrix (1/s).")
@@ -255,7 +265,9 @@ class DelayFreeModel(FrozenArrays):
         (n,) ndarray of int
             For each entry of :attr:`eigenvalues`, its index in
             ``roots.roots`` (0 = rightmost), or -1 when it is not among them
-            (it is then to the left of every listed root).
+            (it is then to the left of every listed root). An eigenvalue that
+            is a multiple root matches it as many times as its multiplicity
+            (:attr:`CharacteristicRoots.multiplicities`).
 
         Examples
         --------
@@ -265,7 +277,7 @@ class DelayFreeModel(FrozenArrays):
         """
         if roots is None:
             roots = characteristic_roots(self.model, count=self.n_states + 4)
-        return match_roots(self.eigenvalues, np.asarray(roots.roots), tol)
+        return match_roots(self.eigenvalues, np.asarray(roots.roots), tol, roots.multiplicities)
 
     def initial_transformed_state(self, x0) -> np.ndarray:
         """``x~(0)`` for the constant history ``x(t) = x0`` on ``[-tau, 0]``.
@@ -299,7 +311,7 @@ class DelayFreeModel(FrozenArrays):
             "iterations": self.iterations, "method": self.method,
             "residual_history": list(self.residual_history), "start": self.start,
             "eigenvalues": self.eigenvalues, "eigenvalue_check": self.eigenvalue_check.tolist(),
-            "contraction": dict(self.contraction), "model": self.model.to_dict(),
+            "contraction": dict(self.contraction), "principal": self.principal, "model": self.model.to_dict(),
         }
 
     @classmethod
@@ -320,7 +332,7 @@ class DelayFreeModel(FrozenArrays):
                    residual_abs=float(data["residual_abs"]), iterations=int(data["iterations"]),
                    method=str(data["method"]), residual_history=tuple(float(v) for v in data["residual_history"]),
                    start=str(data["start"]), eigenvalue_check=readonly(np.asarray(data["eigenvalue_check"], float)),
-                   contraction=dict(data.get("contraction", {})))
+                   contraction=dict(data.get("contraction", {})), principal=data.get("principal"))
 
     def __repr__(self) -> str:
         return (f"DelayFreeModel(n={self.n_states}, tau={self.tau:g} s, residual={self.residual:.1e}, "
@@ -337,6 +349,60 @@ def _integral_expm(M: np.ndarray, T: float) -> np.ndarray:
 
 
 
+def _iterate(X: np.ndarray, label: str, A0, A1, tau: float, fixed_point_iterations: int, max_iterations: int,
+             rtol: float, pattern: np.ndarray | None):
+    """Newton's method from ``X`` (after the fixed-point steps of the ``"fixed-point"`` start), every
+    iterate projected onto ``pattern`` (None: not projected). Returns ``(X, rel, history, iterations,
+    kinds, prefix)``; ``rel <= rtol`` when it converged."""
+    def keep(M):
+        return M if pattern is None else project(M, pattern)
+
+    history: list[float] = []
+    X = keep(X)
+    if label == "fixed-point":
+        for _ in range(int(fixed_point_iterations)):
+            X = keep(A0 + sla.expm(-tau * X) @ A1)
+            history.append(delay_free_residual(X, A0, A1, tau)[1])
+        prefix = f" from fixed-point({int(fixed_point_iterations)})"
+    else:
+        prefix = f" from {label}"
+    kinds = set()
+    iterations = 0
+    E = sla.expm(-tau * X)
+    F = X - A0 - E @ A1
+    scale = np.linalg.norm(A0) + np.linalg.norm(E @ A1)
+    rel = float(np.linalg.norm(F) / scale)
+    if not history or history[-1] != rel:
+        history.append(rel)
+    while rel > 0.1 * rtol and iterations < max_iterations and np.isfinite(rel):
+        try:
+            step, kind = _newton_step(X, F, A1, tau)
+        except (np.linalg.LinAlgError, ValueError):  # a diverged iterate (inf, nan) has no eigenbasis
+            break
+        kinds.add(kind)
+        X_new = keep(X + step)
+        E_new = sla.expm(-tau * X_new)
+        F_new = X_new - A0 - E_new @ A1
+        rel_new = float(np.linalg.norm(F_new) / (np.linalg.norm(A0) + np.linalg.norm(E_new @ A1)))
+        iterations += 1
+        history.append(rel_new)
+        if not np.isfinite(rel_new):
+            break
+        stagnated = rel_new >= rel and rel_new <= rtol
+        X, E, F, rel = X_new, E_new, F_new, rel_new
+        if stagnated:
+            break
+    return X, rel, history, iterations, kinds, prefix
+
+
+def _rightmost(lin: LinearDelayModel, X: np.ndarray) -> tuple[RightmostCheck, CharacteristicRoots]:
+    """Whether ``eig(X)`` are the n rightmost roots: the roots resolved down to its lowest eigenvalue."""
+    lam = np.linalg.eigvals(X)
+    lowest = float(lam.real.min())
+    roots = characteristic_roots(lin, count=lin.n_states + 1, right_of=lowest - 1e-6 * max(1.0, abs(lowest)))
+    return rightmost_check(lam, roots), roots
+
+
 def delay_free(
     lin: LinearDelayModel,
     *,
@@ -346,7 +412,8 @@ def delay_free(
     max_iterations: int = 20,
     rtol: float = 1e-12,
 ) -> DelayFreeModel:
-    """Solve ``A = A0 + expm(-tau A) A1`` by Newton's method (paper eq. 20).
+    """Solve ``A = A0 + expm(-tau A) A1`` by Newton's method (paper eq. 20): the solution whose
+    eigenvalues are the n rightmost characteristic roots.
 
     Newton's method is applied to ``F(X) = X - A0 - expm(-tau X) A1`` with
     the exact derivative ``F'(X)[E] = E + tau L(-tau X, E) A1``, where
@@ -358,18 +425,34 @@ def delay_free(
     ``scipy.linalg.expm_frechet``. The residual is always evaluated
     exactly, so an inexact step can only slow convergence.
 
-    Starts, in order (``start="auto"``): (1) ``fixed_point_iterations``
-    steps of the fixed point ``X <- A0 + expm(-tau X) A1`` from ``A0 + A1``
-    (it contracts under the condition of :func:`fixed_point_contraction`),
-    (2) ``A0 + A1`` itself. The first start that converges is returned.
+    Structural zeros stay exact: the solution vanishes outside the pattern
+    :func:`~auv_symbolic.linear.pattern.solution_pattern` derives from the
+    zero patterns of ``A0`` and ``A1`` (its docstring proves that every
+    iterate does, in exact arithmetic), and each iterate is projected onto
+    it, which removes rounding only. (A given ``start`` is projected only
+    when it respects the pattern.)
 
-    Every solution ``A`` has eigenvalues that are characteristic roots of the
-    delay system: for a left eigenvector ``v^H A = l v^H``,
-    ``v^H expm(-tau A) = e^{-l tau} v^H``, so ``v^H (l I - A0 - A1 e^{-l tau}) = 0``.
-    The result records this check (:attr:`DelayFreeModel.eigenvalue_check`);
+    Which solution. Every solution ``A`` has eigenvalues that are
+    characteristic roots of the delay system: for a left eigenvector
+    ``v^H A = l v^H``, ``v^H expm(-tau A) = e^{-l tau} v^H``, so
+    ``v^H (l I - A0 - A1 e^{-l tau}) = 0``; the result records this check
+    (:attr:`DelayFreeModel.eigenvalue_check`), and
     :meth:`DelayFreeModel.match_roots` says which roots they are. The
-    equation may have several solutions (several choices of n roots); the
-    starts above pick the one continuous in tau from ``A0 + A1``.
+    equation has one solution per admissible choice of n roots; the law
+    moves those and cannot move the others, so the one wanted is the
+    principal solution, whose eigenvalues are the n rightmost roots
+    (:mod:`~auv_symbolic.linear.branch`). With ``start="auto"`` the starts
+    are, in order: (1) ``fixed_point_iterations`` steps of the fixed point
+    ``X <- A0 + expm(-tau X) A1`` from ``A0 + A1`` (it contracts under the
+    condition of :func:`fixed_point_contraction`), (2) ``A0 + A1`` itself,
+    (3) ``"rightmost"``: the matrix built from the n rightmost roots and
+    their left null vectors
+    (:func:`~auv_symbolic.linear.branch.rightmost_solution`). The first
+    that converges to the principal solution is returned (a start
+    converging to another solution is passed over); the characteristic
+    roots are resolved down to the lowest eigenvalue to check it
+    (:attr:`DelayFreeModel.principal`). An explicit ``start`` returns the
+    solution Newton's method finds from it, principal or not.
 
     Parameters
     ----------
@@ -377,7 +460,7 @@ def delay_free(
         The delay model (A0, A1, tau in s).
     tau : float, optional
         Override of ``lin.tau`` (s), > 0; the result's model carries it.
-    start : {"auto", "fixed-point", "A0+A1"} or (n, n) array_like
+    start : {"auto", "fixed-point", "A0+A1", "rightmost"} or (n, n) array_like
         Starting point(s) of Newton's method.
     fixed_point_iterations : int
         Fixed-point steps before Newton in the ``"fixed-point"`` start.
@@ -399,8 +482,14 @@ def delay_free(
     ArgumentValueError
         An unknown ``start``, a negative iteration count, ``rtol <= 0``.
     DesignError
-        If no start converges; the message and ``.residual_history``
-        attribute hold the residuals of every attempt.
+        If no start converges to the principal solution; the message names
+        the n rightmost roots it needs and why that solution could not be
+        built, and ``.residual_history`` holds the residuals of every
+        attempt. :class:`~auv_symbolic.linear.branch.NoRealSolutionError`
+        (a DesignError) when no real matrix has those roots as its spectrum,
+        e.g. a scalar ``x' = a x + b x(t - tau)`` with
+        ``b tau e^{-a tau} < -1/e``, whose roots are all complex. No numpy
+        warning escapes on the way (diverging iterates overflow).
 
     Examples
     --------
@@ -410,6 +499,14 @@ def delay_free(
     >>> auv.delay_free(paper).A.round(4)
     array([[-1.2815,  3.262 ],
            [-2.0141,  0.0285]])
+
+    ``x' = 1.6 x - 1.8 x(t - 1)``: Newton's method from ``A0 + A1`` converges
+    to the W_-1 branch (0.4355); the rightmost root is the W_0 branch.
+
+    >>> scalar = auv.LinearDelayModel(A0=[[1.6]], A1=[[-1.8]], B=[[1.0]], tau=1.0)
+    >>> d = auv.delay_free(scalar)
+    >>> round(float(d.A[0, 0]), 4), d.start, d.principal
+    (0.7483, 'rightmost', True)
     """
     lin = require_linear_model(lin)
     if tau is not None:
@@ -426,69 +523,70 @@ def delay_free(
         absr, rel = delay_free_residual(A, A0, A1, tau)
         lam = sort_roots(np.linalg.eigvals(A))
         return DelayFreeModel(readonly(A), lin, rel, absr, 0, "closed form (no delay)", (rel,), "no-delay",
-                              readonly(root_residuals(lam, A0, A1, tau)), contraction)
+                              readonly(root_residuals(lam, A0, A1, tau)), contraction, True)
 
     if isinstance(start, str):
         if start == "auto":
-            starts = ["fixed-point", "A0+A1"]
-        elif start in ("fixed-point", "A0+A1"):
+            starts = ["fixed-point", "A0+A1", "rightmost"]
+        elif start in ("fixed-point", "A0+A1", "rightmost"):
             starts = [start]
         else:
-            raise ArgumentValueError(f"unknown start {start!r}; use 'auto', 'fixed-point', 'A0+A1' or a matrix")
+            raise ArgumentValueError(f"unknown start {start!r}; use 'auto', 'fixed-point', 'A0+A1', 'rightmost' "
+                                     "or a matrix")
     else:
         starts = [as_matrix(start, "start", (n, n))]
+    require_principal = isinstance(start, str) and start == "auto"
+    pattern = solution_pattern(A0, A1)
 
     attempts: dict[str, list[float]] = {}
-    for st in starts:
-        label = "given" if not isinstance(st, str) else st
-        history: list[float] = []
-        X = np.array(A0 + A1) if isinstance(st, str) else np.array(st)
-        prefix = ""
-        if label == "fixed-point":
-            for _ in range(int(fixed_point_iterations)):
-                X = A0 + sla.expm(-tau * X) @ A1
-                history.append(delay_free_residual(X, A0, A1, tau)[1])
-            prefix = f" from fixed-point({int(fixed_point_iterations)})"
-        else:
-            prefix = f" from {label}"
-        kinds = set()
-        iterations = 0
-        E = sla.expm(-tau * X)
-        F = X - A0 - E @ A1
-        scale = np.linalg.norm(A0) + np.linalg.norm(E @ A1)
-        rel = float(np.linalg.norm(F) / scale)
-        if not history or history[-1] != rel:
-            history.append(rel)
-        while rel > 0.1 * rtol and iterations < max_iterations and np.isfinite(rel):
-            try:
-                step, kind = _newton_step(X, F, A1, tau)
-            except np.linalg.LinAlgError:
-                break
-            kinds.add(kind)
-            X_new = X + step
-            E_new = sla.expm(-tau * X_new)
-            F_new = X_new - A0 - E_new @ A1
-            rel_new = float(np.linalg.norm(F_new) / (np.linalg.norm(A0) + np.linalg.norm(E_new @ A1)))
-            iterations += 1
-            history.append(rel_new)
-            if not np.isfinite(rel_new):
-                break
-            stagnated = rel_new >= rel and rel_new <= rtol
-            X, E, F, rel = X_new, E_new, F_new, rel_new
-            if stagnated:
-                break
-        attempts[label] = history
-        if np.isfinite(rel) and rel <= rtol:
+    passed_over: list[str] = []
+    rightmost_failure: DesignError | None = None
+    # diverging iterates overflow in expm and divide by inf: the outcome is reported by the error below
+    with np.errstate(all="ignore"):
+        for st in starts:
+            label = "given" if not isinstance(st, str) else st
+            if label == "rightmost":
+                try:
+                    X0 = rightmost_solution(A0, A1, tau, characteristic_roots(lin, count=n + 1))
+                except DesignError as exc:
+                    rightmost_failure = exc
+                    continue
+            else:
+                X0 = np.array(A0 + A1) if isinstance(st, str) else np.array(st)
+            projected = pattern if respects(X0, pattern, 1e-12) else None
+            X, rel, history, iterations, kinds, prefix = _iterate(
+                X0, label, A0, A1, tau, fixed_point_iterations, max_iterations, rtol, projected)
+            attempts[label] = history
+            if not (np.isfinite(rel) and rel <= rtol):
+                continue
+            check, _ = _rightmost(lin, X)
+            if require_principal and check.principal is False:
+                passed_over.append(f"from {label} to eigenvalues {_fmt(np.linalg.eigvals(X))} (it leaves out the "
+                                   f"roots {_fmt(check.skipped)} right of them)")
+                continue
             absr, rel = delay_free_residual(X, A0, A1, tau)
             lam = sort_roots(np.linalg.eigvals(X))
             method = f"newton({'+'.join(sorted(kinds)) or 'no step'}){prefix}"
             return DelayFreeModel(readonly(X), lin, rel, absr, iterations, method, tuple(history), label,
-                                  readonly(root_residuals(lam, A0, A1, tau)), contraction)
+                                  readonly(root_residuals(lam, A0, A1, tau)), contraction, check.principal)
     summary = "; ".join(f"start {k}: " + ", ".join(f"{r:.2e}" for r in v) for k, v in attempts.items())
-    err = DesignError(
-        f"A = A0 + expm(-tau A) A1 did not converge (tau = {tau:g} s, rtol = {rtol:g}); relative residuals: "
-        f"{summary}. The fixed point contracts only if tau*||A1||*exp(tau*||A0|| + 1) < 1 "
-        f"(here {contraction['x'] * math.e:.3g}); try a smaller tau or a start matrix.")
+    if isinstance(rightmost_failure, NoRealSolutionError):
+        err: DesignError = NoRealSolutionError(str(rightmost_failure))
+    elif passed_over:
+        err = DesignError(
+            f"A = A0 + expm(-tau A) A1 (tau = {tau:g} s): Newton's method converged only to solutions that are not "
+            f"the principal one ({'; '.join(passed_over)}), and the solution with the {n} rightmost roots "
+            f"could not be built" + (f": {rightmost_failure}" if rightmost_failure else " (its start did not converge)")
+            + ". Fix: pass start= a matrix near the solution wanted (start='A0+A1' returns the one it converges to)")
+    else:
+        err = DesignError(
+            f"A = A0 + expm(-tau A) A1 did not converge (tau = {tau:g} s, rtol = {rtol:g}); relative residuals: "
+            f"{summary}. The fixed point contracts only if tau*||A1||*exp(tau*||A0|| + 1) < 1 "
+            f"(here {contraction['x'] * math.e:.3g}); try a smaller tau or a start matrix."
+            + (f" The start from the rightmost roots: {rightmost_failure}" if rightmost_failure else ""))
     err.residual_history = attempts
     raise err
 
+
+def _fmt(values) -> str:
+    return "[" + ", ".join(f"{complex(v).real:.6g}{complex(v).imag:+.6g}j" for v in sort_roots(values)) + "]"
