@@ -15,6 +15,7 @@ import numpy as np
 from ..io import atomic_save_npz, atomic_savefig, atomic_write_json, atomic_write_text, ensure_output_dir
 from ..law_files import LAW_AXES, LAW_ROLES
 from ..linear.files import AXES, ROLES
+from .analyse_report import loop_section
 from .case import closed_loop_margin
 from .figures import demo_figures, plot_sweep
 
@@ -23,7 +24,7 @@ if TYPE_CHECKING:
     from .sweep import SweepResult
 
 #: the files a demo writes besides its figures
-DEMO_FILES = ("results.json", "matrices.npz", "report.md")
+DEMO_FILES = ("results.json", "matrices.npz", "margins.json", "report.md")
 
 #: the files a sweep writes
 SWEEP_FILES = ("sweep.json", "sweep.npz", "sweep.png")
@@ -176,6 +177,9 @@ def demo_report(result: "DemoResult", figures: Sequence[str]) -> str:
             lines.append(f"| {name} | {decay['initial'][name]:.3g} | {decay['peak'][name]:.3g} | "
                          f"{decay['final'][name]:.3g} |")
         lines += ["", "![decay](decay.png)", ""]
+    if result.analysis is not None:
+        lines += ["## The exact loop analysis (margins, delay interval, sea state; see also `auv-symbolic analyse`)",
+                  ""] + loop_section(result.analysis, heading="###")
     lines += ["## Wave spectrum", "", "![waves](waves.png)", "", "## Wall times (s)", "",
               "| step | s |", "| --- | ---: |"]
     lines += [f"| {k} | {v:.3f} |" for k, v in result.timings.items()]
@@ -184,7 +188,8 @@ def demo_report(result: "DemoResult", figures: Sequence[str]) -> str:
 
 
 def write_demo_outputs(result: "DemoResult", out_dir) -> list[Path]:
-    """Write the demo's figures, ``results.json``, ``matrices.npz`` and ``report.md`` into ``out_dir``.
+    """Write the demo's figures, ``results.json``, ``matrices.npz``, ``margins.json`` (the loop analysis) and
+    ``report.md`` into ``out_dir``.
 
     Returns
     -------
@@ -206,6 +211,8 @@ def write_demo_outputs(result: "DemoResult", out_dir) -> list[Path]:
     written = [atomic_savefig(fig, out / name) for name, fig in figures.items()]
     written.append(atomic_write_json(out / "results.json", demo_results(result)))
     written.append(atomic_save_npz(out / "matrices.npz", **demo_matrices(result)))
+    if result.analysis is not None:
+        written.append(atomic_write_json(out / "margins.json", result.analysis.to_dict()))
     written.append(atomic_write_text(out / "report.md", demo_report(result, list(figures))))
     return written
 

@@ -14,7 +14,8 @@ def register(subparsers) -> None:
         description="Trim the vehicle straight and level, linearise it exactly with the state delay, design "
                     "the optimal disturbance-suppression law on the heave-pitch subsystem against a JONSWAP "
                     "sea, check it on the linearised and on the nonlinear delayed vehicle, and write figures, "
-                    "results.json, matrices.npz and report.md into --out.",
+                    "results.json, matrices.npz, margins.json (loop margins, delay interval, sea-state statistics) "
+                    "and report.md into --out.",
         formatter_class=VehicleHelpFormatter)
     parser.add_argument("--vehicle", default="nps_auv2",
                         help="vehicle name under models/ (nps_auv2, remus100) or a TOML path")

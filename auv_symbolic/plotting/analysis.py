@@ -14,6 +14,7 @@ import numpy as np
 from ..analysis import closed_loop_roots, frequency_response, loop_margins, open_loop_roots
 from ..analysis.loop import wire_law
 from ..analysis.margins import loop_at_a_time, loop_grid, loop_transfer
+from .._names import indices_of
 from ._figure import new_figure
 
 __all__ = ["plot_bode", "plot_singular_values", "plot_nyquist", "plot_stability_chart", "plot_rms", "signal_unit"]
@@ -163,7 +164,7 @@ def _disk_boundary(alpha: float, n: int = 400) -> np.ndarray:
     return -1.0 / f
 
 
-def plot_nyquist(model, law, *, omega=None, margins=None, ax=None):
+def plot_nyquist(model, law, *, omega=None, margins=None, inputs: Sequence[str] | None = None, ax=None):
     """Nyquist plot of each actuator loop (loop-at-a-time, the other loops closed), exact delays.
 
     The critical point -1, the unit circle, the gain and phase crossovers, and the
@@ -178,6 +179,9 @@ def plot_nyquist(model, law, *, omega=None, margins=None, ax=None):
         points through every lightly damped resonance).
     margins : LoopMargins, optional
         From :func:`auv_symbolic.analysis.loop_margins` (computed when omitted).
+    inputs : sequence of str, optional
+        The loops drawn, by the law's input names (all by default): one per figure gives a
+        Nyquist plot per loop.
     ax : matplotlib Axes, optional
 
     Examples
@@ -198,7 +202,11 @@ def plot_nyquist(model, law, *, omega=None, margins=None, ax=None):
         fig = ax.figure
     th = np.linspace(0, 2 * np.pi, 400)
     ax.plot(np.cos(th), np.sin(th), color="0.75", lw=0.8, label="|l| = 1")
+    drawn = wiring.command_names if inputs is None else [
+        wiring.command_names[k] for k in indices_of(list(inputs), wiring.command_names, "law input")]
     for j, name in enumerate(wiring.command_names):
+        if name not in drawn:
+            continue
         c = f"C{j}"
         ax.plot(ell[:, j].real, ell[:, j].imag, color=c, lw=1.5, label=f"loop at {name}")
         ax.plot(ell[:, j].real, -ell[:, j].imag, color=c, lw=0.8, ls="--")
@@ -223,7 +231,8 @@ def plot_nyquist(model, law, *, omega=None, margins=None, ax=None):
     ax.plot([], [], "ko", mfc="none", label="gain crossovers")
     ax.plot([], [], "ks", mfc="none", label="phase crossovers")
     ax.plot([], [], "k--", lw=0.8, label="omega < 0")
-    lim = max(2.5, min(10.0, 1.2 * float(np.nanmax(np.abs(ell[omega >= omega.min() * 10])))))
+    cols = [j for j, name in enumerate(wiring.command_names) if name in drawn]
+    lim = max(2.5, min(10.0, 1.2 * float(np.nanmax(np.abs(ell[omega >= omega.min() * 10][:, cols])))))
     ax.set_xlim(-lim, lim)
     ax.set_ylim(-lim, lim)
     ax.set_aspect("equal")
