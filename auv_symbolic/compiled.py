@@ -1,38 +1,99 @@
-"""CasADi Functions compiled to C: one place for the compiler, the flags and the build.
+"""CasADi Functions compiled to C, built once per machine: the compiler, the flags, the cache.
 
 The Jacobian kernel (:mod:`auv_symbolic.jacobians`) and the simulator's run
-(:mod:`auv_symbolic.simulate.runs`) compile their Functions here. A compiled
-Function is loaded from a shared object in a private temporary folder, which
-is removed as soon as the library is loaded (a loaded library needs no file on
-POSIX; forked workers never run atexit handlers).
+(:mod:`auv_symbolic.simulate`) compile their Functions through
+:func:`compile_function`. The C code CasADi generates for a Function is
+compiled into a shared library that is kept in a cache folder and loaded
+(``casadi.external``) by every later process that needs the same Function:
+the compile is paid once per machine, a load costs milliseconds.
 
-``AUV_SYMBOLIC_JIT=0`` (or ``false``, ``no``, ``off``) disables compilation:
-every caller then runs CasADi's virtual machine, which gives the same results.
+Where the cache is
+------------------
+``$AUV_SYMBOLIC_CACHE_DIR`` if set, else ``$XDG_CACHE_HOME/auv_symbolic``, else
+``~/.cache/auv_symbolic`` (``~/Library/Caches/auv_symbolic`` on macOS,
+``%LOCALAPPDATA%\\auv_symbolic`` on Windows). ``AUV_SYMBOLIC_CACHE=0`` (or
+``false``, ``no``, ``off``) disables it: each process then compiles into a
+private temporary folder, removed once the library is loaded.
+``AUV_SYMBOLIC_JIT=0`` disables compilation altogether (every caller runs
+CasADi's virtual machine, which gives the same results).
+``auv-symbolic cache info`` shows the cache, ``auv-symbolic cache clear``
+empties it.
+
+Layout, in ``<cache>/compiled-v1/`` (created private to the user, 0700: its
+libraries are loaded as code)::
+
+    <key>.so      the compiled library
+    <key>.json    what it is (function name, flags, compiler, CasADi version)
+                  and the SHA-256 and size of <key>.so
+    <key>.lock    held (POSIX lockf) by the one process building <key>
+    .build-*/     a build in progress (source, object), renamed into place
+
+The key is the SHA-256 of the Function's serialised form (``fn.serialize()``,
+which fixes the generated C code for a given CasADi version; 15 ms for the
+8037-instruction Jacobian kernel, against 40 ms to generate its C source),
+the compiler's resolved path and its ``--version`` line, the flags, the
+CasADi version, the platform and the layout version: a change of any of them
+is a different entry.
+
+An entry is loaded only if its record names the key and the library's bytes
+have the recorded size and SHA-256; anything else (a truncated or altered
+library, a missing or unreadable record) is rebuilt, never loaded. Builders
+exclude each other with a per-entry lock (``fcntl.lockf``: held per process,
+not inherited by forked workers) and a per-entry thread lock; a build writes
+into a temporary folder and renames the library, then its record, into
+place, so a reader sees an old complete entry or a new complete one.
 """
 
 from __future__ import annotations
 
 import atexit
+import hashlib
+import json
 import os
+import platform
 import shutil
+import subprocess
+import sys
 import tempfile
-from typing import Sequence
+import threading
+import time
+import warnings
+from collections import deque
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Sequence
 
 import casadi as ca
-import numpy as np
 
-__all__ = ["c_compiler", "compile_function", "BIT_EXACT_FLAGS", "FAST_FLAGS"]
+__all__ = ["c_compiler", "compile_function", "BIT_EXACT_FLAGS", "FAST_FLAGS", "cache_key", "cache_dir",
+           "cache_info", "clear_cache", "compile_events", "function_key", "CacheInfo", "CacheEntry", "CompileEvent"]
 
 #: no fast-math and no FMA contraction: the compiled code performs the same IEEE operations in
-#: the same order as CasADi's SX virtual machine, so its results are bit-identical
-BIT_EXACT_FLAGS: tuple[str, ...] = ("-O2", "-fno-fast-math", "-ffp-contract=off")
+#: the same order as CasADi's SX virtual machine, so its results are bit-identical (tested). -O1:
+#: on the Jacobian kernel (8037 instructions) it compiles in about half the time of -O2 and
+#: evaluates as fast (``auv-symbolic bench linearise --flags`` measures both)
+BIT_EXACT_FLAGS: tuple[str, ...] = ("-O1", "-fno-fast-math", "-ffp-contract=off")
 #: the compiler's defaults at -O2 (FMA contraction allowed: results may differ from the VM by round-off)
 FAST_FLAGS: tuple[str, ...] = ("-O2",)
+#: flags every build adds (position-independent shared library, libm linked)
+_BUILD_FLAGS: tuple[str, ...] = ("-fPIC", "-shared")
+#: the layout version: a change of the build recipe or of the entry format is a new folder
+LAYOUT = "compiled-v1"
+#: read at every key computation (tests replace it to stand for another CasADi)
+CASADI_VERSION = ca.__version__
+#: the longest a compiler run may take (s)
+COMPILE_TIMEOUT = 1800.0
+
+_OFF = ("0", "false", "no", "off")
+
+
+def _off(variable: str) -> bool:
+    return os.environ.get(variable, "1").strip().lower() in _OFF
 
 
 def c_compiler() -> str | None:
     """The C compiler used (``$CC``, gcc or cc on the PATH), or None; ``AUV_SYMBOLIC_JIT=0`` disables it."""
-    if os.environ.get("AUV_SYMBOLIC_JIT", "1").strip().lower() in ("0", "false", "no", "off"):
+    if _off("AUV_SYMBOLIC_JIT"):
         return None
     for cand in (os.environ.get("CC"), "gcc", "cc"):
         if cand and shutil.which(cand):
@@ -40,43 +101,454 @@ def c_compiler() -> str | None:
     return None
 
 
-def compile_function(fn: ca.Function, *, flags: Sequence[str] = BIT_EXACT_FLAGS) -> ca.Function | None:
-    """``fn`` compiled to C and loaded, with the same inputs, outputs and names.
+_VERSIONS: dict[tuple, str] = {}
 
-    Parameters
-    ----------
-    fn : casadi.Function
-        An SX or MX Function.
-    flags : sequence of str
-        Compiler flags; :data:`BIT_EXACT_FLAGS` (default) keeps the virtual machine's bits.
 
-    Returns
-    -------
-    casadi.Function or None
-        None when there is no C compiler (or ``AUV_SYMBOLIC_JIT=0``) or the build fails:
-        the caller falls back to ``fn`` itself.
+def compiler_version(compiler: str) -> str:
+    """The first line of ``compiler --version`` (memoised per path and modification time)."""
+    real = os.path.realpath(compiler)
+    try:
+        stamp = os.stat(real).st_mtime_ns
+    except OSError:
+        stamp = 0
+    key = (compiler, real, stamp)
+    if key not in _VERSIONS:
+        try:
+            out = subprocess.run([compiler, "--version"], capture_output=True, text=True, timeout=60).stdout
+        except (OSError, subprocess.SubprocessError):
+            out = ""
+        _VERSIONS[key] = (out.strip().splitlines() or ["unknown"])[0]
+    return _VERSIONS[key]
+
+
+def platform_tag() -> str:
+    """Operating system and machine, e.g. ``linux-x86_64``."""
+    return f"{sys.platform}-{platform.machine()}"
+
+
+def cache_key(serialized: str, *, compiler: str, compiler_version: str, flags: Sequence[str],
+              casadi_version: str, platform: str) -> str:
+    """The cache key (64 hex digits) of a Function's serialised form built with this toolchain.
+
+    Examples
+    --------
+    >>> k = cache_key("f", compiler="/usr/bin/gcc", compiler_version="gcc 12", flags=["-O1"],
+    ...               casadi_version="3.8.2", platform="linux-x86_64")
+    >>> k != cache_key("f", compiler="/usr/bin/gcc", compiler_version="gcc 12", flags=["-O2"],
+    ...                casadi_version="3.8.2", platform="linux-x86_64")
+    True
+    """
+    fields = {"layout": LAYOUT, "build_flags": list(_BUILD_FLAGS), "function": hashlib.sha256(
+        serialized.encode()).hexdigest(), "compiler": os.path.realpath(compiler), "compiler_name": compiler,
+              "compiler_version": compiler_version, "flags": list(flags), "casadi": casadi_version,
+              "platform": platform}
+    return hashlib.sha256(json.dumps(fields, sort_keys=True).encode()).hexdigest()
+
+
+def _root() -> tuple[Path | None, str]:
+    """The cache's base folder and where the choice came from (None: disabled)."""
+    if _off("AUV_SYMBOLIC_CACHE"):
+        return None, "disabled by AUV_SYMBOLIC_CACHE=" + os.environ.get("AUV_SYMBOLIC_CACHE", "")
+    if os.environ.get("AUV_SYMBOLIC_CACHE_DIR"):
+        return Path(os.environ["AUV_SYMBOLIC_CACHE_DIR"]).expanduser(), "AUV_SYMBOLIC_CACHE_DIR"
+    if os.name == "nt" and os.environ.get("LOCALAPPDATA"):
+        return Path(os.environ["LOCALAPPDATA"]) / "auv_symbolic", "LOCALAPPDATA"
+    xdg = os.environ.get("XDG_CACHE_HOME", "")
+    if os.path.isabs(xdg):
+        return Path(xdg) / "auv_symbolic", "XDG_CACHE_HOME"
+    if sys.platform == "darwin":
+        return Path.home() / "Library" / "Caches" / "auv_symbolic", "default (~/Library/Caches)"
+    return Path.home() / ".cache" / "auv_symbolic", "default (~/.cache)"
+
+
+def cache_dir() -> Path | None:
+    """The folder holding the compiled entries (``<cache>/compiled-v1``), or None when disabled."""
+    root, _ = _root()
+    return None if root is None else root / LAYOUT
+
+
+# --------------------------------------------------------------------------
+# what happened: one record per compile_function call that found or built code
+# --------------------------------------------------------------------------
+@dataclass(frozen=True)
+class CompileEvent:
+    """One request for compiled code: ``how`` is "loaded" (from the cache), "built" (and stored),
+    "built, not cached" (cache disabled or not writable), "pending" (a background build started),
+    or "failed" (``detail`` says why); ``seconds`` its wall time."""
+
+    name: str
+    key: str
+    how: str
+    seconds: float
+    flags: tuple[str, ...] = ()
+    detail: str = ""
+
+
+_EVENTS: deque = deque(maxlen=512)
+
+
+def compile_events() -> tuple[CompileEvent, ...]:
+    """The requests for compiled code made by this process, oldest first (the last 512)."""
+    return tuple(_EVENTS)
+
+
+# --------------------------------------------------------------------------
+# locks: one per key in this process (threads), lockf across processes
+# --------------------------------------------------------------------------
+_GUARD = threading.Lock()
+_KEY_LOCKS: dict[str, threading.Lock] = {}
+_LOADED: dict[str, ca.Function] = {}
+_PENDING: dict[str, threading.Thread] = {}
+_FAILED: dict[str, str] = {}
+_RUNNING: set = set()  # compiler processes of this process (terminated at exit)
+_BACKGROUND = threading.Semaphore(1)  # one background build at a time
+
+
+def _after_fork() -> None:  # a forked child inherits locks in whatever state the parent's threads held them
+    global _GUARD, _KEY_LOCKS, _PENDING, _RUNNING, _BACKGROUND
+    _GUARD, _KEY_LOCKS, _PENDING, _RUNNING = threading.Lock(), {}, {}, set()
+    _BACKGROUND = threading.Semaphore(1)
+
+
+if hasattr(os, "register_at_fork"):
+    os.register_at_fork(after_in_child=_after_fork)
+
+
+def _key_lock(key: str) -> threading.Lock:
+    with _GUARD:
+        return _KEY_LOCKS.setdefault(key, threading.Lock())
+
+
+class _FileLock:
+    """Exclusive POSIX record lock on ``path`` (no-op where fcntl is missing)."""
+
+    def __init__(self, path: Path):
+        self.path, self.fd = path, None
+
+    def __enter__(self):
+        try:
+            import fcntl
+        except ImportError:  # pragma: no cover - Windows: rename-into-place still keeps entries whole
+            return self
+        self.fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o600)
+        fcntl.lockf(self.fd, fcntl.LOCK_EX)
+        return self
+
+    def __exit__(self, *exc):
+        if self.fd is not None:
+            os.close(self.fd)  # releases the lock
+        return False
+
+
+def _kill_running() -> None:
+    for proc in list(_RUNNING):
+        try:
+            proc.kill()
+        except OSError:
+            pass
+
+
+atexit.register(_kill_running)
+
+
+# --------------------------------------------------------------------------
+# entries
+# --------------------------------------------------------------------------
+def _sha256_file(path: Path) -> tuple[str, int]:
+    data = path.read_bytes()
+    return hashlib.sha256(data).hexdigest(), len(data)
+
+
+def _valid_record(folder: Path, key: str) -> dict | None:
+    """The entry's record if its library has the recorded size and checksum, else None."""
+    try:
+        record = json.loads((folder / f"{key}.json").read_text(encoding="utf-8"))
+        digest, size = _sha256_file(folder / f"{key}.so")
+    except (OSError, ValueError):
+        return None
+    if not isinstance(record, dict) or record.get("key") != key:
+        return None
+    return record if (record.get("sha256"), record.get("size")) == (digest, size) else None
+
+
+def _load(folder: Path, key: str, name: str) -> ca.Function | None:
+    if _valid_record(folder, key) is None:
+        return None
+    try:
+        return ca.external(name, str(folder / f"{key}.so"))
+    except RuntimeError:  # a library that passed the checksum but does not load: rebuilt
+        return None
+
+
+def _source(fn: ca.Function) -> str:
+    gen = ca.CodeGenerator(f"{fn.name()}.c")
+    gen.add(fn)
+    return gen.dump()
+
+
+def _compile(source: str, name: str, compiler: str, flags: Sequence[str], build: Path) -> Path:
+    """``source`` compiled into ``build/<name>.so``; RuntimeError with the compiler's message."""
+    (build / f"{name}.c").write_text(source, encoding="utf-8")
+    # a relative source name keeps the library's bytes independent of the temporary folder
+    cmd = [compiler, *flags, *_BUILD_FLAGS, f"{name}.c", "-o", f"{name}.so", "-lm"]
+    proc = subprocess.Popen(cmd, cwd=build, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    _RUNNING.add(proc)
+    try:
+        out, _ = proc.communicate(timeout=COMPILE_TIMEOUT)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        out, _ = proc.communicate()
+    finally:
+        _RUNNING.discard(proc)
+    if proc.returncode != 0:
+        raise RuntimeError(f"{' '.join(cmd)} failed ({proc.returncode}): {out.strip()[-2000:]}")
+    return build / f"{name}.so"
+
+
+def _store(folder: Path, key: str, name: str, source: str, compiler: str, flags: Sequence[str]) -> float:
+    """Build the entry ``key`` under its locks (unless another builder just did); the compile time (s)."""
+    with _key_lock(key), _FileLock(folder / f"{key}.lock"):
+        if _valid_record(folder, key) is not None:
+            return 0.0
+        build = Path(tempfile.mkdtemp(prefix=".build-", dir=folder))
+        try:
+            t = time.perf_counter()
+            lib = _compile(source, name, compiler, flags, build)
+            seconds = time.perf_counter() - t
+            digest, size = _sha256_file(lib)
+            record = {"key": key, "name": name, "flags": list(flags), "compiler": os.path.realpath(compiler),
+                      "compiler_version": compiler_version(compiler), "casadi": CASADI_VERSION,
+                      "platform": platform_tag(), "sha256": digest, "size": size, "build_seconds": seconds,
+                      "created": time.strftime("%Y-%m-%dT%H:%M:%S%z")}
+            (build / "record.json").write_text(json.dumps(record, indent=1), encoding="utf-8")
+            os.replace(lib, folder / f"{key}.so")  # the library first: a record always names a whole file
+            os.replace(build / "record.json", folder / f"{key}.json")
+            return seconds
+        finally:
+            shutil.rmtree(build, True)
+
+
+def _writable_folder() -> Path | None:
+    folder = cache_dir()
+    if folder is None:
+        return None
+    try:
+        folder.mkdir(parents=True, exist_ok=True, mode=0o700)
+        if not os.access(folder, os.W_OK):
+            raise PermissionError(folder)
+    except OSError as exc:
+        warnings.warn(f"the compiled-code cache {folder} is not writable ({exc}): compiling in a temporary "
+                      "folder. Fix: set AUV_SYMBOLIC_CACHE_DIR to a writable folder (or "
+                      "AUV_SYMBOLIC_CACHE=0).", RuntimeWarning, stacklevel=3)
+        return None
+    return folder
+
+
+def _uncached(fn: ca.Function, source: str, compiler: str, flags: Sequence[str]) -> ca.Function:
+    folder = Path(tempfile.mkdtemp(prefix="auv_symbolic_jit_"))
+    atexit.register(shutil.rmtree, folder, True)
+    try:
+        lib = _compile(source, fn.name(), compiler, flags, folder)
+        out = ca.external(fn.name(), str(lib))
+    finally:
+        if os.name == "posix":  # the library is loaded and needs no file
+            shutil.rmtree(folder, True)
+    return out
+
+
+def _background_build(folder: Path, key: str, name: str, source: str, compiler: str, flags) -> None:
+    with _BACKGROUND:
+        try:
+            _store(folder, key, name, source, compiler, flags)
+        except Exception as exc:  # noqa: BLE001 - recorded; the caller keeps the virtual machine
+            _FAILED[key] = str(exc)
+        finally:
+            _PENDING.pop(key, None)
+
+
+def function_key(fn: ca.Function, flags: Sequence[str] = BIT_EXACT_FLAGS, *,
+                 serialized: str | None = None) -> str | None:
+    """The cache key of ``fn`` built with the current compiler and ``flags`` (None without a compiler).
+
+    ``serialized``: ``fn.serialize()`` if the caller has it already.
     """
     cc = c_compiler()
     if cc is None:
         return None
-    folder = tempfile.mkdtemp(prefix="auv_symbolic_jit_")
-    atexit.register(shutil.rmtree, folder, True)
-    sym = ca.SX.sym if fn.is_a("SXFunction") else ca.MX.sym
-    args = [sym(fn.name_in(i), fn.sparsity_in(i)) for i in range(fn.n_in())]
-    # the folder is removed by us, not by CasADi (whose cleanup would run after atexit and warn
-    # about files already gone)
-    opts = {"jit": True, "compiler": "shell", "jit_cleanup": False, "jit_temp_suffix": True,
-            "jit_name": fn.name(),  # placed in jit_options["directory"]
-            "jit_options": {"compiler": cc, "flags": list(flags), "directory": folder + os.sep,
-                            "verbose": False, "cleanup": False}}
-    try:
-        res = fn(*args)
-        res = list(res) if isinstance(res, (list, tuple)) else [res]
-        out = ca.Function(f"{fn.name()}_jit", args, res, fn.name_in(), fn.name_out(), opts)
-        out(*[np.zeros(fn.sparsity_in(i).shape) for i in range(fn.n_in())])
-    except Exception:  # no working toolchain: the virtual machine is always there
-        shutil.rmtree(folder, True)
+    return cache_key(serialized or fn.serialize(), compiler=cc, compiler_version=compiler_version(cc), flags=flags,
+                     casadi_version=CASADI_VERSION, platform=platform_tag())
+
+
+def compile_function(fn: ca.Function, *, flags: Sequence[str] = BIT_EXACT_FLAGS, background: bool = False,
+                     key: str | None = None) -> ca.Function | None:
+    """``fn`` compiled to C and loaded (from the cache when built before), same inputs, outputs, names.
+
+    Parameters
+    ----------
+    fn : casadi.Function
+        An SX or MX Function (``map``/``mapaccum`` inside are fine).
+    flags : sequence of str
+        Compiler flags; :data:`BIT_EXACT_FLAGS` (default) keeps the virtual machine's bits.
+    background : bool
+        On a cache miss, start building in a background thread (no CasADi call there: the C
+        source is generated here) and return None at once; a later call with the same
+        Function loads the finished entry. Ignored (None returned) when the cache is disabled.
+    key : str, optional
+        ``function_key(fn, flags)``, if the caller keeps it (saves serialising ``fn`` again).
+
+    Returns
+    -------
+    casadi.Function or None
+        None when there is no C compiler (or ``AUV_SYMBOLIC_JIT=0``), the build fails, or a
+        background build is not finished: the caller evaluates ``fn`` itself.
+
+    Examples
+    --------
+    >>> x = ca.SX.sym("x")
+    >>> f = compile_function(ca.Function("square", [x], [x * x], ["x"], ["y"]))  # doctest: +SKIP
+    >>> float(f(3.0)), f.name_out()                                              # doctest: +SKIP
+    (9.0, ['y'])
+    """
+    cc = c_compiler()
+    if cc is None:
         return None
-    if os.name == "posix":  # the library is loaded
-        shutil.rmtree(folder, True)
+    flags = tuple(flags)
+    t0 = time.perf_counter()
+    key = key or function_key(fn, flags)
+    name = fn.name()
+    if key in _LOADED:
+        return _LOADED[key]
+    pending = _PENDING.get(key)
+    if pending is not None:
+        if background:
+            return None
+        pending.join()  # built by now (or failed): load it below
+    if key in _FAILED:
+        return None
+    folder = _writable_folder()
+
+    def event(how: str, detail: str = "") -> None:
+        _EVENTS.append(CompileEvent(name, key, how, time.perf_counter() - t0, flags, detail))
+
+    out = None if folder is None else _load(folder, key, name)
+    if out is not None:
+        _LOADED[key] = out
+        event("loaded")
+        return out
+    try:
+        source = _source(fn)
+        if folder is None:
+            if background:
+                return None
+            out = _uncached(fn, source, cc, flags)
+            event("built, not cached")
+            return out
+        if background:
+            thread = threading.Thread(target=_background_build, args=(folder, key, name, source, cc, flags),
+                                      name=f"auv_symbolic build {name}", daemon=True)
+            _PENDING[key] = thread
+            thread.start()
+            event("pending")
+            return None
+        seconds = _store(folder, key, name, source, cc, flags)
+        out = _load(folder, key, name)
+        if out is None:
+            raise RuntimeError(f"the entry {folder / key}.so does not load after its build")
+    except Exception as exc:  # noqa: BLE001 - no working toolchain: the virtual machine is always there
+        _FAILED[key] = str(exc)
+        event("failed", str(exc))
+        return None
+    _LOADED[key] = out
+    event("built" if seconds > 0.0 else "loaded", f"compiled in {seconds:.2f} s" if seconds else
+          "built meanwhile by another process")
     return out
+
+
+# --------------------------------------------------------------------------
+# looking at the cache
+# --------------------------------------------------------------------------
+@dataclass(frozen=True)
+class CacheEntry:
+    """One compiled entry: its key, what it holds, its size (bytes) and whether its checksum holds."""
+
+    key: str
+    name: str
+    flags: tuple[str, ...]
+    created: str
+    size: int
+    valid: bool
+    casadi: str = ""
+    compiler_version: str = ""
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"key": self.key, "name": self.name, "flags": list(self.flags), "created": self.created,
+                "size": self.size, "valid": self.valid, "casadi": self.casadi,
+                "compiler_version": self.compiler_version}
+
+
+@dataclass(frozen=True)
+class CacheInfo:
+    """The cache's location (None when disabled), why there, and its entries."""
+
+    location: str | None
+    source: str
+    compiler: str | None
+    casadi: str
+    entries: tuple[CacheEntry, ...] = field(default=())
+
+    @property
+    def total_bytes(self) -> int:
+        return sum(e.size for e in self.entries)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"location": self.location, "source": self.source, "compiler": self.compiler,
+                "casadi": self.casadi, "total_bytes": self.total_bytes,
+                "entries": [e.to_dict() for e in self.entries]}
+
+
+def cache_info() -> CacheInfo:
+    """What the cache holds (nothing is created or changed).
+
+    Examples
+    --------
+    >>> info = cache_info()                        # doctest: +SKIP
+    >>> info.location, len(info.entries), info.total_bytes   # doctest: +SKIP
+    """
+    root, source = _root()
+    folder = None if root is None else root / LAYOUT
+    entries = []
+    if folder is not None and folder.is_dir():
+        for lib in sorted(folder.glob("*.so")):
+            key = lib.stem
+            record = _valid_record(folder, key)
+            raw = record
+            if raw is None:
+                try:
+                    raw = json.loads((folder / f"{key}.json").read_text(encoding="utf-8"))
+                except (OSError, ValueError):
+                    raw = {}
+            raw = raw if isinstance(raw, dict) else {}
+            entries.append(CacheEntry(key=key, name=str(raw.get("name", "?")), flags=tuple(raw.get("flags", ())),
+                                      created=str(raw.get("created", "?")), size=lib.stat().st_size,
+                                      valid=record is not None, casadi=str(raw.get("casadi", "")),
+                                      compiler_version=str(raw.get("compiler_version", ""))))
+    cc = c_compiler()
+    return CacheInfo(location=None if folder is None else str(folder), source=source, compiler=cc,
+                     casadi=CASADI_VERSION, entries=tuple(entries))
+
+
+def clear_cache() -> int:
+    """Remove every entry (and any unfinished build) of the cache; the number of entries removed.
+
+    Only ``<cache>/compiled-v1`` is touched. Processes that loaded a library keep it (POSIX).
+    """
+    folder = cache_dir()
+    if folder is None or not folder.is_dir():
+        return 0
+    count = len(list(folder.glob("*.so")))
+    shutil.rmtree(folder, True)
+    with _GUARD:
+        _LOADED.clear()
+        _FAILED.clear()
+    return count
+

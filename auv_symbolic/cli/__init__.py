@@ -27,7 +27,7 @@ class _Parser(argparse.ArgumentParser):
 
 def build_parser() -> argparse.ArgumentParser:
     """The ``auv-symbolic`` parser with every sub-command registered."""
-    from . import bench, demo, design, linearise, model, reproduce, sweep
+    from . import bench, cache, demo, design, linearise, model, reproduce, sweep
 
     parser = _Parser(
         prog="auv-symbolic",
@@ -36,7 +36,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")
-    for module in (demo, model, linearise, design, reproduce, sweep, bench):  # the order --help lists them
+    for module in (demo, model, linearise, design, reproduce, sweep, bench, cache):  # the order --help lists them
         module.register(subparsers)
     return parser
 
