@@ -6,10 +6,17 @@ point one after the other, each in numpy's row-major layout (zeros written by
 CasADi; common subexpressions merged). It is CasADi's exact (algorithmic)
 derivative, built once per model. A batch of points is one ``Function.map``
 call (threaded) evaluated through a CasADi ``FunctionBuffer`` straight into
-numpy memory; any ``concurrent.futures.Executor`` can share the work. For
-large batches the Function is compiled to C once (JIT; built without
-fast-math or FMA contraction, so the bits equal those of CasADi's virtual
-machine).
+numpy memory; any ``concurrent.futures.Executor`` can share the work.
+
+Batches are evaluated in chunks of a few fixed sizes (:data:`MAP_SIZES`; a
+partial chunk is padded), so a new batch size reuses the maps built for the
+earlier ones. Where a C compiler exists the Function is compiled to C
+(:func:`auv_symbolic.compiled.compile_function`: built once per machine and
+kept in the compiled-code cache, without fast-math or FMA contraction, so the
+bits equal those of CasADi's virtual machine) and a batch of any size uses
+that code once it is in the cache; a small batch on a machine that has not
+built it yet runs on the virtual machine while the build runs in the
+background, a large one (``JIT_MIN_POINTS``) waits for the build.
 
 :mod:`auv_symbolic.linearise` turns these arrays into ``LinearDelayModel``
 objects about operating points.
@@ -27,22 +34,27 @@ import casadi as ca
 import numpy as np
 from ._arrays import whole_number
 from ._casadi_lock import CASADI_LOCK, collect_garbage_under_lock, one_thread_in_casadi, results_in_order
-from .compiled import c_compiler, compile_function
+from .compiled import BIT_EXACT_FLAGS, compile_function, function_key
 from ._model_cache import cached, sx_function
 from .errors import LinearisationError, ShapeError
 
 __all__ = ["linearise_arrays", "jacobian_sparsity", "JacobianBatch", "JacobianKernel", "jacobian_kernel",
            "require_finite_jacobians"]
 
+#: the sizes of the mapped CasADi calls a batch is cut into: full chunks of the largest, a
+#: remainder padded to the smallest size that holds it (so at most four maps per model and
+#: process, whatever the batch sizes; at most 4x padding on a small batch)
+MAP_SIZES = (16, 64, 256, 1024)
 #: points per mapped CasADi call in a batch
-DEFAULT_MAP_CHUNK = 1024
+DEFAULT_MAP_CHUNK = MAP_SIZES[-1]
 
 
 # --------------------------------------------------------------------------
 # the Jacobian Function (built once per model)
 # --------------------------------------------------------------------------
-#: below this many points a batch is evaluated by CasADi's SX virtual machine;
-#: from here on the Jacobian Function is compiled once (JIT, ~1 s) if a C compiler exists
+#: from this many points on, a batch waits for the compiled Jacobian Function if the cache
+#: does not hold it yet (a compile of 2-7 s, once per machine); a smaller batch runs on the
+#: virtual machine meanwhile and starts the build in the background
 JIT_MIN_POINTS = 2000
 @dataclass(frozen=True)
 class JacobianKernel:
@@ -79,17 +91,34 @@ class JacobianKernel:
         return (flat[:, :a].reshape(N, n, n), flat[:, a:b].reshape(N, n, n), flat[:, b:c].reshape(N, n, p),
                 flat[:, c:].reshape(N, n, m))
 
-    def compiled(self, build: bool = True) -> ca.Function | None:
-        """The JIT-compiled ``fn`` (built on first request), or None without a compiler."""
-        if "jit" not in self.maps and build:
-            with CASADI_LOCK:  # compile once, even when two threads ask
-                if "jit" not in self.maps:
-                    self.maps["jit"] = compile_function(self.fn)
+    def compiled(self, build: bool | str = True) -> ca.Function | None:
+        """The compiled ``fn`` (loaded from the compiled-code cache, or built), or None.
+
+        ``build``: True builds it now on a cache miss; ``"background"`` starts the build
+        in a background thread and returns None until a later call finds it finished;
+        False only returns what this process has loaded already. None also without a
+        compiler (or with ``AUV_SYMBOLIC_JIT=0``).
+        """
+        fj = self.maps.get("jit")
+        if fj is not None or build is False:
+            return fj
+        with CASADI_LOCK:  # compile once, even when two threads ask
+            if self.maps.get("jit") is None:
+                if "jit_key" not in self.maps:
+                    self.maps["jit_key"] = function_key(self.fn, BIT_EXACT_FLAGS, serialized=self.serialized)
+                if self.maps["jit_key"] is not None:
+                    self.maps["jit"] = compile_function(self.fn, flags=BIT_EXACT_FLAGS, key=self.maps["jit_key"],
+                                                        background=build == "background")
         return self.maps.get("jit")
+
+    def built_maps(self) -> tuple[tuple[int, bool], ...]:
+        """The (size, compiled) of every mapped Function built so far (one per size class)."""
+        return tuple(sorted(k for k in self.maps if isinstance(k, tuple) and len(k) == 2
+                            and isinstance(k[0], int)))
 
     def _function(self, jit: bool) -> tuple[ca.Function, bool]:
         if jit:
-            fj = self.compiled()
+            fj = self.compiled(False)
             if fj is not None:
                 return fj, True
         return self.fn, False
@@ -196,47 +225,54 @@ def jacobian_sparsity(model) -> dict[str, np.ndarray]:
 # --------------------------------------------------------------------------
 # batch evaluation (serial, threaded map, or across an Executor)
 # --------------------------------------------------------------------------
-def _eval_block(kernel: JacobianKernel, X, XT, U, W, chunk: int, progress=None, jit: bool = False):
-    """``[A0 A1 B D]`` for N points, (N, size), via the mapped Function and its buffer.
+def _size_class(n: int) -> int:
+    """The smallest of :data:`MAP_SIZES` that holds ``n`` points (``n`` <= the largest)."""
+    return next(size for size in MAP_SIZES if size >= n)
 
-    CasADi writes every full chunk straight into the result; only a last partial
-    chunk of a batch larger than one chunk goes through a scratch buffer (a batch
-    smaller than one chunk is evaluated into a result padded to the chunk, and a
-    view of its first N rows returned). Returns the array and whether the
-    compiled Function was used.
+
+def _eval_block(kernel: JacobianKernel, X, XT, U, W, progress=None, jit: bool = False):
+    """``[A0 A1 B D]`` for N points, (N, size), via the mapped Functions and their buffers.
+
+    Full chunks of the largest map size are written by CasADi straight into the
+    result; the remainder is evaluated by the smallest map that holds it, padded by
+    repeating the last point (through a scratch buffer when full chunks precede it;
+    a batch smaller than one chunk is evaluated into a padded result, and a view of
+    its first N rows returned). Each point's Jacobian is evaluated on its own, so the
+    chunking does not change a bit. Returns the array and whether the compiled
+    Function was used.
     """
     N = X.shape[0]
     nnz = kernel.size
     if N == 0 or nnz == 0:
         return np.empty((N, nnz)), False
-    if N < chunk:  # a power of two >= N keeps the number of distinct maps small
-        chunk = max(16, 1 << (N - 1).bit_length())
-    fmap, buf, trigger, used_jit = kernel.mapped(chunk, jit)
-    full = (N // chunk) * chunk
-    padded = N < chunk
-    out = np.empty((chunk if padded else N, nnz))
-    pads = []
-    if full < N:  # last partial chunk: pad by repeating the final point
-        pad = chunk - (N - full)
-        pads = [np.ascontiguousarray(np.vstack([A[full:], np.repeat(A[-1:], pad, axis=0)]))
+    big = MAP_SIZES[-1]
+    full = (N // big) * big
+    rest = N - full
+    out = np.empty((N if full else _size_class(rest), nnz))
+    used_jit = False
+    if full:
+        _, buf, trigger, used_jit = kernel.mapped(big, jit)
+        for start in range(0, full, big):
+            for i, A in enumerate((X, XT, U, W)):
+                buf.set_arg(i, memoryview(A[start:start + big]))
+            buf.set_res(0, memoryview(out[start:start + big]))
+            trigger()
+            if progress is not None:
+                progress.update(big)
+    if rest:
+        size = _size_class(rest)
+        _, buf, trigger, used_jit = kernel.mapped(size, jit)
+        pads = [np.ascontiguousarray(np.vstack([A[full:], np.repeat(A[-1:], size - rest, axis=0)]))
                 for A in (X, XT, U, W)]
-    scratch = np.empty((chunk, nnz)) if (full < N and not padded) else None
-    for start in range(0, N, chunk):
-        stop = min(start + chunk, N)
-        if start < full:
-            blocks = [A[start:stop] for A in (X, XT, U, W)]
-            target = out[start:stop]
-        else:
-            blocks = pads
-            target = out[start:start + chunk] if scratch is None else scratch
-        for i, B in enumerate(blocks):
-            buf.set_arg(i, memoryview(B))
+        target = np.empty((size, nnz)) if full else out
+        for i, A in enumerate(pads):
+            buf.set_arg(i, memoryview(A))
         buf.set_res(0, memoryview(target))
         trigger()
-        if scratch is not None and target is scratch:
-            out[start:stop] = scratch[:stop - start]
+        if full:
+            out[full:] = target[:rest]
         if progress is not None:
-            progress.update(stop - start)
+            progress.update(rest)
     return out[:N], used_jit
 
 
@@ -244,9 +280,9 @@ _WORKER_KERNELS: dict[int, JacobianKernel] = {}
 
 
 @one_thread_in_casadi  # a thread-pool executor runs the chunks one at a time
-def _worker_eval(serialized: str, rows, cols, sizes, X, XT, U, W, chunk: int, jit: bool = False):
-    """Executed in a worker: deserialize the Function once per process (and compile it
-    there when ``jit``), evaluate a chunk."""
+def _worker_eval(serialized: str, rows, cols, sizes, X, XT, U, W, jit: bool = False):
+    """Executed in a worker: deserialize the Function once per process (and, when ``jit``,
+    load its compiled code from the cache, or build it), evaluate a chunk."""
     key = hash(serialized)
     kernel = _WORKER_KERNELS.get(key)
     if kernel is None:
@@ -256,7 +292,9 @@ def _worker_eval(serialized: str, rows, cols, sizes, X, XT, U, W, chunk: int, ji
         if len(_WORKER_KERNELS) > 4:
             _WORKER_KERNELS.clear()
         _WORKER_KERNELS[key] = kernel
-    return _eval_block(kernel, X, XT, U, W, chunk, jit=jit)
+    if jit:
+        kernel.compiled(True)
+    return _eval_block(kernel, X, XT, U, W, jit=jit)
 
 
 def _as_points(values, name: str, N: int, size: int) -> np.ndarray:
@@ -338,10 +376,15 @@ def linearise_arrays(model, x, u, w=None, x_tau=None, *, executor: Executor | No
     progress : bool, optional
         tqdm progress bar; by default shown for N >= 20000.
     jit : bool, optional
-        Compile the Jacobian Function to C once per model (and once per worker
-        process) before evaluating. Default: for N >= ``JIT_MIN_POINTS`` when a
-        C compiler exists. The compiled code is built without fast-math or FMA
-        contraction, so it gives the same bits as CasADi's virtual machine.
+        True: evaluate the compiled Jacobian Function (loaded from the
+        compiled-code cache, or built there first: a few seconds, once per
+        machine; each worker process loads it too). False: CasADi's virtual
+        machine. Default: compiled whenever a C compiler exists and the cache
+        holds the Function; on a miss a batch of ``JIT_MIN_POINTS`` or more
+        waits for the build, a smaller one runs on the virtual machine and
+        starts the build in the background. The compiled code is built without
+        fast-math or FMA contraction, so it gives the same bits as CasADi's
+        virtual machine (tested); ``AUV_SYMBOLIC_JIT=0`` turns it off.
 
     Returns
     -------
@@ -374,7 +417,10 @@ def linearise_arrays(model, x, u, w=None, x_tau=None, *, executor: Executor | No
     U = _as_points(u, "u", N, kernel.n_u)
     W = _as_points(np.zeros(kernel.n_w) if w is None else w, "w", N, kernel.n_w)
     XT = X if x_tau is None else _as_points(x_tau, "x_tau", N, kernel.n_x)
-    use_jit = (N >= JIT_MIN_POINTS and c_compiler() is not None) if jit is None else bool(jit)
+    if jit is None:  # the virtual machine only until the compiled code exists
+        use_jit = kernel.compiled(True if N >= JIT_MIN_POINTS else "background") is not None
+    else:
+        use_jit = bool(jit) and kernel.compiled(True) is not None
     show = (N >= 20000) if progress is None else bool(progress)
     bar = None
     if show:
@@ -382,7 +428,7 @@ def linearise_arrays(model, x, u, w=None, x_tau=None, *, executor: Executor | No
         bar = tqdm(total=N, desc="linearise", unit="pt")
     try:
         if executor is None:
-            nzs, used = _eval_block(kernel, X, XT, U, W, DEFAULT_MAP_CHUNK, bar, jit=use_jit)
+            nzs, used = _eval_block(kernel, X, XT, U, W, bar, jit=use_jit)
         else:
             collect_garbage_under_lock()
             workers = int(getattr(executor, "_max_workers", 0) or 2)
@@ -392,8 +438,7 @@ def linearise_arrays(model, x, u, w=None, x_tau=None, *, executor: Executor | No
                 sl = slice(start, min(start + size, N))
                 futures.append((sl, executor.submit(
                     _worker_eval, kernel.serialized, kernel.rows, kernel.cols,
-                    (kernel.n_x, kernel.n_u, kernel.n_w), X[sl], XT[sl], U[sl], W[sl], DEFAULT_MAP_CHUNK,
-                    use_jit)))
+                    (kernel.n_x, kernel.n_u, kernel.n_w), X[sl], XT[sl], U[sl], W[sl], use_jit)))
             nzs = np.empty((N, kernel.size))
             used = bool(futures)
             for (sl, _), (part, part_jit) in zip(futures, results_in_order([f for _, f in futures])):

@@ -13,9 +13,11 @@ model as one Function returning the dense A0, A1, B and D of a point one after
 the other, each in numpy's row-major layout (zeros written by CasADi; common
 subexpressions merged); a batch of points is one ``Function.map`` call
 (threaded) evaluated through a CasADi ``FunctionBuffer`` straight into numpy
-memory. For large batches the Function is compiled to C once (JIT; built
-without fast-math or FMA contraction, so the bits equal those of CasADi's
-virtual machine).
+memory, in chunks of a few fixed sizes (a new batch size builds nothing).
+Where a C compiler exists the batch runs compiled code, built once per machine
+and kept in the compiled-code cache (:mod:`auv_symbolic.compiled`; without
+fast-math or FMA contraction, so the bits equal those of CasADi's virtual
+machine).
 
 ``linearise_many`` validates the batch once (the points: type, model, shapes,
 finiteness; the Jacobians: finiteness), builds the first model with the
