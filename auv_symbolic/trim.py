@@ -227,6 +227,33 @@ def _propeller_index(model) -> int | None:
     return None
 
 
+def _bracketed_root(f, a: float, b: float, fa: float, fb: float, xtol: float) -> float:
+    """A root of ``f`` in ``[a, b]`` (``fa < 0 < fb``) to ``xtol``: regula falsi with the
+    Illinois rule (superlinear, never leaves the bracket). Not scipy's brentq: importing
+    scipy.optimize for it cost 0.4-0.8 s of a fresh process's first trim."""
+    side = 0
+    for _ in range(200):
+        c = b - fb * (b - a) / (fb - fa)
+        if not a < c < b:
+            c = 0.5 * (a + b)
+        fc = f(c)
+        if fc == 0.0 or b - a < xtol:
+            return c
+        if fc < 0.0:
+            a, fa = c, fc
+            if side == -1:
+                fb *= 0.5
+            side = -1
+        else:
+            b, fb = c, fc
+            if side == 1:
+                fa *= 0.5
+            side = 1
+        if abs(b - a) < xtol:
+            break
+    return c
+
+
 def _initial_guess(model, prob: _Problem, cond: TrimCondition, P, w) -> np.ndarray:
     names = prob.state_names
     x0 = np.zeros(len(names))
@@ -252,8 +279,7 @@ def _initial_guess(model, prob: _Problem, cond: TrimCondition, P, w) -> np.ndarr
         try:
             fa, fb = surge(a), surge(b)
             if fa < 0.0 < fb:
-                from scipy.optimize import brentq
-                u0[ip] = brentq(surge, a, b, xtol=1e-9 * max(b, 1.0))
+                u0[ip] = _bracketed_root(surge, a, b, fa, fb, 1e-9 * max(b, 1.0))
             else:
                 u0[ip] = b if fb <= 0.0 else 0.5 * (a + b)
         except Exception:  # guess only; the solver decides
@@ -280,8 +306,13 @@ def _newton(prob: _Problem, z0, P, w, max_iter: int = 60):
     return z, {"success": bool(stats.get("success", False)), "iter_count": stats.get("iter_count")}
 
 
-def _ipopt_solver(prob: _Problem, fin_mask: np.ndarray, scale: np.ndarray, with_parameter: bool):
-    key = ("ipopt", with_parameter, tuple(fin_mask), tuple(np.round(scale, 12)))
+def _ipopt_solver(prob: _Problem, fin_mask: np.ndarray, with_parameter: bool):
+    """The ipopt solver in scaled unknowns ``zeta = z / scale``, built once per problem and mask.
+
+    Its parameter vector is ``[P, w, (moved parameter, requested value), scale]``: the scale
+    (which depends on the speed) is a parameter, so one solver serves every speed.
+    """
+    key = ("ipopt", with_parameter, tuple(fin_mask))
     solver = prob.solvers.get(key)
     if solver is not None:
         return solver
@@ -289,8 +320,8 @@ def _ipopt_solver(prob: _Problem, fin_mask: np.ndarray, scale: np.ndarray, with_
     nP = prob.F.size1_in(1)
     nw = prob.F.size1_in(2)
     zeta = ca.SX.sym("zeta", nz + (1 if with_parameter else 0))
-    par = ca.SX.sym("par", nP + nw + (2 if with_parameter else 0))
-    z = zeta[:nz] * scale
+    par = ca.SX.sym("par", nP + nw + (2 if with_parameter else 0) + nz)
+    z = zeta[:nz] * par[par.numel() - nz:]
     P = par[:nP]
     w = par[nP:nP + nw]
     if with_parameter:
@@ -391,7 +422,7 @@ def _limit_search(model, prob: _Problem, cond: TrimCondition, P, w, z_start, sca
     pname = cond.limit_parameter
     pj = _P_NAMES.index(pname)
     req = float(P[pj])
-    solver = _ipopt_solver(prob, fin_mask, scale, with_parameter=True)
+    solver = _ipopt_solver(prob, fin_mask, with_parameter=True)
     lo, hi = _bounds(model, prob, scale)
     if fins_zero:
         lo, hi = lo.copy(), hi.copy()
@@ -407,7 +438,7 @@ def _limit_search(model, prob: _Problem, cond: TrimCondition, P, w, z_start, sca
     best = None
     for s0 in (0.5 * req, 0.9 * req, 0.2 * req):
         try:
-            sol = solver(x0=np.append(zeta0, s0), p=np.concatenate([P, w, [pj, req]]),
+            sol = solver(x0=np.append(zeta0, s0), p=np.concatenate([P, w, [pj, req], scale]),
                          lbx=np.append(lo, s_lo), ubx=np.append(hi, s_hi), lbg=0.0, ubg=0.0)
         except RuntimeError:
             continue
@@ -534,9 +565,10 @@ def trim(model, condition: TrimCondition, *, w=None, tol: float = DEFAULT_TOL) -
         rn = float(np.max(np.abs(_residual(prob, z, P, w))))
         raise _fail(model, prob, condition, P, w, z, scale, fin_mask, reason, rn)
     if z is None:
-        solver = _ipopt_solver(prob, fin_mask, scale, with_parameter=False)
+        solver = _ipopt_solver(prob, fin_mask, with_parameter=False)
         lo, hi = _bounds(model, prob, scale)
-        sol = solver(x0=np.clip(z0 / scale, lo, hi), p=np.concatenate([P, w]), lbx=lo, ubx=hi, lbg=0.0, ubg=0.0)
+        sol = solver(x0=np.clip(z0 / scale, lo, hi), p=np.concatenate([P, w, scale]), lbx=lo, ubx=hi, lbg=0.0,
+                     ubg=0.0)
         st = dict(solver.stats())
         attempts.append(("ipopt", {"success": st.get("success"), "return_status": st.get("return_status"),
                                    "iter_count": st.get("iter_count")}))

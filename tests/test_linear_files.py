@@ -178,9 +178,24 @@ def test_new_files_round_trip(tmp_path, suffix, with_op):
 
 @pytest.fixture(scope="module")
 def turn_model():
-    """The model, point and linearisation the old-layout fixtures were written from (tests/data/README.md)."""
+    """The model, point and linearisation the old-layout fixtures were written from (tests/data/README.md).
+
+    Today's trim of the fixtures' condition equals their point to round-off, not bit for bit: since
+    the trim's ipopt solver takes the speed-dependent scale as a parameter (one solver for every
+    speed), theta moved by 1 ulp and the bow planes by 3 ulps (1.3e-18). The point is therefore
+    today's trim with the fixtures' x and u (read from the JSON, not by the loader under test),
+    and the matrices are those the current code computes there.
+    """
+    import dataclasses
+
     model = auv.build_model(auv.load_vehicle("nps_auv2"), delay=auv.StateDelay(tau=0.2, terms=("hydrodynamics",)))
-    op = auv.trim(model, auv.SteadyTurn(speed=1.5, yaw_rate=0.05))
+    trimmed = auv.trim(model, auv.SteadyTurn(speed=1.5, yaw_rate=0.05))
+    stored = json.loads((DATA / "old_layout_turn_path.json").read_text())["info"]["operating_point"]
+    x, u = (np.array([stored[k][name] for name in names]) for k, names in
+            (("x", trimmed.state_names), ("u", trimmed.input_names)))
+    np.testing.assert_allclose(x, trimmed.x, rtol=1e-15, atol=1e-17)
+    np.testing.assert_allclose(u, trimmed.u, rtol=1e-15, atol=1e-17)
+    op = dataclasses.replace(trimmed, x=x, u=u)
     return model, op, auv.linearise(model, op, outputs=["z_d", "theta", "psi"], position_frame="path")
 
 
