@@ -24,6 +24,7 @@ import numpy as np
 import scipy.linalg as sla
 
 from ._arrays import FrozenArrays, as_matrix, as_vector, finite_number, readonly, whole_number
+from ._blas import one_blas_thread
 from .disturbance import Exosystem
 from .errors import ArgumentTypeError, ArgumentValueError, DesignError, ShapeError
 from .linear.delay_free import DelayFreeModel
@@ -178,6 +179,7 @@ class SuppressionLaw(FrozenArrays):
         W[:n, :n] += self.Q
         return 0.5 * (W + W.T)
 
+    @one_blas_thread
     def cost(self, x_tilde0, w0=None) -> float:
         """Analytic value of eq. (21) under the law, for an asymptotically stable exosystem.
 
@@ -220,6 +222,7 @@ class SuppressionLaw(FrozenArrays):
         Acl = self.A - self.B @ self.K
         return sla.solve_sylvester(Acl, -self.exosystem.G, -(self.DH - self.B @ self.K_w))
 
+    @one_blas_thread
     def average_cost(self, w0=None) -> float:
         """Analytic value of the average index (eq. 22) for a stable, not asymptotically stable exosystem.
 
@@ -352,6 +355,7 @@ def _fmt(values) -> str:
     return ", ".join(f"{complex(v).real:.6g}{complex(v).imag:+.6g}j" for v in values)
 
 
+@one_blas_thread
 def design_law(dfree: DelayFreeModel, Q, R, exosystem: Exosystem | None = None, *,
                root_count: int | None = None, stability_margin: float = 1e-3,
                refine: bool = True) -> SuppressionLaw:
@@ -483,6 +487,7 @@ def design_law(dfree: DelayFreeModel, Q, R, exosystem: Exosystem | None = None, 
     )
 
 
+@one_blas_thread
 def solve_equations(A, B, Q, R, G, DH, refine: bool = True):
     """Checks, CARE (24) and Sylvester (25): the numerical core of :func:`design_law` (public for the design benchmark).
 

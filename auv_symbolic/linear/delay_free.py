@@ -19,6 +19,7 @@ import scipy.linalg as sla
 from scipy.special import lambertw
 
 from .._arrays import FrozenArrays, as_matrix, as_vector, delay_seconds, positive_number, readonly, whole_number
+from .._blas import one_blas_thread
 from ..errors import ArgumentValueError, DelaySpecError, DesignError
 from .model import LinearDelayModel, require_linear_model
 from .roots import CharacteristicRoots, characteristic_roots, match_roots, root_residuals, sort_roots
@@ -267,6 +268,7 @@ class DelayFreeModel(FrozenArrays):
             roots = characteristic_roots(self.model, count=self.n_states + 4)
         return match_roots(self.eigenvalues, np.asarray(roots.roots), tol)
 
+    @one_blas_thread
     def initial_transformed_state(self, x0) -> np.ndarray:
         """``x~(0)`` for the constant history ``x(t) = x0`` on ``[-tau, 0]``.
 
@@ -317,6 +319,7 @@ def _integral_expm(M: np.ndarray, T: float) -> np.ndarray:
 
 
 
+@one_blas_thread
 def delay_free(
     lin: LinearDelayModel,
     *,

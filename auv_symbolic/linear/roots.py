@@ -20,6 +20,7 @@ import scipy.linalg as sla
 from scipy.special import lambertw
 
 from .._arrays import FrozenArrays, delay_seconds, readonly, whole_number
+from .._blas import one_blas_thread
 from ..errors import ArgumentTypeError, ArgumentValueError, DelaySpecError
 from .model import LinearDelayModel, require_linear_model
 
@@ -269,6 +270,7 @@ def _real_line(value: Any) -> float:
     return out
 
 
+@one_blas_thread
 def characteristic_roots(lin, count: int = 10, *, n_nodes: int | None = None,
                          tau: float | None = None, right_of: float | None = None) -> CharacteristicRoots:
     """Rightmost roots of the delay system's characteristic equation.
