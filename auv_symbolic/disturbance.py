@@ -436,12 +436,12 @@ def wave_components(spectrum, n_components: int, seed: int | None = None,
     >>> comp["omega"].shape
     (5,)
     """
-    from scipy.integrate import cumulative_trapezoid
-
     n = whole_number(n_components, "n_components", 1)
     grid = np.linspace(0.02, 8.0 * spectrum.peak_frequency, 20001)
     dens = spectrum(grid)
-    cum = np.concatenate([[0.0], cumulative_trapezoid(dens, grid)])
+    # the cumulative trapezoid rule, the operations of scipy's cumulative_trapezoid (same bits,
+    # tested): importing scipy.integrate costs 0.1 s and brings scipy.optimize with it (0.4 s)
+    cum = np.concatenate([[0.0], np.cumsum(np.diff(grid) * (dens[1:] + dens[:-1]) / 2.0)])
     if frequency_range is None:
         lo, hi = np.interp([1e-3 * cum[-1], (1 - 1e-3) * cum[-1]], cum, grid)
     else:
