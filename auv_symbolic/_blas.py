@@ -62,11 +62,17 @@ def _controller():
 
 
 class _OneBlasThread(ContextDecorator):
-    """See the module docstring; the one instance is :data:`one_blas_thread`."""
+    """See the module docstring; the one instance is :data:`one_blas_thread`.
+
+    ``enabled = False`` makes it lend nothing (``auv-symbolic bench design`` measures the
+    library's calls with numpy's default BLAS threads that way).
+    """
+
+    enabled = True
 
     def __enter__(self):
         with _LOCK:
-            if _STATE["holders"] == 0:
+            if _STATE["holders"] == 0 and self.enabled:
                 controller = _controller()
                 if controller:
                     _STATE["limiter"] = controller.limit(limits=1, user_api="blas")

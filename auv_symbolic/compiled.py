@@ -65,8 +65,9 @@ from typing import Any, Sequence
 
 import casadi as ca
 
-__all__ = ["c_compiler", "compile_function", "BIT_EXACT_FLAGS", "FAST_FLAGS", "cache_key", "cache_dir",
-           "cache_info", "clear_cache", "compile_events", "function_key", "CacheInfo", "CacheEntry", "CompileEvent"]
+__all__ = ["c_compiler", "compile_function", "compile_uncached", "function_key", "BIT_EXACT_FLAGS", "FAST_FLAGS",
+           "cache_key", "cache_dir", "cache_info", "clear_cache", "compile_events", "CacheInfo", "CacheEntry",
+           "CompileEvent"]
 
 #: no fast-math and no FMA contraction: the compiled code performs the same IEEE operations in
 #: the same order as CasADi's SX virtual machine, so its results are bit-identical (tested). -O1:
@@ -344,16 +345,27 @@ def _writable_folder() -> Path | None:
     return folder
 
 
-def _uncached(fn: ca.Function, source: str, compiler: str, flags: Sequence[str]) -> ca.Function:
+def compile_uncached(fn: ca.Function, *, flags: Sequence[str] = BIT_EXACT_FLAGS) -> tuple[ca.Function, float]:
+    """``fn`` compiled now into a temporary folder, whatever the cache holds, and the compiler's
+    wall time (s): what a cold cache costs (the benchmarks measure flags with it).
+
+    Raises RuntimeError without a compiler or when the build fails.
+    """
+    cc = c_compiler()
+    if cc is None:
+        raise RuntimeError("no C compiler (or AUV_SYMBOLIC_JIT=0)")
+    source = _source(fn)
     folder = Path(tempfile.mkdtemp(prefix="auv_symbolic_jit_"))
-    atexit.register(shutil.rmtree, folder, True)
-    try:
-        lib = _compile(source, fn.name(), compiler, flags, folder)
-        out = ca.external(fn.name(), str(lib))
+    try:  # removed once the library is loaded (POSIX needs no file for it)
+        t = time.perf_counter()
+        lib = _compile(source, fn.name(), cc, tuple(flags), folder)
+        seconds = time.perf_counter() - t
+        return ca.external(fn.name(), str(lib)), seconds
     finally:
-        if os.name == "posix":  # the library is loaded and needs no file
+        if os.name == "posix":
             shutil.rmtree(folder, True)
-    return out
+        else:  # pragma: no cover - a loaded DLL cannot be removed
+            atexit.register(shutil.rmtree, folder, True)
 
 
 def _background_build(folder: Path, key: str, name: str, source: str, compiler: str, flags) -> None:
@@ -436,13 +448,13 @@ def compile_function(fn: ca.Function, *, flags: Sequence[str] = BIT_EXACT_FLAGS,
         event("loaded")
         return out
     try:
-        source = _source(fn)
         if folder is None:
             if background:
                 return None
-            out = _uncached(fn, source, cc, flags)
-            event("built, not cached")
+            out, seconds = compile_uncached(fn, flags=flags)
+            event("built, not cached", f"compiled in {seconds:.2f} s")
             return out
+        source = _source(fn)
         if background:
             thread = threading.Thread(target=_background_build, args=(folder, key, name, source, cc, flags),
                                       name=f"auv_symbolic build {name}", daemon=True)

@@ -20,16 +20,26 @@ inputs, a 4-state harmonic exosystem):
   until refining adds nothing, N = 16 then 24 here) is timed too; it is
   not part of the design.
 
-BLAS is limited to one thread for the run (threaded BLAS on 12x12
-matrices costs more in synchronisation than it gains; on a 2-core machine
-shared with other jobs it is 5-10 times slower); the line ``blas threads``
-says whether that worked.
+BLAS runs as the library sets it: the package's calls hold one BLAS thread
+(:data:`auv_symbolic._blas.one_blas_thread`), the peers run with numpy's
+default; the line ``blas threads`` shows both settings.
+
+Under load: the README's heave-pitch subsystem (``[w, q, z_d, theta]``,
+``delta_s``, the six-component JONSWAP sea) is designed with no extra load and
+then while two background processes multiply 300 x 300 matrices with numpy's
+default BLAS threads (both cores busy), each with the library's one BLAS
+thread and, for comparison, with numpy's default threads (the library's
+limit switched off); target: the library's default within 2x of its time
+without the load.
 """
 
 from __future__ import annotations
 
-import ctypes
 import inspect
+import os
+import subprocess
+import sys
+import time
 
 import numpy as np
 
@@ -42,29 +52,8 @@ def register(sub) -> None:
     p = sub.add_parser("design", help="delay-free A and the full law design for n = 12")
     p.add_argument("--repeat", type=positive_int, default=50, help="timed repetitions per case (median reported)")
     p.add_argument("--n", type=positive_int, default=12, help="state dimension")
+    p.add_argument("--no-load", action="store_true", help="skip the README subsystem under load")
     p.set_defaults(func=run)
-
-
-def _single_thread_blas() -> str:
-    """Limit the OpenBLAS libraries loaded by numpy/scipy to one thread (best effort)."""
-    done = []
-    try:
-        with open("/proc/self/maps", encoding="utf-8") as fh:
-            libs = sorted({line.split()[-1] for line in fh if "openblas" in line.lower() and ".so" in line})
-    except OSError:
-        libs = []
-    for path in libs:
-        try:
-            lib = ctypes.CDLL(path)
-        except OSError:
-            continue
-        for sym in ("scipy_openblas_set_num_threads64_", "scipy_openblas_set_num_threads", "openblas_set_num_threads"):
-            fn = getattr(lib, sym, None)
-            if fn is not None:
-                fn(ctypes.c_int(1))
-                done.append(sym)
-                break
-    return f"1 ({', '.join(done)})" if done else "unchanged (no OpenBLAS found)"
 
 
 def bench_model(n: int = 12, seed: int = 12):
@@ -86,7 +75,13 @@ def run(args) -> int:
     from ..linear.roots import characteristic_roots
     from ..gains import design_law, solve_equations
 
-    threads = _single_thread_blas()
+    from .._blas import blas_threads, one_blas_thread
+
+    outside = blas_threads()
+    with one_blas_thread:
+        inside = blas_threads()
+    threads = (f"{_thread_counts(outside)} outside the library's calls (numpy's default), "
+               f"{_thread_counts(inside)} inside them")
     lin, exo = bench_model(args.n)
     n = lin.n_states
     Q, R = np.eye(n), np.eye(lin.n_inputs)
@@ -158,4 +153,75 @@ def run(args) -> int:
     print(f"roots: design_law's {len(r_law)} certified right of Re s = {r_law.certified_real_part:.4g}, "
           f"the refined call's {len(r_full)} right of {r_full.certified_real_part:.4g}; "
           f"uncontrolled roots listed: {len(law.uncontrolled_roots)}")
+    if not args.no_load:
+        under_load(max(rep, 30))
     return 0
+
+
+def _thread_counts(counts: dict) -> str:
+    return "/".join(str(v) for v in counts.values()) or "unknown (threadpoolctl missing)"
+
+
+#: a background process keeping the cores busy: 300 x 300 products with numpy's default BLAS threads
+_LOAD = ("import numpy as np\n"
+         "a = np.random.default_rng(0).random((300, 300))\n"
+         "while True:\n"
+         "    a = a @ a\n"
+         "    a /= np.abs(a).max()\n")
+
+
+def readme_subsystem():
+    """The README's heave-pitch design inputs: (lin, waves, Q, R)."""
+    from .. import (Jonswap, StateDelay, StraightLevel, build_model, linearise, load_vehicle, trim,
+                    wave_exosystem)
+
+    model = build_model(load_vehicle("nps_auv2"), delay=StateDelay(tau=0.2, terms=("hydrodynamics",)))
+    op = trim(model, StraightLevel(speed=1.5, depth=10.0))
+    lin = linearise(model, op).select(states=["w", "q", "z_d", "theta"], inputs=["delta_s"],
+                                      disturbances=["X_ext", "Y_ext", "Z_ext", "K_ext", "M_ext", "N_ext"])
+    waves = wave_exosystem(Jonswap(hs=2.0, tp=8.0), n_components=6, seed=7, depth=10.0, speed=1.5)
+    return lin, waves, np.diag([25.0, 100.0, 4.0, 100.0]), np.array([[8.0]])
+
+
+def under_load(rep: int, processes: int = 2) -> dict:
+    """delay_free and design_law of the README subsystem without and with a two-process load."""
+    from .._blas import one_blas_thread
+    from ..gains import design_law
+    from ..linear.delay_free import delay_free
+
+    lin, waves, Q, R = readme_subsystem()
+    dfree = delay_free(lin)
+    cases = {"delay_free": lambda: delay_free(lin), "design_law": lambda: design_law(dfree, Q, R, waves)}
+
+    def measure() -> dict:
+        out = {}
+        for label, enabled in (("library (one BLAS thread)", True), ("numpy's default BLAS threads", False)):
+            one_blas_thread.enabled = enabled
+            try:
+                for name, fn in cases.items():
+                    out[(name, label)] = timed(fn, rep)
+            finally:
+                one_blas_thread.enabled = True
+        return out
+
+    idle = measure()
+    load_before = os.getloadavg()[0]
+    procs = [subprocess.Popen([sys.executable, "-c", _LOAD], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+             for _ in range(processes)]
+    try:
+        time.sleep(1.0)  # the load processes import numpy and start multiplying
+        loaded = measure()
+    finally:
+        for proc in procs:
+            proc.kill()
+            proc.wait()
+    print(f"README heave-pitch subsystem (n = {lin.n_states}, exosystem k = {waves.n_states}), median of {rep} "
+          f"runs; load: {processes} processes of 300 x 300 numpy products (load average {load_before:.2f} "
+          "before them)")
+    print(f"{'case':56s} {'idle ms':>10s} {'loaded ms':>10s} {'loaded/idle':>12s}")
+    for (name, label), (med, _) in idle.items():
+        lmed = loaded[(name, label)][0]
+        target = "  ok" if lmed <= 2.0 * med else "  MISSED (target <= 2x)"
+        print(f"{name + ', ' + label:56s} {med * 1e3:10.3f} {lmed * 1e3:10.3f} {lmed / med:11.2f}x"
+              + (target if label.startswith("library") else ""))
+    return {"idle": idle, "loaded": loaded}

@@ -13,12 +13,19 @@ rest), beside the path the building cost used to come from: one
 ``LinearDelayModel`` constructor call per point with ``op.to_dict()`` copied
 into its ``info``.
 
+The model is the README's (``StateDelay(tau=0.2, terms=("hydrodynamics",))``,
+8037 kernel instructions) unless ``--undelayed`` or ``--tau`` says otherwise.
 Timings are the median of ``--repeat`` runs after a warm-up (the machine may be
 shared; the best run is kept in the JSON too); the cold costs, building the
-Jacobian Function and compiling it, are reported separately. The 1000-point
-target is judged on ``linearise_many`` (the finished list of
-``LinearDelayModel``), the 10 000-point one on the batch call
-(``linearise_arrays``).
+Jacobian Function and compiling it (into a temporary folder: what a cold cache
+costs once per machine) and loading it from the compiled-code cache, are
+reported separately. The tuned path (``jit=True``, warmed up) is printed
+beside the default path a user gets (``jit=None`` on a new model object: its
+first call builds the kernel and loads the compiled code from the cache), and
+new batch sizes are shown to build no map. ``--flags`` compares the compile
+time and speed of the kernel at -O1 and -O2. The 1000-point target is judged on
+``linearise_many`` (the finished list of ``LinearDelayModel``), the 10 000-point
+one on the batch call (``linearise_arrays``).
 """
 
 from __future__ import annotations
@@ -86,8 +93,8 @@ def _control_jacobian(ss, nx, nu) -> np.ndarray:
 
 
 def run_bench(vehicle: str = "nps_auv2", points=(1000, 10000), repeat: int = 5, control_loop: int = 1000,
-              error_points: int = 200, seed: int = 0, delay_tau: float | None = None,
-              echo: Callable[[str], None] = print) -> dict[str, Any]:
+              error_points: int = 200, seed: int = 0, delay_tau: float | None = None, undelayed: bool = False,
+              flags: bool = False, echo: Callable[[str], None] = print) -> dict[str, Any]:
     """Run the benchmark and return its figures (also printed through ``echo``)."""
     import control
 
@@ -100,7 +107,8 @@ def run_bench(vehicle: str = "nps_auv2", points=(1000, 10000), repeat: int = 5, 
     from ..trim import StraightLevel, trim
 
     results: dict[str, Any] = {"vehicle": vehicle, "cores": os.cpu_count(), "repeat": repeat}
-    delay = StateDelay(delay_tau, DELAY_TERMS) if delay_tau else None
+    delay = (StateDelay(delay_tau, DELAY_TERMS) if delay_tau else None if undelayed
+             else StateDelay(*README_DELAY))
     t = time.perf_counter()
     model = build_model(vehicle, delay=delay)
     results["build_model_s"] = time.perf_counter() - t
@@ -152,11 +160,16 @@ def run_bench(vehicle: str = "nps_auv2", points=(1000, 10000), repeat: int = 5, 
     # ---- batches ----------------------------------------------------------------------------------
     has_cc = c_compiler() is not None
     if has_cc:
+        from ..compiled import BIT_EXACT_FLAGS, compile_events, compile_uncached
+
+        _, results["jit_compile_s"] = compile_uncached(kernel.fn, flags=BIT_EXACT_FLAGS)
         t = time.perf_counter()
         kernel.compiled()
-        results["jit_compile_s"] = time.perf_counter() - t
-        echo(f"  JIT compile of the Jacobian Function (once per model and process): "
-             f"{results['jit_compile_s']:.2f} s")
+        results["jit_load_s"] = time.perf_counter() - t
+        how = compile_events()[-1].how if compile_events() else "?"
+        echo(f"  compile of the Jacobian kernel ({' '.join(BIT_EXACT_FLAGS)}; once per machine, kept in the "
+             f"compiled-code cache): {results['jit_compile_s']:.2f} s; this process: {how} in "
+             f"{results['jit_load_s'] * 1e3:.1f} ms")
         t_jit1 = _median(lambda: linearise(model, op), max(repeat, 50), min_time=0.2)
         results["one_point"]["linearise_jit_s"] = t_jit1
         results["one_point"]["ratio_jit"] = t_ctrl / t_jit1
@@ -208,6 +221,10 @@ def run_bench(vehicle: str = "nps_auv2", points=(1000, 10000), repeat: int = 5, 
              f"{'':44}best {best_many * 1e3:.2f} ms")
         echo(f"  max rel error vs complex step over {sub.size} points: {err:.2e}")
 
+    if has_cc:
+        results["default_path"] = _default_path(vehicle, delay, xs, us, ws, results["batches"], echo)
+        if flags:
+            results["flags"] = _flag_sets(kernel, xs, us, ws, echo)
     results["building"] = _model_building(vehicle, points, max(repeat, 11), seed, has_cc, echo)
 
     # ---- targets ----------------------------------------------------------------------------------
@@ -241,6 +258,83 @@ def run_bench(vehicle: str = "nps_auv2", points=(1000, 10000), repeat: int = 5, 
         echo(f"  [{'PASS' if ok else 'MISS'}] {text}: {detail}")
     results["targets"] = [{"target": t, "met": bool(ok), "measured": d} for t, ok, d in checks]
     return results
+
+
+def _default_path(vehicle, delay, xs, us, ws, batches, echo: Callable[[str], None]) -> dict[str, Any]:
+    """What a user gets: ``linearise_arrays`` with ``jit=None`` on a new model object, first call and
+    repeated, beside the tuned path; then batch sizes never seen, with the maps built before and after."""
+    from .. import build_model
+    from ..jacobians import jacobian_kernel, linearise_arrays
+
+    fresh = build_model(vehicle, delay=delay)
+    echo("")
+    echo("default path (jit=None) on a new model object, compiled code from the cache:")
+    out: dict[str, Any] = {"sizes": []}
+    for entry in batches:
+        n = entry["points"]
+        X, U, W = xs[:n], us[:n], ws[:n]
+        t = time.perf_counter()
+        batch = linearise_arrays(fresh, X, U, W)
+        first = time.perf_counter() - t
+        again = _median(lambda: linearise_arrays(fresh, X, U, W), 11)
+        out[n] = {"first_s": first, "repeated_s": again, "tuned_s": entry["linearise_arrays_s"],
+                  "method": batch.method}
+        echo(f"  {n} points ({batch.method}): first call {first * 1e3:8.2f} ms (on the first size: builds the "
+             f"kernel, loads its code), repeated {again * 1e3:7.2f} ms, tuned path (jit=True) "
+             f"{entry['linearise_arrays_s'] * 1e3:7.2f} ms: default/tuned {again / entry['linearise_arrays_s']:.2f}x")
+    kernel = jacobian_kernel(fresh)
+    # the first three open the remaining size classes (one map each, at most four per model and
+    # process); every later size, never seen before, reuses them
+    for n in (10, 50, 200, 7, 33, 150, 333, 777, 1500, 2500, 5000):
+        before = kernel.built_maps()
+        X, U, W = xs[:n], us[:n], ws[:n]
+        t = time.perf_counter()
+        linearise_arrays(fresh, X, U, W)
+        first = time.perf_counter() - t
+        again = _median(lambda: linearise_arrays(fresh, X, U, W), 5)
+        new = sorted(set(kernel.built_maps()) - set(before))
+        out["sizes"].append({"points": n, "first_s": first, "repeated_s": again, "maps_built": len(new)})
+        echo(f"  new batch size {n:5d}: first call {first * 1e3:7.2f} ms, repeated {again * 1e3:7.2f} ms, "
+             f"maps built {len(new)}" + (f" ({new})" if new else ""))
+    later = out["sizes"][3:]
+    echo(f"  maps of this model: {[size for size, _ in kernel.built_maps()]} (sizes {MAP_SIZES_NOTE}); the "
+         f"{len(later)} sizes after the first three built {sum(e['maps_built'] for e in later)} maps")
+    return out
+
+
+MAP_SIZES_NOTE = "16, 64, 256, 1024: full chunks of 1024 and a padded remainder"
+
+
+def _flag_sets(kernel, xs, us, ws, echo: Callable[[str], None]) -> list[dict[str, Any]]:
+    """Compile time and speed of the kernel under each flag set; bits against the VM."""
+    from ..compiled import compile_uncached
+
+    n = 1024
+    args = [np.ascontiguousarray(a[:n]) for a in (xs, xs, us, ws)]
+
+    def evaluate(fn):
+        fmap = fn.map(n, "thread", max(1, min(os.cpu_count() or 1, 8)))
+        buf, trigger = fmap.buffer()
+        out = np.empty((n, kernel.size))
+        for i, a in enumerate(args):
+            buf.set_arg(i, memoryview(a))
+        buf.set_res(0, memoryview(out))
+        med, best = timed(trigger, 21)
+        return out.copy(), med, best
+
+    ref, vm_med, vm_best = evaluate(kernel.fn)
+    echo("")
+    echo(f"compile flags (kernel of {kernel.fn.n_instructions()} instructions; {n} points through one map):")
+    echo(f"  virtual machine                                     {vm_med * 1e3:7.2f} ms (best {vm_best * 1e3:.2f})")
+    rows = []
+    for flags in (("-O1", "-fno-fast-math", "-ffp-contract=off"), ("-O2", "-fno-fast-math", "-ffp-contract=off")):
+        fn, seconds = compile_uncached(kernel.fn, flags=flags)
+        out, med, best = evaluate(fn)
+        same = bool(np.array_equal(out, ref))
+        rows.append({"flags": list(flags), "compile_s": seconds, "eval_s": med, "eval_best_s": best, "bits_equal": same})
+        echo(f"  {' '.join(flags):<36s} compile {seconds:5.2f} s, {med * 1e3:7.2f} ms (best {best * 1e3:.2f}), "
+             f"bits equal to the VM: {same}")
+    return rows
 
 
 def _perturbed_points(model, count: int, seed: int) -> list:
@@ -350,7 +444,7 @@ def run(args) -> int:
     from ..io import atomic_write_json
     results = run_bench(vehicle=args.vehicle, points=tuple(args.points), repeat=args.repeat,
                         control_loop=args.control_loop, error_points=args.error_points, seed=args.seed,
-                        delay_tau=args.tau)
+                        delay_tau=args.tau, undelayed=args.undelayed, flags=args.flags)
     if args.json:
         atomic_write_json(args.json, results)
         print(f"wrote {args.json}")
@@ -370,6 +464,8 @@ def register(sub) -> None:
                    help="points in the control.linearize loop (larger batches are extrapolated from it)")
     p.add_argument("--error-points", type=positive_int, default=200, help="points checked against the complex step")
     p.add_argument("--tau", type=float, default=None, help="bench a model with every term delayed by tau (s)")
+    p.add_argument("--undelayed", action="store_true", help="bench the undelayed model (default: the README's)")
+    p.add_argument("--flags", action="store_true", help="also compare the kernel's compile flags (-O1, -O2)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--json", default=None, help="also write the figures to this JSON file")
     p.set_defaults(func=run)

@@ -185,6 +185,10 @@ def _method_of_steps(prob: Problem, rtol, atol, method="DOP853"):
     return x_of
 
 
+#: the method-of-steps peer under a public name (``auv-symbolic bench pipeline`` reuses it)
+method_of_steps = _method_of_steps
+
+
 def casadi_to_symengine(f, inputs):
     """Rebuild a CasADi SX Function's outputs as symengine expressions.
 

@@ -1,4 +1,4 @@
-"""``auv-symbolic bench {linearise,design,simulate}``: benchmarks that print
+"""``auv-symbolic bench {linearise,design,simulate,pipeline}``: benchmarks that print
 figures and ratios against a peer measured in the same run.
 
 The one module of the command line that imports :mod:`auv_symbolic.bench`:
@@ -9,10 +9,10 @@ from __future__ import annotations
 
 
 def register(subparsers) -> None:
-    from ..bench import design, linearise, simulate
+    from ..bench import design, linearise, pipeline, simulate
 
     parser = subparsers.add_parser("bench", help="benchmarks against peer libraries")
     sub = parser.add_subparsers(dest="benchmark", metavar="BENCHMARK")
-    for module in (linearise, design, simulate):
+    for module in (linearise, design, simulate, pipeline):
         module.register(sub)
     parser.set_defaults(func=lambda args: parser.print_help() or 2)
