@@ -35,6 +35,11 @@ the compiler's resolved path and its ``--version`` line, the flags, the
 CasADi version, the platform and the layout version: a change of any of them
 is a different entry.
 
+A Function may also be filed by how it is made (:func:`recipe_key`: the caller's
+description of every input, with the fingerprint of this package's sources):
+:func:`load_compiled` then finds it in a later process without building the
+Function at all.
+
 An entry is loaded only if its record names the key and the library's bytes
 have the recorded size and SHA-256; anything else (a truncated or altered
 library, a missing or unreadable record) is rebuilt, never loaded. Builders
@@ -59,13 +64,14 @@ import threading
 import time
 import warnings
 from collections import deque
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, Sequence
 
 import casadi as ca
 
-__all__ = ["c_compiler", "compile_function", "compile_uncached", "function_key", "BIT_EXACT_FLAGS", "FAST_FLAGS",
+__all__ = ["c_compiler", "compile_function", "compile_uncached", "function_key", "recipe_key", "load_compiled",
+           "package_fingerprint", "BIT_EXACT_FLAGS", "FAST_FLAGS",
            "cache_key", "cache_dir", "cache_info", "clear_cache", "compile_events", "CacheInfo", "CacheEntry",
            "CompileEvent"]
 
@@ -241,12 +247,20 @@ class _FileLock:
         return False
 
 
+_BUILD_DIRS: set = set()  # build folders in use (removed at exit with their unfinished builds)
+
+
 def _kill_running() -> None:
     for proc in list(_RUNNING):
         try:
-            proc.kill()
+            if os.name == "posix":
+                os.killpg(proc.pid, 9)
+            else:  # pragma: no cover
+                proc.kill()
         except OSError:
             pass
+    for folder in list(_BUILD_DIRS):
+        shutil.rmtree(folder, True)
 
 
 atexit.register(_kill_running)
@@ -292,12 +306,14 @@ def _compile(source: str, name: str, compiler: str, flags: Sequence[str], build:
     (build / f"{name}.c").write_text(source, encoding="utf-8")
     # a relative source name keeps the library's bytes independent of the temporary folder
     cmd = [compiler, *flags, *_BUILD_FLAGS, f"{name}.c", "-o", f"{name}.so", "-lm"]
-    proc = subprocess.Popen(cmd, cwd=build, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    # its own process group, so that killing it at exit also stops the compiler proper (cc1)
+    proc = subprocess.Popen(cmd, cwd=build, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                            start_new_session=os.name == "posix")
     _RUNNING.add(proc)
     try:
         out, _ = proc.communicate(timeout=COMPILE_TIMEOUT)
     except subprocess.TimeoutExpired:
-        proc.kill()
+        os.killpg(proc.pid, 9) if os.name == "posix" else proc.kill()
         out, _ = proc.communicate()
     finally:
         _RUNNING.discard(proc)
@@ -312,6 +328,7 @@ def _store(folder: Path, key: str, name: str, source: str, compiler: str, flags:
         if _valid_record(folder, key) is not None:
             return 0.0
         build = Path(tempfile.mkdtemp(prefix=".build-", dir=folder))
+        _BUILD_DIRS.add(build)
         try:
             t = time.perf_counter()
             lib = _compile(source, name, compiler, flags, build)
@@ -327,6 +344,7 @@ def _store(folder: Path, key: str, name: str, source: str, compiler: str, flags:
             return seconds
         finally:
             shutil.rmtree(build, True)
+            _BUILD_DIRS.discard(build)
 
 
 def _writable_folder() -> Path | None:
@@ -391,6 +409,65 @@ def function_key(fn: ca.Function, flags: Sequence[str] = BIT_EXACT_FLAGS, *,
                      casadi_version=CASADI_VERSION, platform=platform_tag())
 
 
+_FINGERPRINT: list[str] = []
+
+
+def package_fingerprint() -> str:
+    """SHA-256 of this package's Python sources (every ``auv_symbolic/**/*.py``), once per process.
+
+    Part of every :func:`recipe_key`: a Function known by how it is made is rebuilt whenever the
+    code that makes it may have changed.
+    """
+    if not _FINGERPRINT:
+        root = Path(__file__).resolve().parent
+        digest = hashlib.sha256()
+        for path in sorted(root.rglob("*.py")):
+            digest.update(str(path.relative_to(root)).encode())
+            digest.update(path.read_bytes())
+        _FINGERPRINT.append(digest.hexdigest())
+    return _FINGERPRINT[0]
+
+
+def recipe_key(recipe: str, flags: Sequence[str] = BIT_EXACT_FLAGS) -> str | None:
+    """A cache key for a Function known by how it is made, so a later process can load its
+    compiled code (:func:`load_compiled`) without building the Function at all.
+
+    ``recipe`` is text the caller derives from *every* input of the build (e.g. a model's
+    ``model_id``, the bytes of the matrices it closes the loop with, the options); the key adds
+    :func:`package_fingerprint` (the code that builds it), the compiler and its version, the
+    flags, the CasADi version and the platform. None without a compiler.
+
+    Examples
+    --------
+    >>> key = recipe_key("closed loop of nps_auv2 with K = ...", FAST_FLAGS)      # doctest: +SKIP
+    >>> run = load_compiled(key, "run") or compile_function(build_run(), flags=FAST_FLAGS, key=key)  # doctest: +SKIP
+    """
+    cc = c_compiler()
+    if cc is None:
+        return None
+    return cache_key("recipe:" + recipe + "\npackage:" + package_fingerprint(), compiler=cc,
+                     compiler_version=compiler_version(cc), flags=flags, casadi_version=CASADI_VERSION,
+                     platform=platform_tag())
+
+
+def load_compiled(key: str | None, name: str) -> ca.Function | None:
+    """The cached Function ``name`` stored under ``key`` (checksum verified), or None (no entry, a
+    damaged one, the cache off, or ``key`` None). Builds nothing."""
+    if key is None:
+        return None
+    if key in _LOADED:
+        return _LOADED[key]
+    folder = cache_dir()
+    if folder is None or not folder.is_dir():
+        return None
+    t0 = time.perf_counter()
+    out = _load(folder, key, name)
+    if out is not None:
+        _LOADED[key] = out
+        _EVENTS.append(CompileEvent(name, key, "loaded", time.perf_counter() - t0, (), "by recipe"))
+    return out
+
+
 def compile_function(fn: ca.Function, *, flags: Sequence[str] = BIT_EXACT_FLAGS, background: bool = False,
                      key: str | None = None) -> ca.Function | None:
     """``fn`` compiled to C and loaded (from the cache when built before), same inputs, outputs, names.
@@ -406,7 +483,8 @@ def compile_function(fn: ca.Function, *, flags: Sequence[str] = BIT_EXACT_FLAGS,
         source is generated here) and return None at once; a later call with the same
         Function loads the finished entry. Ignored (None returned) when the cache is disabled.
     key : str, optional
-        ``function_key(fn, flags)``, if the caller keeps it (saves serialising ``fn`` again).
+        ``function_key(fn, flags)``, if the caller keeps it (saves serialising ``fn`` again), or a
+        :func:`recipe_key` (the entry is then found by :func:`load_compiled` without ``fn``).
 
     Returns
     -------
@@ -493,9 +571,7 @@ class CacheEntry:
     compiler_version: str = ""
 
     def to_dict(self) -> dict[str, Any]:
-        return {"key": self.key, "name": self.name, "flags": list(self.flags), "created": self.created,
-                "size": self.size, "valid": self.valid, "casadi": self.casadi,
-                "compiler_version": self.compiler_version}
+        return {**asdict(self), "flags": list(self.flags)}
 
 
 @dataclass(frozen=True)
@@ -513,9 +589,7 @@ class CacheInfo:
         return sum(e.size for e in self.entries)
 
     def to_dict(self) -> dict[str, Any]:
-        return {"location": self.location, "source": self.source, "compiler": self.compiler,
-                "casadi": self.casadi, "total_bytes": self.total_bytes,
-                "entries": [e.to_dict() for e in self.entries]}
+        return {**asdict(self), "total_bytes": self.total_bytes, "entries": [e.to_dict() for e in self.entries]}
 
 
 def cache_info() -> CacheInfo:
@@ -533,12 +607,10 @@ def cache_info() -> CacheInfo:
         for lib in sorted(folder.glob("*.so")):
             key = lib.stem
             record = _valid_record(folder, key)
-            raw = record
-            if raw is None:
-                try:
-                    raw = json.loads((folder / f"{key}.json").read_text(encoding="utf-8"))
-                except (OSError, ValueError):
-                    raw = {}
+            try:
+                raw = record or json.loads((folder / f"{key}.json").read_text(encoding="utf-8"))
+            except (OSError, ValueError):
+                raw = {}
             raw = raw if isinstance(raw, dict) else {}
             entries.append(CacheEntry(key=key, name=str(raw.get("name", "?")), flags=tuple(raw.get("flags", ())),
                                       created=str(raw.get("created", "?")), size=lib.stat().st_size,

@@ -301,6 +301,23 @@ def test_background_build_then_compiled_batches_with_the_same_bits(cache):
     assert kernel.built_maps() == built
 
 
+def test_a_function_filed_by_recipe_loads_without_being_built(cache, monkeypatch):
+    fn = _function()
+    key = compiled.recipe_key("cached_probe, scale 1.0")
+    assert key != compiled.recipe_key("cached_probe, scale 2.0") != compiled.recipe_key("cached_probe, scale 1.0",
+                                                                                        FAST_FLAGS)
+    assert compiled.load_compiled(key, fn.name()) is None  # nothing filed yet, nothing built
+    assert not list(cache.glob("*.so"))
+    compile_function(fn, key=key)
+    _forget(monkeypatch)
+    fc = compiled.load_compiled(key, fn.name())
+    _assert_same_values(fn, fc)
+    monkeypatch.setattr(compiled, "CASADI_VERSION", "99.0.0")  # another CasADi: another key, nothing to load
+    _forget(monkeypatch)
+    assert compiled.load_compiled(compiled.recipe_key("cached_probe, scale 1.0"), fn.name()) is None
+    assert len(compiled.package_fingerprint()) == 64
+
+
 def test_cache_command_info_and_clear(cache, capsys):
     from auv_symbolic.cli import main
 
