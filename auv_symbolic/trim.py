@@ -84,6 +84,9 @@ _P_NAMES = TrimCondition.parameter_names
 
 
 _UNITS = {"speed": "m/s", "yaw_rate": "rad/s", "pitch": "rad"}
+#: ipopt endings whose point goes on to the polish if its residual is below 1e-6 ("search direction too
+#: small": ipopt cannot improve a point that solves the equations, e.g. for an M of condition 1e8)
+_IPOPT_DONE = ("Solve_Succeeded", "Solved_To_Acceptable_Level", "Search_Direction_Becomes_Too_Small")
 
 
 # --------------------------------------------------------------------------
@@ -234,22 +237,15 @@ def _bracketed_root(f, a: float, b: float, fa: float, fb: float, xtol: float) ->
     side = 0
     for _ in range(200):
         c = b - fb * (b - a) / (fb - fa)
-        if not a < c < b:
-            c = 0.5 * (a + b)
+        c = c if a < c < b else 0.5 * (a + b)
         fc = f(c)
         if fc == 0.0 or b - a < xtol:
             return c
-        if fc < 0.0:
-            a, fa = c, fc
-            if side == -1:
-                fb *= 0.5
-            side = -1
+        if fc < 0.0:  # the Illinois rule halves the value at the end that stays twice in a row
+            a, fa, fb, side = c, fc, (0.5 * fb if side == -1 else fb), -1
         else:
-            b, fb = c, fc
-            if side == 1:
-                fa *= 0.5
-            side = 1
-        if abs(b - a) < xtol:
+            b, fb, fa, side = c, fc, (0.5 * fa if side == 1 else fa), 1
+        if b - a < xtol:
             break
     return c
 
@@ -307,11 +303,8 @@ def _newton(prob: _Problem, z0, P, w, max_iter: int = 60):
 
 
 def _ipopt_solver(prob: _Problem, fin_mask: np.ndarray, with_parameter: bool):
-    """The ipopt solver in scaled unknowns ``zeta = z / scale``, built once per problem and mask.
-
-    Its parameter vector is ``[P, w, (moved parameter, requested value), scale]``: the scale
-    (which depends on the speed) is a parameter, so one solver serves every speed.
-    """
+    """ipopt in the scaled unknowns ``zeta = z / scale``, parameters ``[P, w, (moved parameter, requested
+    value), scale]``: the speed-dependent scale is a parameter, so one solver serves every speed."""
     key = ("ipopt", with_parameter, tuple(fin_mask))
     solver = prob.solvers.get(key)
     if solver is not None:
@@ -567,14 +560,13 @@ def trim(model, condition: TrimCondition, *, w=None, tol: float = DEFAULT_TOL) -
     if z is None:
         solver = _ipopt_solver(prob, fin_mask, with_parameter=False)
         lo, hi = _bounds(model, prob, scale)
-        sol = solver(x0=np.clip(z0 / scale, lo, hi), p=np.concatenate([P, w, scale]), lbx=lo, ubx=hi, lbg=0.0,
-                     ubg=0.0)
+        sol = solver(x0=np.clip(z0 / scale, lo, hi), p=np.r_[P, w, scale], lbx=lo, ubx=hi, lbg=0.0, ubg=0.0)
         st = dict(solver.stats())
         attempts.append(("ipopt", {"success": st.get("success"), "return_status": st.get("return_status"),
                                    "iter_count": st.get("iter_count")}))
         zi = np.asarray(sol["x"], dtype=float).reshape(-1) * scale
         ri = float(np.max(np.abs(_residual(prob, zi, P, w))))
-        ok = st.get("return_status") in ("Solve_Succeeded", "Solved_To_Acceptable_Level") and ri < 1e-6
+        ok = st.get("return_status") in _IPOPT_DONE and ri < 1e-6
         if not ok:
             raise _fail(model, prob, condition, P, w, zi, scale, fin_mask,
                         f"ipopt ended with {st.get('return_status')} within the actuator limits", ri)
