@@ -337,6 +337,25 @@ def _flag_sets(kernel, xs, us, ws, echo: Callable[[str], None]) -> list[dict[str
     return rows
 
 
+def _trim_speeds(model, echo: Callable[[str], None]) -> None:
+    """trim at 20 speeds never seen (one ipopt solver serves them all), then at the same speeds again."""
+    from ..trim import StraightLevel, trim
+
+    speeds = np.linspace(0.6, 1.8, 20)
+    rounds = []
+    for _ in range(2):
+        times = []
+        for s in speeds:
+            t = time.perf_counter()
+            trim(model, StraightLevel(speed=float(s), depth=10.0))
+            times.append(time.perf_counter() - t)
+        rounds.append(times)
+    echo("")
+    echo(f"trim, StraightLevel at 20 speeds on a new model: first {rounds[0][0] * 1e3:.1f} ms (builds the "
+         f"problem and its solver), each new speed after it {np.median(rounds[0][1:]) * 1e3:.1f} ms (median), "
+         f"the same speeds again {np.median(rounds[1]) * 1e3:.1f} ms")
+
+
 def _perturbed_points(model, count: int, seed: int) -> list:
     """``count`` OperatingPoints of ``model``: trims at 20 speeds, each perturbed (full points:
     names, condition, residual, as ``trim`` returns them)."""
@@ -397,6 +416,7 @@ def _model_building(vehicle: str, points, repeat: int, seed: int, jit: bool,
     from ..linearise import linearise_many
 
     model = build_model(vehicle, delay=StateDelay(*README_DELAY))
+    _trim_speeds(model, echo)
     echo("")
     echo(f"model building: linearise_many on {model.name} with StateDelay(tau={README_DELAY[0]:g}, "
          f"terms={README_DELAY[1]}) (the README's model), trimmed and perturbed points:")
