@@ -62,13 +62,17 @@ import sys
 import tempfile
 import threading
 import time
-import warnings
 from collections import deque
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Sequence
 
 import casadi as ca
+
+from ._disk_cache import (BUILD_DIRS, LAYOUT, CacheEntry, CacheInfo, cache_dir, package_fingerprint, store,
+                          switched_off, valid_record, writable_folder)
+from ._disk_cache import cache_info as disk_cache_info
+from ._disk_cache import clear_cache as disk_clear_cache
 
 __all__ = ["c_compiler", "compile_function", "compile_uncached", "function_key", "recipe_key", "load_compiled",
            "package_fingerprint", "BIT_EXACT_FLAGS", "FAST_FLAGS",
@@ -84,23 +88,14 @@ BIT_EXACT_FLAGS: tuple[str, ...] = ("-O1", "-fno-fast-math", "-ffp-contract=off"
 FAST_FLAGS: tuple[str, ...] = ("-O2",)
 #: flags every build adds (position-independent shared library, libm linked)
 _BUILD_FLAGS: tuple[str, ...] = ("-fPIC", "-shared")
-#: the layout version: a change of the build recipe or of the entry format is a new folder
-LAYOUT = "compiled-v1"
 #: read at every key computation (tests replace it to stand for another CasADi)
 CASADI_VERSION = ca.__version__
 #: the longest a compiler run may take (s)
 COMPILE_TIMEOUT = 1800.0
 
-_OFF = ("0", "false", "no", "off")
-
-
-def _off(variable: str) -> bool:
-    return os.environ.get(variable, "1").strip().lower() in _OFF
-
-
 def c_compiler() -> str | None:
     """The C compiler used (``$CC``, gcc or cc on the PATH), or None; ``AUV_SYMBOLIC_JIT=0`` disables it."""
-    if _off("AUV_SYMBOLIC_JIT"):
+    if switched_off("AUV_SYMBOLIC_JIT"):
         return None
     for cand in (os.environ.get("CC"), "gcc", "cc"):
         if cand and shutil.which(cand):
@@ -152,28 +147,6 @@ def cache_key(serialized: str, *, compiler: str, compiler_version: str, flags: S
     return hashlib.sha256(json.dumps(fields, sort_keys=True).encode()).hexdigest()
 
 
-def _root() -> tuple[Path | None, str]:
-    """The cache's base folder and where the choice came from (None: disabled)."""
-    if _off("AUV_SYMBOLIC_CACHE"):
-        return None, "disabled by AUV_SYMBOLIC_CACHE=" + os.environ.get("AUV_SYMBOLIC_CACHE", "")
-    if os.environ.get("AUV_SYMBOLIC_CACHE_DIR"):
-        return Path(os.environ["AUV_SYMBOLIC_CACHE_DIR"]).expanduser(), "AUV_SYMBOLIC_CACHE_DIR"
-    if os.name == "nt" and os.environ.get("LOCALAPPDATA"):
-        return Path(os.environ["LOCALAPPDATA"]) / "auv_symbolic", "LOCALAPPDATA"
-    xdg = os.environ.get("XDG_CACHE_HOME", "")
-    if os.path.isabs(xdg):
-        return Path(xdg) / "auv_symbolic", "XDG_CACHE_HOME"
-    if sys.platform == "darwin":
-        return Path.home() / "Library" / "Caches" / "auv_symbolic", "default (~/Library/Caches)"
-    return Path.home() / ".cache" / "auv_symbolic", "default (~/.cache)"
-
-
-def cache_dir() -> Path | None:
-    """The folder holding the compiled entries (``<cache>/compiled-v1``), or None when disabled."""
-    root, _ = _root()
-    return None if root is None else root / LAYOUT
-
-
 # --------------------------------------------------------------------------
 # what happened: one record per compile_function call that found or built code
 # --------------------------------------------------------------------------
@@ -200,54 +173,22 @@ def compile_events() -> tuple[CompileEvent, ...]:
 
 
 # --------------------------------------------------------------------------
-# locks: one per key in this process (threads), lockf across processes
+# this process's state: loaded entries, builds running in the background
 # --------------------------------------------------------------------------
-_GUARD = threading.Lock()
-_KEY_LOCKS: dict[str, threading.Lock] = {}
 _LOADED: dict[str, ca.Function] = {}
 _PENDING: dict[str, threading.Thread] = {}
 _FAILED: dict[str, str] = {}
-_RUNNING: set = set()  # compiler processes of this process (terminated at exit)
+_RUNNING: set = set()  # compiler processes of this process (killed at exit)
 _BACKGROUND = threading.Semaphore(1)  # one background build at a time
 
 
 def _after_fork() -> None:  # a forked child inherits locks in whatever state the parent's threads held them
-    global _GUARD, _KEY_LOCKS, _PENDING, _RUNNING, _BACKGROUND
-    _GUARD, _KEY_LOCKS, _PENDING, _RUNNING = threading.Lock(), {}, {}, set()
-    _BACKGROUND = threading.Semaphore(1)
+    global _PENDING, _RUNNING, _BACKGROUND
+    _PENDING, _RUNNING, _BACKGROUND = {}, set(), threading.Semaphore(1)
 
 
 if hasattr(os, "register_at_fork"):
     os.register_at_fork(after_in_child=_after_fork)
-
-
-def _key_lock(key: str) -> threading.Lock:
-    with _GUARD:
-        return _KEY_LOCKS.setdefault(key, threading.Lock())
-
-
-class _FileLock:
-    """Exclusive POSIX record lock on ``path`` (no-op where fcntl is missing)."""
-
-    def __init__(self, path: Path):
-        self.path, self.fd = path, None
-
-    def __enter__(self):
-        try:
-            import fcntl
-        except ImportError:  # pragma: no cover - Windows: rename-into-place still keeps entries whole
-            return self
-        self.fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o600)
-        fcntl.lockf(self.fd, fcntl.LOCK_EX)
-        return self
-
-    def __exit__(self, *exc):
-        if self.fd is not None:
-            os.close(self.fd)  # releases the lock
-        return False
-
-
-_BUILD_DIRS: set = set()  # build folders in use (removed at exit with their unfinished builds)
 
 
 def _kill_running() -> None:
@@ -259,7 +200,7 @@ def _kill_running() -> None:
                 proc.kill()
         except OSError:
             pass
-    for folder in list(_BUILD_DIRS):
+    for folder in list(BUILD_DIRS):
         shutil.rmtree(folder, True)
 
 
@@ -269,25 +210,8 @@ atexit.register(_kill_running)
 # --------------------------------------------------------------------------
 # entries
 # --------------------------------------------------------------------------
-def _sha256_file(path: Path) -> tuple[str, int]:
-    data = path.read_bytes()
-    return hashlib.sha256(data).hexdigest(), len(data)
-
-
-def _valid_record(folder: Path, key: str) -> dict | None:
-    """The entry's record if its library has the recorded size and checksum, else None."""
-    try:
-        record = json.loads((folder / f"{key}.json").read_text(encoding="utf-8"))
-        digest, size = _sha256_file(folder / f"{key}.so")
-    except (OSError, ValueError):
-        return None
-    if not isinstance(record, dict) or record.get("key") != key:
-        return None
-    return record if (record.get("sha256"), record.get("size")) == (digest, size) else None
-
-
 def _load(folder: Path, key: str, name: str) -> ca.Function | None:
-    if _valid_record(folder, key) is None:
+    if valid_record(folder, key) is None:
         return None
     try:
         return ca.external(name, str(folder / f"{key}.so"))
@@ -323,44 +247,10 @@ def _compile(source: str, name: str, compiler: str, flags: Sequence[str], build:
 
 
 def _store(folder: Path, key: str, name: str, source: str, compiler: str, flags: Sequence[str]) -> float:
-    """Build the entry ``key`` under its locks (unless another builder just did); the compile time (s)."""
-    with _key_lock(key), _FileLock(folder / f"{key}.lock"):
-        if _valid_record(folder, key) is not None:
-            return 0.0
-        build = Path(tempfile.mkdtemp(prefix=".build-", dir=folder))
-        _BUILD_DIRS.add(build)
-        try:
-            t = time.perf_counter()
-            lib = _compile(source, name, compiler, flags, build)
-            seconds = time.perf_counter() - t
-            digest, size = _sha256_file(lib)
-            record = {"key": key, "name": name, "flags": list(flags), "compiler": os.path.realpath(compiler),
-                      "compiler_version": compiler_version(compiler), "casadi": CASADI_VERSION,
-                      "platform": platform_tag(), "sha256": digest, "size": size, "build_seconds": seconds,
-                      "created": time.strftime("%Y-%m-%dT%H:%M:%S%z")}
-            (build / "record.json").write_text(json.dumps(record, indent=1), encoding="utf-8")
-            os.replace(lib, folder / f"{key}.so")  # the library first: a record always names a whole file
-            os.replace(build / "record.json", folder / f"{key}.json")
-            return seconds
-        finally:
-            shutil.rmtree(build, True)
-            _BUILD_DIRS.discard(build)
-
-
-def _writable_folder() -> Path | None:
-    folder = cache_dir()
-    if folder is None:
-        return None
-    try:
-        folder.mkdir(parents=True, exist_ok=True, mode=0o700)
-        if not os.access(folder, os.W_OK):
-            raise PermissionError(folder)
-    except OSError as exc:
-        warnings.warn(f"the compiled-code cache {folder} is not writable ({exc}): compiling in a temporary "
-                      "folder. Fix: set AUV_SYMBOLIC_CACHE_DIR to a writable folder (or "
-                      "AUV_SYMBOLIC_CACHE=0).", RuntimeWarning, stacklevel=3)
-        return None
-    return folder
+    """Build the library ``key`` (unless another builder just did); the compile time (s)."""
+    record = {"name": name, "kind": "library", "flags": list(flags), "compiler": os.path.realpath(compiler),
+              "compiler_version": compiler_version(compiler), "casadi": CASADI_VERSION, "platform": platform_tag()}
+    return store(folder, key, ".so", lambda build: _compile(source, name, compiler, flags, build), record)
 
 
 def compile_uncached(fn: ca.Function, *, flags: Sequence[str] = BIT_EXACT_FLAGS) -> tuple[ca.Function, float]:
@@ -407,25 +297,6 @@ def function_key(fn: ca.Function, flags: Sequence[str] = BIT_EXACT_FLAGS, *,
         return None
     return cache_key(serialized or fn.serialize(), compiler=cc, compiler_version=compiler_version(cc), flags=flags,
                      casadi_version=CASADI_VERSION, platform=platform_tag())
-
-
-_FINGERPRINT: list[str] = []
-
-
-def package_fingerprint() -> str:
-    """SHA-256 of this package's Python sources (every ``auv_symbolic/**/*.py``), once per process.
-
-    Part of every :func:`recipe_key`: a Function known by how it is made is rebuilt whenever the
-    code that makes it may have changed.
-    """
-    if not _FINGERPRINT:
-        root = Path(__file__).resolve().parent
-        digest = hashlib.sha256()
-        for path in sorted(root.rglob("*.py")):
-            digest.update(str(path.relative_to(root)).encode())
-            digest.update(path.read_bytes())
-        _FINGERPRINT.append(digest.hexdigest())
-    return _FINGERPRINT[0]
 
 
 def recipe_key(recipe: str, flags: Sequence[str] = BIT_EXACT_FLAGS) -> str | None:
@@ -515,7 +386,7 @@ def compile_function(fn: ca.Function, *, flags: Sequence[str] = BIT_EXACT_FLAGS,
         pending.join()  # built by now (or failed): load it below
     if key in _FAILED:
         return None
-    folder = _writable_folder()
+    folder = writable_folder()
 
     def event(how: str, detail: str = "") -> None:
         _EVENTS.append(CompileEvent(name, key, how, time.perf_counter() - t0, flags, detail))
@@ -554,71 +425,15 @@ def compile_function(fn: ca.Function, *, flags: Sequence[str] = BIT_EXACT_FLAGS,
     return out
 
 
-# --------------------------------------------------------------------------
-# looking at the cache
-# --------------------------------------------------------------------------
-@dataclass(frozen=True)
-class CacheEntry:
-    """One compiled entry: its key, what it holds, its size (bytes) and whether its checksum holds."""
-
-    key: str
-    name: str
-    flags: tuple[str, ...]
-    created: str
-    size: int
-    valid: bool
-    casadi: str = ""
-    compiler_version: str = ""
-
-    def to_dict(self) -> dict[str, Any]:
-        return {**asdict(self), "flags": list(self.flags)}
-
-
-@dataclass(frozen=True)
-class CacheInfo:
-    """The cache's location (None when disabled), why there, and its entries."""
-
-    location: str | None
-    source: str
-    compiler: str | None
-    casadi: str
-    entries: tuple[CacheEntry, ...] = field(default=())
-
-    @property
-    def total_bytes(self) -> int:
-        return sum(e.size for e in self.entries)
-
-    def to_dict(self) -> dict[str, Any]:
-        return {**asdict(self), "total_bytes": self.total_bytes, "entries": [e.to_dict() for e in self.entries]}
-
-
 def cache_info() -> CacheInfo:
-    """What the cache holds (nothing is created or changed).
+    """What the cache holds (nothing is created or changed), and what new entries are built with.
 
     Examples
     --------
-    >>> info = cache_info()                        # doctest: +SKIP
+    >>> info = cache_info()                                  # doctest: +SKIP
     >>> info.location, len(info.entries), info.total_bytes   # doctest: +SKIP
     """
-    root, source = _root()
-    folder = None if root is None else root / LAYOUT
-    entries = []
-    if folder is not None and folder.is_dir():
-        for lib in sorted(folder.glob("*.so")):
-            key = lib.stem
-            record = _valid_record(folder, key)
-            try:
-                raw = record or json.loads((folder / f"{key}.json").read_text(encoding="utf-8"))
-            except (OSError, ValueError):
-                raw = {}
-            raw = raw if isinstance(raw, dict) else {}
-            entries.append(CacheEntry(key=key, name=str(raw.get("name", "?")), flags=tuple(raw.get("flags", ())),
-                                      created=str(raw.get("created", "?")), size=lib.stat().st_size,
-                                      valid=record is not None, casadi=str(raw.get("casadi", "")),
-                                      compiler_version=str(raw.get("compiler_version", ""))))
-    cc = c_compiler()
-    return CacheInfo(location=None if folder is None else str(folder), source=source, compiler=cc,
-                     casadi=CASADI_VERSION, entries=tuple(entries))
+    return disk_cache_info(c_compiler(), CASADI_VERSION)
 
 
 def clear_cache() -> int:
@@ -626,13 +441,6 @@ def clear_cache() -> int:
 
     Only ``<cache>/compiled-v1`` is touched. Processes that loaded a library keep it (POSIX).
     """
-    folder = cache_dir()
-    if folder is None or not folder.is_dir():
-        return 0
-    count = len(list(folder.glob("*.so")))
-    shutil.rmtree(folder, True)
-    with _GUARD:
-        _LOADED.clear()
-        _FAILED.clear()
-    return count
-
+    _LOADED.clear()
+    _FAILED.clear()
+    return disk_clear_cache()

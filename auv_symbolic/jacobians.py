@@ -24,6 +24,8 @@ objects about operating points.
 
 from __future__ import annotations
 
+import hashlib
+import json
 import math
 import os
 import threading
@@ -34,6 +36,7 @@ import casadi as ca
 import numpy as np
 from ._arrays import whole_number
 from ._casadi_lock import CASADI_LOCK, collect_garbage_under_lock, one_thread_in_casadi, results_in_order
+from ._disk_cache import stored_text
 from .compiled import BIT_EXACT_FLAGS, compile_function, function_key
 from ._model_cache import cached, sx_function
 from .errors import LinearisationError, ShapeError
@@ -164,7 +167,30 @@ class JacobianKernel:
 
 
 def _build_kernel(model) -> JacobianKernel:
+    """The kernel of ``model``, built once per machine: the symbolic Jacobian (0.1-0.3 s for NPS
+    AUV II) is kept in the cache folder as the kernel's serialised Function (read back and
+    deserialised in 20-50 ms; the same Function, so the same bits), keyed by ``model.f``'s
+    serialised form, the CasADi version and the package's sources."""
     f = sx_function(model)
+    built = {}
+
+    def build() -> str:
+        built["kernel"] = kernel = _kernel_from_graph(f)
+        return json.dumps({"serialized": kernel.serialized, "rows": kernel.rows.tolist(),
+                           "cols": kernel.cols.tolist()})
+
+    recipe = f"jacobian kernel\ncasadi {ca.__version__}\nf {hashlib.sha256(f.serialize().encode()).hexdigest()}"
+    text = stored_text(recipe, build, "linearisation (symbolic)")
+    if "kernel" in built:
+        return built["kernel"]
+    data = json.loads(text)
+    fn = ca.Function.deserialize(data["serialized"])
+    rows, cols = (np.asarray(data[k], dtype=np.intp) for k in ("rows", "cols"))
+    return JacobianKernel(fn=fn, rows=rows, cols=cols, n_x=f.size1_in(0), n_u=f.size1_in(2), n_w=f.size1_in(3),
+                          serialized=data["serialized"])
+
+
+def _kernel_from_graph(f: ca.Function) -> JacobianKernel:
     nx, nu, nw = f.size1_in(0), f.size1_in(2), f.size1_in(3)
     x = ca.SX.sym("x", nx)
     xt = ca.SX.sym("x_tau", nx)

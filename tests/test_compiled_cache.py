@@ -318,6 +318,30 @@ def test_a_function_filed_by_recipe_loads_without_being_built(cache, monkeypatch
     assert len(compiled.package_fingerprint()) == 64
 
 
+def test_the_symbolic_kernel_is_read_back_from_the_cache_with_the_same_bits(cache, monkeypatch):
+    """The Jacobian kernel's serialised Function is stored once per machine; a new model object (as in
+    a new process) reads it back instead of differentiating, and evaluates to the same bits."""
+    from toy_models import toy_model
+    import auv_symbolic.jacobians as jac
+
+    built = []
+    real = jac._kernel_from_graph
+    monkeypatch.setattr(jac, "_kernel_from_graph", lambda f: built.append(1) or real(f))
+    first = jac.jacobian_kernel(toy_model(tau=0.1))
+    second = jac.jacobian_kernel(toy_model(tau=0.1))  # another object: nothing cached in memory
+    assert len(built) == 1 and second is not first
+    assert np.array_equal(first.rows, second.rows) and np.array_equal(first.cols, second.cols)
+    rng = np.random.default_rng(4)
+    for _ in range(5):
+        point = [rng.normal(size=12), rng.normal(size=12), rng.normal(size=first.n_u), rng.normal(size=first.n_w)]
+        assert np.array_equal(np.array(first.fn(*point)), np.array(second.fn(*point)))
+    # a damaged entry is rebuilt, never read
+    (text,) = cache.glob("*.txt")
+    text.write_bytes(text.read_bytes()[:-10])
+    jac.jacobian_kernel(toy_model(tau=0.1))
+    assert len(built) == 2 and compiled.cache_info().entries[0].valid
+
+
 def test_cache_command_info_and_clear(cache, capsys):
     from auv_symbolic.cli import main
 

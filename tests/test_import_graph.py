@@ -11,7 +11,7 @@ The layers, lowest first; a module may import from its own layer and the
 layers below it, never from a layer above::
 
     leaves       errors, _arrays, _names, _casadi_lock, _model_cache, _complex_step, _blas (one BLAS
-                 thread per call), compiled (C code and its cache), io
+                 thread per call), _disk_cache (the cache folder), compiled (C code, cached), io
     vehicle      vehicle.py, vehicle_schema.py: the validated parameter file; inertia.py (M_RB, M_A
                  in numbers) and vehicle_checks.py (the physics checks at load), numpy only
     dynamics     dynamics/: the symbolic model
@@ -51,7 +51,7 @@ ROOT = Path(__file__).resolve().parents[1] / PACKAGE
 #: (layer, module prefixes), lowest first; a prefix matches itself and its submodules
 LAYERS = (
     ("leaves", ("errors", "_arrays", "_names", "_casadi_lock", "_model_cache", "_complex_step", "_callable_module",
-                "_blas", "compiled",
+                "_blas", "_disk_cache", "compiled",
                 "io")),
     ("vehicle", ("vehicle", "vehicle_schema", "vehicle_checks", "inertia")),
     ("dynamics", ("dynamics",)),

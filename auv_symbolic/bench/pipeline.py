@@ -39,7 +39,7 @@ import numpy as np
 STAGES = ("import", "vehicle", "build_model", "trim", "linearise", "select", "delay_free", "waves",
           "design_law", "simulate")
 #: the peer's solve_ivp tolerances (atol = rtol * 1e-3)
-PEER_RTOLS = (1e-6, 1e-7, 1e-8, 1e-9, 1e-10)
+PEER_RTOLS = (1e-6, 1e-8, 1e-10, 1e-11)
 TARGETS = {"warm_seconds": 2.0, "peer_ratio": 10.0}
 CHILD = Path(__file__).with_name("pipeline_child.py")
 _RUNPY = "import runpy, sys; runpy.run_path(sys.argv[1], run_name='__main__')"
@@ -239,7 +239,7 @@ def register(sub) -> None:
                        description=__doc__.split("\n\n")[0])
     p.add_argument("--repeat", type=positive_int, default=3, help="warm processes (median per stage; default 3)")
     p.add_argument("--rtols", type=float, nargs="+", default=list(PEER_RTOLS),
-                   help="tolerances of the peer's solve_ivp (default 1e-6 ... 1e-10)")
+                   help="tolerances of the peer's solve_ivp (default 1e-6 1e-8 1e-10 1e-11)")
     p.add_argument("--cache-dir", default=None,
                    help="compiled-code cache to use (default: a new, empty temporary folder)")
     p.add_argument("--no-peer", action="store_true", help="time our pipeline only")

@@ -50,7 +50,8 @@ def run_info(args) -> int:
     print(f"entries: {len(info.entries)}, {_size(info.total_bytes)}")
     for e in info.entries:
         state = "ok" if e.valid else "DAMAGED (rebuilt on next use)"
-        print(f"  {e.key[:16]}  {e.name:<24s} {' '.join(e.flags):<36s} {_size(e.size):>9s}  {e.created}  {state}")
+        what = " ".join(e.flags) if e.kind == "library" else f"({e.kind})"
+        print(f"  {e.key[:16]}  {e.name:<24s} {what:<36s} {_size(e.size):>9s}  {e.created}  {state}")
     return 0
 
 
