@@ -28,12 +28,11 @@ libraries are loaded as code)::
     <key>.lock    held (POSIX lockf) by the one process building <key>
     .build-*/     a build in progress (source, object), renamed into place
 
-The key is the SHA-256 of the Function's serialised form (``fn.serialize()``,
-which fixes the generated C code for a given CasADi version; 15 ms for the
-8037-instruction Jacobian kernel, against 40 ms to generate its C source),
-the compiler's resolved path and its ``--version`` line, the flags, the
-CasADi version, the platform and the layout version: a change of any of them
-is a different entry.
+The key is the SHA-256 of the C source CasADi generates for the Function (or
+of its serialised form, when the caller keeps it: the Jacobian kernel), the
+compiler's resolved path and its ``--version`` line, the flags, the CasADi
+version, the platform and the layout version: a change of any of them is a
+different entry.
 
 A Function may also be filed by how it is made (:func:`recipe_key`: the caller's
 description of every input, with the fingerprint of this package's sources):
@@ -84,8 +83,10 @@ __all__ = ["c_compiler", "compile_function", "compile_uncached", "function_key",
 #: on the Jacobian kernel (8037 instructions) it compiles in about half the time of -O2 and
 #: evaluates as fast (``auv-symbolic bench linearise --flags`` measures both)
 BIT_EXACT_FLAGS: tuple[str, ...] = ("-O1", "-fno-fast-math", "-ffp-contract=off")
-#: the compiler's defaults at -O2 (FMA contraction allowed: results may differ from the VM by round-off)
-FAST_FLAGS: tuple[str, ...] = ("-O2",)
+#: the compiler's defaults at -O1 (FMA contraction allowed where the target has it: results may differ
+#: from the VM by round-off). On the README loop's 40 s simulator run (frozen Newton) -O1 compiled in
+#: 10.5 s against 17.4 s at -O2 (-O0: 4.3 s) and ran as fast (69 ms against 75 ms; -O0: 401 ms)
+FAST_FLAGS: tuple[str, ...] = ("-O1",)
 #: flags every build adds (position-independent shared library, libm linked)
 _BUILD_FLAGS: tuple[str, ...] = ("-fPIC", "-shared")
 #: read at every key computation (tests replace it to stand for another CasADi)
@@ -290,13 +291,22 @@ def function_key(fn: ca.Function, flags: Sequence[str] = BIT_EXACT_FLAGS, *,
                  serialized: str | None = None) -> str | None:
     """The cache key of ``fn`` built with the current compiler and ``flags`` (None without a compiler).
 
-    ``serialized``: ``fn.serialize()`` if the caller has it already.
+    Keyed by ``serialized`` (``fn.serialize()``) when the caller has it already (the Jacobian
+    kernel keeps it: no cost), else by the C source CasADi generates for ``fn``, which a build
+    needs anyway and which is the cheaper of the two for large MX Functions (the README loop's
+    40 s run: source 0.12 s and 0.7 MB, serialised form 0.16 s and 12 MB).
     """
+    return _key_and_source(fn, tuple(flags), serialized)[0]
+
+
+def _key_and_source(fn: ca.Function, flags: tuple, serialized: str | None) -> tuple[str | None, str | None]:
     cc = c_compiler()
     if cc is None:
-        return None
-    return cache_key(serialized or fn.serialize(), compiler=cc, compiler_version=compiler_version(cc), flags=flags,
-                     casadi_version=CASADI_VERSION, platform=platform_tag())
+        return None, None
+    source = None if serialized else _source(fn)
+    text = f"serialized:{serialized}" if serialized else f"source:{source}"
+    return cache_key(text, compiler=cc, compiler_version=compiler_version(cc), flags=flags,
+                     casadi_version=CASADI_VERSION, platform=platform_tag()), source
 
 
 def recipe_key(recipe: str, flags: Sequence[str] = BIT_EXACT_FLAGS) -> str | None:
@@ -375,7 +385,9 @@ def compile_function(fn: ca.Function, *, flags: Sequence[str] = BIT_EXACT_FLAGS,
         return None
     flags = tuple(flags)
     t0 = time.perf_counter()
-    key = key or function_key(fn, flags)
+    source = None
+    if key is None:
+        key, source = _key_and_source(fn, flags, None)
     name = fn.name()
     if key in _LOADED:
         return _LOADED[key]
@@ -403,7 +415,7 @@ def compile_function(fn: ca.Function, *, flags: Sequence[str] = BIT_EXACT_FLAGS,
             out, seconds = compile_uncached(fn, flags=flags)
             event("built, not cached", f"compiled in {seconds:.2f} s")
             return out
-        source = _source(fn)
+        source = source or _source(fn)
         if background:
             thread = threading.Thread(target=_background_build, args=(folder, key, name, source, cc, flags),
                                       name=f"auv_symbolic build {name}", daemon=True)

@@ -83,8 +83,11 @@ def test_key_changes_with_every_ingredient():
                          ("casadi_version", "3.8.3"), ("platform", "darwin-arm64")):
         changed.append(cache_key("function A", **{**base, field: value}))
     assert k0 not in changed and len(set(changed)) == len(changed)
-    # the serialised forms of two Functions that differ in one constant differ
-    assert _function(1.0).serialize() != _function(2.0).serialize()
+    # two Functions that differ in one constant have different keys (by their C source), and a key
+    # by the serialised form is another key again
+    f1, f2 = _function(1.0), _function(2.0)
+    assert compiled.function_key(f1) == compiled.function_key(_function(1.0)) != compiled.function_key(f2)
+    assert compiled.function_key(f1, serialized=f1.serialize()) != compiled.function_key(f1)
 
 
 def test_cache_is_invalidated_by_function_compiler_flags_and_casadi_version(cache, monkeypatch, tmp_path):
