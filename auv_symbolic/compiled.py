@@ -59,7 +59,6 @@ import shutil
 import subprocess
 import sys
 import tempfile
-import threading
 import time
 from collections import deque
 from dataclasses import dataclass
@@ -154,7 +153,8 @@ def cache_key(serialized: str, *, compiler: str, compiler_version: str, flags: S
 @dataclass(frozen=True)
 class CompileEvent:
     """One request for compiled code: ``how`` is "loaded" (from the cache), "built" (and stored),
-    "built, not cached" (cache disabled or not writable), "pending" (a background build started),
+    "built, not cached" (cache disabled or not writable), "pending" (a detached background builder
+    started; it finishes even if this process exits first),
     or "failed" (``detail`` says why); ``seconds`` its wall time."""
 
     name: str
@@ -177,15 +177,15 @@ def compile_events() -> tuple[CompileEvent, ...]:
 # this process's state: loaded entries, builds running in the background
 # --------------------------------------------------------------------------
 _LOADED: dict[str, ca.Function] = {}
-_PENDING: dict[str, threading.Thread] = {}
+#: background builders started by this process (detached: they finish even if it exits)
+_PENDING: dict[str, subprocess.Popen] = {}
 _FAILED: dict[str, str] = {}
-_RUNNING: set = set()  # compiler processes of this process (killed at exit)
-_BACKGROUND = threading.Semaphore(1)  # one background build at a time
+_RUNNING: set = set()  # compiler processes of this process's own builds (killed at exit)
 
 
-def _after_fork() -> None:  # a forked child inherits locks in whatever state the parent's threads held them
-    global _PENDING, _RUNNING, _BACKGROUND
-    _PENDING, _RUNNING, _BACKGROUND = {}, set(), threading.Semaphore(1)
+def _after_fork() -> None:  # the builders are the parent's to wait for
+    global _PENDING, _RUNNING
+    _PENDING, _RUNNING = {}, set()
 
 
 if hasattr(os, "register_at_fork"):
@@ -277,14 +277,33 @@ def compile_uncached(fn: ca.Function, *, flags: Sequence[str] = BIT_EXACT_FLAGS)
             atexit.register(shutil.rmtree, folder, True)
 
 
-def _background_build(folder: Path, key: str, name: str, source: str, compiler: str, flags) -> None:
-    with _BACKGROUND:
-        try:
-            _store(folder, key, name, source, compiler, flags)
-        except Exception as exc:  # noqa: BLE001 - recorded; the caller keeps the virtual machine
-            _FAILED[key] = str(exc)
-        finally:
-            _PENDING.pop(key, None)
+def _start_builder(folder: Path, key: str, name: str, source: str, compiler: str, flags) -> bool:
+    """Build the entry in a detached process (``python -m auv_symbolic.compiled``), which finishes
+    even if this process exits first; one at a time per process. False if one is running."""
+    if any(proc.poll() is None for proc in _PENDING.values()) or os.name != "posix":
+        return False
+    fd, path = tempfile.mkstemp(prefix=".source-", suffix=".c", dir=folder)
+    with os.fdopen(fd, "w", encoding="utf-8") as fh:
+        fh.write(source)
+    cmd = [sys.executable, "-m", "auv_symbolic.compiled", str(folder), key, name, path, compiler, *flags]
+    _PENDING[key] = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+                                     stderr=subprocess.DEVNULL, start_new_session=True)
+    return True
+
+
+def _pending(key: str, wait: bool) -> bool:
+    """True while a builder of this process works on ``key`` (``wait``: until it is done)."""
+    proc = _PENDING.get(key)
+    if proc is None:
+        return False
+    if wait:
+        proc.wait()
+    if proc.poll() is None:
+        return True
+    del _PENDING[key]
+    if proc.returncode != 0:
+        _FAILED[key] = f"the background build exited with {proc.returncode}"
+    return False
 
 
 def function_key(fn: ca.Function, flags: Sequence[str] = BIT_EXACT_FLAGS, *,
@@ -360,11 +379,11 @@ def compile_function(fn: ca.Function, *, flags: Sequence[str] = BIT_EXACT_FLAGS,
     flags : sequence of str
         Compiler flags; :data:`BIT_EXACT_FLAGS` (default) keeps the virtual machine's bits.
     background : bool
-        On a cache miss, start building in a background thread (no CasADi call there: the C
-        source is generated here) and return None at once; a later call with the same
+        On a cache miss, start the build in a detached process (it finishes even if this one
+        exits; one at a time per process) and return None at once; a later call with the same
         Function loads the finished entry. Ignored (None returned) when the cache is disabled.
     key : str, optional
-        ``function_key(fn, flags)``, if the caller keeps it (saves serialising ``fn`` again), or a
+        ``function_key(fn, flags)``, if the caller keeps it (saves computing it again), or a
         :func:`recipe_key` (the entry is then found by :func:`load_compiled` without ``fn``).
 
     Returns
@@ -391,11 +410,8 @@ def compile_function(fn: ca.Function, *, flags: Sequence[str] = BIT_EXACT_FLAGS,
     name = fn.name()
     if key in _LOADED:
         return _LOADED[key]
-    pending = _PENDING.get(key)
-    if pending is not None:
-        if background:
-            return None
-        pending.join()  # built by now (or failed): load it below
+    if _pending(key, wait=not background):
+        return None
     if key in _FAILED:
         return None
     folder = writable_folder()
@@ -417,11 +433,8 @@ def compile_function(fn: ca.Function, *, flags: Sequence[str] = BIT_EXACT_FLAGS,
             return out
         source = source or _source(fn)
         if background:
-            thread = threading.Thread(target=_background_build, args=(folder, key, name, source, cc, flags),
-                                      name=f"auv_symbolic build {name}", daemon=True)
-            _PENDING[key] = thread
-            thread.start()
-            event("pending")
+            if _start_builder(folder, key, name, source, cc, flags):
+                event("pending")
             return None
         seconds = _store(folder, key, name, source, cc, flags)
         out = _load(folder, key, name)
@@ -456,3 +469,11 @@ def clear_cache() -> int:
     _LOADED.clear()
     _FAILED.clear()
     return disk_clear_cache()
+
+
+if __name__ == "__main__":  # a background builder (_start_builder): FOLDER KEY NAME SOURCE_FILE CC FLAGS...
+    _folder, _key, _name, _source_file, _cc, *_flags = sys.argv[1:]
+    try:
+        _store(Path(_folder), _key, _name, Path(_source_file).read_text(encoding="utf-8"), _cc, _flags)
+    finally:
+        os.unlink(_source_file)

@@ -98,7 +98,7 @@ class JacobianKernel:
         """The compiled ``fn`` (loaded from the compiled-code cache, or built), or None.
 
         ``build``: True builds it now on a cache miss; ``"background"`` starts the build
-        in a background thread and returns None until a later call finds it finished;
+        in a detached process and returns None until a later call finds it finished;
         False only returns what this process has loaded already. None also without a
         compiler (or with ``AUV_SYMBOLIC_JIT=0``).
         """

@@ -287,8 +287,8 @@ def test_background_build_then_compiled_batches_with_the_same_bits(cache):
     first = linearise_arrays(model, x, u)
     assert first.method == "casadi-sx-vm"  # nothing cached: the VM now, the build in the background
     assert _last_how("linearisation") == "pending"
-    for thread in list(compiled._PENDING.values()):
-        thread.join(600)
+    for builder in list(compiled._PENDING.values()):  # a detached process
+        builder.wait(600)
     second = linearise_arrays(model, x, u)
     assert second.method == "casadi-jit-c"
     for k in ("A0", "A1", "B", "D"):
@@ -319,6 +319,36 @@ def test_a_function_filed_by_recipe_loads_without_being_built(cache, monkeypatch
     _forget(monkeypatch)
     assert compiled.load_compiled(compiled.recipe_key("cached_probe, scale 1.0"), fn.name()) is None
     assert len(compiled.package_fingerprint()) == 64
+
+
+def test_a_background_build_finishes_after_its_process_exits(cache, tmp_path):
+    """A short script that asks for a small batch starts the kernel's build and exits: the detached
+    builder still puts the entry in the cache, and the next process runs compiled code."""
+    script = tmp_path / "short.py"
+    script.write_text(textwrap.dedent("""
+        import sys
+        import numpy as np
+        sys.path.insert(0, sys.argv[1])
+        from toy_models import toy_model
+        from auv_symbolic.jacobians import linearise_arrays
+        model = toy_model(tau=0.1)
+        x = np.tile(np.eye(12)[6], (5, 1))
+        print(linearise_arrays(model, x, np.zeros((5, model.n_inputs))).method)
+    """))
+    env = {**os.environ, "AUV_SYMBOLIC_CACHE_DIR": str(cache.parent), "PYTHONPATH": str(ROOT)}
+    run = lambda: subprocess.run([sys.executable, str(script), str(ROOT / "tests")], cwd=ROOT, env=env,  # noqa: E731
+                                 capture_output=True, text=True, timeout=600)
+    first = run()
+    assert first.returncode == 0, first.stderr
+    assert first.stdout.split() == ["casadi-sx-vm"]
+    deadline = time.monotonic() + 600
+    while not list(cache.glob("*.so")) and time.monotonic() < deadline:
+        time.sleep(0.2)
+    while list(cache.glob(".source-*")) and time.monotonic() < deadline:  # the builder cleans up last
+        time.sleep(0.2)
+    assert len(list(cache.glob("*.so"))) == 1 and not list(cache.glob(".build-*"))
+    second = run()
+    assert second.stdout.split() == ["casadi-jit-c"], second.stderr
 
 
 def test_the_symbolic_kernel_is_read_back_from_the_cache_with_the_same_bits(cache, monkeypatch):
