@@ -26,8 +26,8 @@ default; the line ``blas threads`` shows both settings.
 
 Under load: the README's heave-pitch subsystem (``[w, q, z_d, theta]``,
 ``delta_s``, the six-component JONSWAP sea) is designed with no extra load and
-then while two background processes multiply 300 x 300 matrices with numpy's
-default BLAS threads (both cores busy), each with the library's one BLAS
+then while two background processes multiply 300 x 300 matrices (one BLAS
+thread each: both cores busy), each with the library's one BLAS
 thread and, for comparison, with numpy's default threads (the library's
 limit switched off); target: the library's default within 2x of its time
 without the load.
@@ -162,7 +162,7 @@ def _thread_counts(counts: dict) -> str:
     return "/".join(str(v) for v in counts.values()) or "unknown (threadpoolctl missing)"
 
 
-#: a background process keeping the cores busy: 300 x 300 products with numpy's default BLAS threads
+#: a background process keeping a core busy: 300 x 300 products
 _LOAD = ("import numpy as np\n"
          "a = np.random.default_rng(0).random((300, 300))\n"
          "while True:\n"
@@ -184,7 +184,13 @@ def readme_subsystem():
 
 
 def under_load(rep: int, processes: int = 2) -> dict:
-    """delay_free and design_law of the README subsystem without and with a two-process load."""
+    """delay_free and design_law of the README subsystem without and with a two-process load.
+
+    The load processes run throughout and are stopped (SIGSTOP) for the idle runs and resumed
+    (SIGCONT) for the loaded ones, in turn: whatever else the shared machine does hits both alike.
+    """
+    import signal
+
     from .._blas import one_blas_thread
     from ..gains import design_law
     from ..linear.delay_free import delay_free
@@ -192,32 +198,40 @@ def under_load(rep: int, processes: int = 2) -> dict:
     lin, waves, Q, R = readme_subsystem()
     dfree = delay_free(lin)
     cases = {"delay_free": lambda: delay_free(lin), "design_law": lambda: design_law(dfree, Q, R, waves)}
-
-    def measure() -> dict:
-        out = {}
-        for label, enabled in (("library (one BLAS thread)", True), ("numpy's default BLAS threads", False)):
-            one_blas_thread.enabled = enabled
-            try:
-                for name, fn in cases.items():
-                    out[(name, label)] = timed(fn, rep)
-            finally:
-                one_blas_thread.enabled = True
-        return out
-
-    idle = measure()
+    labels = (("library (one BLAS thread)", True), ("numpy's default BLAS threads", False))
+    times: dict = {(state, name, label): [] for state in ("idle", "loaded") for name in cases for label, _ in labels}
+    for fn in cases.values():
+        fn()
     load_before = os.getloadavg()[0]
-    procs = [subprocess.Popen([sys.executable, "-c", _LOAD], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-             for _ in range(processes)]
+    # one BLAS thread each: the processes keep one core busy each (both cores, on this machine)
+    env = {**os.environ, "OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+    procs = [subprocess.Popen([sys.executable, "-c", _LOAD], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                              env=env) for _ in range(processes)]
     try:
         time.sleep(1.0)  # the load processes import numpy and start multiplying
-        loaded = measure()
+        for _ in range(rep):
+            for state, sig in (("idle", signal.SIGSTOP), ("loaded", signal.SIGCONT)):
+                for proc in procs:
+                    os.kill(proc.pid, sig)
+                time.sleep(0.05)
+                for label, enabled in labels:
+                    one_blas_thread.enabled = enabled
+                    try:
+                        for name, fn in cases.items():
+                            t = time.perf_counter()
+                            fn()
+                            times[(state, name, label)].append(time.perf_counter() - t)
+                    finally:
+                        one_blas_thread.enabled = True
     finally:
         for proc in procs:
             proc.kill()
             proc.wait()
+    idle = {(n, lab): (float(np.median(times[("idle", n, lab)])), 0.0) for n in cases for lab, _ in labels}
+    loaded = {(n, lab): (float(np.median(times[("loaded", n, lab)])), 0.0) for n in cases for lab, _ in labels}
     print(f"README heave-pitch subsystem (n = {lin.n_states}, exosystem k = {waves.n_states}), median of {rep} "
-          f"runs; load: {processes} processes of 300 x 300 numpy products (load average {load_before:.2f} "
-          "before them)")
+          f"runs; load: {processes} processes of 300 x 300 numpy products (one BLAS thread each), stopped "
+          f"for the idle runs and resumed for the loaded ones in turn (load average {load_before:.2f} before them)")
     print(f"{'case':56s} {'idle ms':>10s} {'loaded ms':>10s} {'loaded/idle':>12s}")
     for (name, label), (med, _) in idle.items():
         lmed = loaded[(name, label)][0]

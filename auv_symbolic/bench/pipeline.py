@@ -18,8 +18,12 @@ times the imports as a user's script pays them. The runs, in one invocation:
 
 Errors, each against something that shares no code with either side: the Jacobians against a
 complex-step replay of the model's graph; the delay-free matrix, P and P1 by the residuals of
-their defining equations; the simulation against the method of steps at rtol 1e-12 (DOP853,
+their defining equations; the simulation against the method of steps at rtol 1e-13 (DOP853,
 computed here, not timed).
+
+Beside the README's ``simulate`` (the default path) each of our processes also runs the tuned
+path of the same loop (``Simulator(..., jit=True, newton="frozen")``, its compiled run from the
+cache); it is printed apart and not part of the pipeline's sum.
 """
 
 from __future__ import annotations
@@ -39,7 +43,7 @@ import numpy as np
 STAGES = ("import", "vehicle", "build_model", "trim", "linearise", "select", "delay_free", "waves",
           "design_law", "simulate")
 #: the peer's solve_ivp tolerances (atol = rtol * 1e-3)
-PEER_RTOLS = (1e-6, 1e-8, 1e-10, 1e-11)
+PEER_RTOLS = (1e-6, 1e-8, 1e-10, 1e-12)
 TARGETS = {"warm_seconds": 2.0, "peer_ratio": 10.0}
 CHILD = Path(__file__).with_name("pipeline_child.py")
 _RUNPY = "import runpy, sys; runpy.run_path(sys.argv[1], run_name='__main__')"
@@ -86,7 +90,7 @@ def _reference():
     prob = Problem(name="readme", title="README loop", plant=NonlinearPlant(model, op), law=law, exo=waves,
                    w0=np.asarray(waves.w0), t_end=case.T_END, tau=model.tau, sample_dt=0.1, n=model.n_states)
     t = time.perf_counter()
-    ref = method_of_steps(prob, rtol=1e-12, atol=1e-15, method="DOP853")(prob.sample_times)
+    ref = method_of_steps(prob, rtol=1e-13, atol=1e-16, method="DOP853")(prob.sample_times)
     return model, op, waves, ref, time.perf_counter() - t
 
 
@@ -132,9 +136,10 @@ def run_bench(repeat: int = 3, rtols=PEER_RTOLS, cache_dir: str | None = None, w
         peer, peer_arrays, peer_wall = _child("peer", Path(tmp) / "peer", env, rtols) if with_peer else (None,) * 3
         model, op, waves, ref, ref_s = _reference()
     results["load_end"] = os.getloadavg()
-    warm = {s: statistics.median(r[0]["stages"][s] for r in warm_runs) for s in STAGES}
+    warm = {s: statistics.median(r[0]["stages"][s] for r in warm_runs) for s in (*STAGES, "simulate_tuned")}
     warm_wall = statistics.median(r[2] for r in warm_runs)
     err_ours = float(np.max(np.abs(warm_runs[0][1]["x_dev"] - ref)))
+    results["error_simulate_tuned"] = float(np.max(np.abs(warm_runs[0][1]["x_dev_tuned"] - ref)))
     compiles = cold["compiles"]
     built = [c for c in compiles if c["how"].startswith("built")]
     warm_built = [c for r in warm_runs for c in r[0]["compiles"] if c["how"].startswith("built")]
@@ -160,7 +165,7 @@ def run_bench(repeat: int = 3, rtols=PEER_RTOLS, cache_dir: str | None = None, w
 
 
 def _print(results, warm, peer, cache, echo) -> None:
-    cold = results["ours_cold"]
+    cold, warm = dict(results["ours_cold"]), dict(warm)
     load0, load1 = results["load_start"], results["load_end"]
     echo(f"auv-symbolic bench pipeline: the README's pipeline in fresh processes; {results['cores']} cores, load "
          f"average {load0[0]:.2f} {load0[1]:.2f} {load0[2]:.2f} at the start, {load1[0]:.2f} at the end")
@@ -176,19 +181,27 @@ def _print(results, warm, peer, cache, echo) -> None:
         if s == "import" and peer is not None:
             note = "numpy, scipy.linalg, control, auv_symbolic"
         echo(f"{s:<12s} {cold[s]:9.3f}s {warm[s]:9.3f}s {p:>10s} {ratio:>10s}  {note}")
+    tuned_w = warm.pop("simulate_tuned")
+    tuned_c = cold.pop("simulate_tuned")
     tot_c, tot_w = sum(cold.values()), sum(warm.values())
     tot_p = None if peer is None else sum(peer.values())
     echo(f"{'sum':<12s} {tot_c:9.3f}s {tot_w:9.3f}s " + ("" if tot_p is None else
                                                           f"{tot_p:9.3f}s {tot_p / tot_w:9.1f}x"))
+    tuned_sum = tot_w - warm["simulate"] + tuned_w
+    echo(f"{'(tuned sim)':<12s} {tuned_c:9.3f}s {tuned_w:9.3f}s" + ("" if peer is None else
+         f" {peer['simulate']:9.3f}s {peer['simulate'] / tuned_w:9.1f}x") + "  simulate's tuned path (jit=True, "
+         f"frozen Newton; cold: with its compile), error {results['error_simulate_tuned']:.1e}; not in the sum")
+    echo(f"{'(sum, tuned)':<12s} {'':10s} {tuned_sum:9.3f}s" + ("" if peer is None else
+         f" {tot_p:9.3f}s {tot_p / tuned_sum:9.1f}x") + "  the sum with the tuned simulate in place of the default")
     echo(f"{'process':<12s} {results['ours_cold_wall_s']:9.3f}s {results['ours_warm_wall_s']:9.3f}s "
          + ("" if peer is None else f"{results['peer_wall_s']:9.3f}s") + "  (wall time of the whole process, "
          "interpreter start included; the peer process runs every peer tolerance)")
     built = [c for c in results["cold_compiles"] if c["how"].startswith("built")]
     if built:
-        total = sum(c["seconds"] for c in built)
-        echo(f"compile, cold cache: {total:.2f} s in all, inside the stages above: " + "; ".join(
+        total = sum(c["seconds"] for c in built if c["stage"] in STAGES)
+        echo(f"compile, cold cache (inside the stages above): " + "; ".join(
             f"{c['stage']}: {c['name']} {' '.join(c['flags'])} {c['seconds']:.2f} s" for c in built))
-        echo(f"  the cold run without its compiles: {tot_c - total:.3f} s")
+        echo(f"  the cold run's sum without its compiles: {tot_c - total:.3f} s")
     else:
         echo("compile, cold cache: nothing compiled (no stage of this pipeline asked for compiled code)")
     loads = [c for c in results["cold_compiles"] if not c["how"].startswith("built")]
@@ -204,8 +217,8 @@ def _print(results, warm, peer, cache, echo) -> None:
     for key, label in (("delay_free", "delay-free A (eq. 20)"), ("care", "CARE (eq. 24)"),
                        ("sylvester", "Sylvester (eq. 25)")):
         echo(f"  residual of {label}: ours {ro[key]:.1e}" + ("" if rp is None else f", peer {rp[key]:.1e}"))
-    echo(f"  simulate vs method of steps at rtol 1e-12 ({results['reference_s']:.1f} s, not timed): ours "
-         f"{results['error_simulate_ours']:.1e}")
+    echo(f"  simulate vs method of steps at rtol 1e-13 ({results['reference_s']:.1f} s, not timed): ours "
+         f"{results['error_simulate_ours']:.1e} (default), {results['error_simulate_tuned']:.1e} (tuned)")
     if peer is not None:
         for rtol, run in sorted(results["peer_simulate_runs"].items(), reverse=True):
             mark = "  <- the peer pipeline's" if rtol == results["peer_rtol"] else ""
@@ -239,7 +252,7 @@ def register(sub) -> None:
                        description=__doc__.split("\n\n")[0])
     p.add_argument("--repeat", type=positive_int, default=3, help="warm processes (median per stage; default 3)")
     p.add_argument("--rtols", type=float, nargs="+", default=list(PEER_RTOLS),
-                   help="tolerances of the peer's solve_ivp (default 1e-6 1e-8 1e-10 1e-11)")
+                   help="tolerances of the peer's solve_ivp (default 1e-6 1e-8 1e-10 1e-12)")
     p.add_argument("--cache-dir", default=None,
                    help="compiled-code cache to use (default: a new, empty temporary folder)")
     p.add_argument("--no-peer", action="store_true", help="time our pipeline only")

@@ -81,9 +81,15 @@ def ours(prefix: str) -> None:
     clock.mark("design_law")
     traj = auv.simulate(auv.NonlinearPlant(model, op), law, waves, t_end=T_END)
     clock.mark("simulate")
+    # not a README line: the tuned path of the same run (compiled step, frozen Newton), for comparison
+    from auv_symbolic.simulate import Simulator
+
+    tuned = Simulator(auv.NonlinearPlant(model, op), law, waves, t_end=T_END, jit=True, newton="frozen").run()
+    clock.mark("simulate_tuned")
     k = int(round(0.1 / traj.h))
     np.savez(prefix + ".npz", A0=full.A0, A1=full.A1, B=full.B, D=full.D, A=dfree.A, P=law.P, P1=law.P1, K=law.K,
-             K_w=law.K_w, x_dev=np.asarray(traj.x_dev)[:, ::k], op_x=op.x, op_u=op.u)
+             K_w=law.K_w, x_dev=np.asarray(traj.x_dev)[:, ::k], x_dev_tuned=np.asarray(tuned.x_dev)[:, ::k],
+             op_x=op.x, op_u=op.u)
     extra = {"simulate_counters": {key: (v if isinstance(v, (int, float, str, bool)) else str(v))
                                    for key, v in dict(traj.counters).items()},
              "delay_free_residual": float(dfree.residual), "care_residual": float(law.care_residual),
