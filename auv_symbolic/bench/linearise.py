@@ -155,7 +155,8 @@ def run_bench(vehicle: str = "nps_auv2", points=(1000, 10000), repeat: int = 5, 
     echo(f"  control.linearize (forward differences, eps 1e-6) {t_ctrl * 1e6:9.1f} us   max rel error {err_ctrl1:.2e}")
     echo(f"  linearise (SX virtual machine)                    {t_vm * 1e6:9.1f} us   max rel error {err_ours1:.2e}"
          f"   {t_ctrl / t_vm:6.1f}x faster")
-    echo(f"  linearise, first call on a new model (builds the Jacobian Function) {t_cold * 1e3:.1f} ms")
+    echo(f"  linearise, first call on a new model (its Jacobian Function read from the cache, or built there) "
+         f"{t_cold * 1e3:.1f} ms")
 
     # ---- batches ----------------------------------------------------------------------------------
     has_cc = c_compiler() is not None
@@ -222,7 +223,7 @@ def run_bench(vehicle: str = "nps_auv2", points=(1000, 10000), repeat: int = 5, 
         echo(f"  max rel error vs complex step over {sub.size} points: {err:.2e}")
 
     if has_cc:
-        results["default_path"] = _default_path(vehicle, delay, xs, us, ws, results["batches"], echo)
+        results["default_path"] = _default_path(vehicle, delay, xs, us, ws, results["batches"], echo, model)
         if flags:
             results["flags"] = _flag_sets(kernel, xs, us, ws, echo)
     results["building"] = _model_building(vehicle, points, max(repeat, 11), seed, has_cc, echo)
@@ -260,7 +261,7 @@ def run_bench(vehicle: str = "nps_auv2", points=(1000, 10000), repeat: int = 5, 
     return results
 
 
-def _default_path(vehicle, delay, xs, us, ws, batches, echo: Callable[[str], None]) -> dict[str, Any]:
+def _default_path(vehicle, delay, xs, us, ws, batches, echo: Callable[[str], None], model=None) -> dict[str, Any]:
     """What a user gets: ``linearise_arrays`` with ``jit=None`` on a new model object, first call and
     repeated, beside the tuned path; then batch sizes never seen, with the maps built before and after."""
     from .. import build_model
@@ -276,12 +277,13 @@ def _default_path(vehicle, delay, xs, us, ws, batches, echo: Callable[[str], Non
         t = time.perf_counter()
         batch = linearise_arrays(fresh, X, U, W)
         first = time.perf_counter() - t
-        again = _median(lambda: linearise_arrays(fresh, X, U, W), 11)
-        out[n] = {"first_s": first, "repeated_s": again, "tuned_s": entry["linearise_arrays_s"],
-                  "method": batch.method}
-        echo(f"  {n} points ({batch.method}): first call {first * 1e3:8.2f} ms (on the first size: builds the "
-             f"kernel, loads its code), repeated {again * 1e3:7.2f} ms, tuned path (jit=True) "
-             f"{entry['linearise_arrays_s'] * 1e3:7.2f} ms: default/tuned {again / entry['linearise_arrays_s']:.2f}x")
+        # in turn, so that the shared machine's load hits both alike
+        default, tuned = (float(np.median(t)) for t in _alternating(
+            (lambda: linearise_arrays(fresh, X, U, W), lambda: linearise_arrays(model, X, U, W, jit=True)), 11))
+        out[n] = {"first_s": first, "repeated_s": default, "tuned_s": tuned, "method": batch.method}
+        echo(f"  {n} points ({batch.method}): first call {first * 1e3:8.2f} ms (on the first size: the kernel "
+             f"from the cache, its code loaded), repeated {default * 1e3:7.2f} ms, tuned path (jit=True, the "
+             f"warmed model) {tuned * 1e3:7.2f} ms: default/tuned {default / tuned:.2f}x")
     kernel = jacobian_kernel(fresh)
     # the first three open the remaining size classes (one map each, at most four per model and
     # process); every later size, never seen before, reuses them
