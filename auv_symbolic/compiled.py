@@ -93,6 +93,7 @@ CASADI_VERSION = ca.__version__
 #: the longest a compiler run may take (s)
 COMPILE_TIMEOUT = 1800.0
 
+
 def c_compiler() -> str | None:
     """The C compiler used (``$CC``, gcc or cc on the PATH), or None; ``AUV_SYMBOLIC_JIT=0`` disables it."""
     if switched_off("AUV_SYMBOLIC_JIT"):
@@ -286,8 +287,11 @@ def _start_builder(folder: Path, key: str, name: str, source: str, compiler: str
     with os.fdopen(fd, "w", encoding="utf-8") as fh:
         fh.write(source)
     cmd = [sys.executable, "-m", "auv_symbolic.compiled", str(folder), key, name, path, compiler, *flags]
+    # this very package, whatever the child's working folder and sys.path would find
+    here = str(Path(__file__).resolve().parents[1])
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([here, *filter(None, [os.environ.get("PYTHONPATH")])])}
     _PENDING[key] = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
-                                     stderr=subprocess.DEVNULL, start_new_session=True)
+                                     stderr=subprocess.DEVNULL, start_new_session=True, env=env)
     return True
 
 
