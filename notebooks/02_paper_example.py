@@ -124,7 +124,7 @@ fig
 # the slowest mode, exp(-0.1 t) of G, has decayed below 1e-8).
 
 # %%
-from auv_symbolic.gains import quadratic_cost
+from auv_symbolic.costs import quadratic_cost
 
 h2 = 0.01
 E2 = sla.expm(M * h2)

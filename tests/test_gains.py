@@ -13,12 +13,8 @@ import auv_symbolic as auv
 from auv_symbolic.disturbance import harmonic_exosystem_matrix
 from auv_symbolic.errors import DesignError, NameSelectionError, ShapeError
 from auv_symbolic.examples import liu2022
-from auv_symbolic.gains import (
-    ExosystemWarning,
-    UncontrolledRootWarning,
-    average_cost,
-    quadratic_cost,
-)
+from auv_symbolic.costs import average_cost, quadratic_cost
+from auv_symbolic.gains import ExosystemWarning, UncontrolledRootWarning
 
 
 @pytest.fixture(scope="module")

@@ -58,7 +58,7 @@ LAYERS = (
     ("trim", ("operating_point", "trim")),
     ("linear", ("linear",)),
     ("linearise", ("jacobians", "linearise")),
-    ("design", ("disturbance", "gains", "law_files")),
+    ("design", ("disturbance", "gains", "costs", "law_files")),
     ("analysis", ("analysis",)),
     ("simulate", ("simulate",)),
     ("compare", ("compare",)),

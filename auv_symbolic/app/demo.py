@@ -21,7 +21,7 @@ import numpy as np
 from ..compare import AmplitudeSweep, Comparison, amplitude_sweep, compare, nonlinear_remainder_by_term
 from ..linear.roots import CharacteristicRoots, characteristic_roots
 from ..errors import ArgumentTypeError
-from ..gains import average_cost
+from ..costs import average_cost
 from ..simulate import LinearPlant, NonlinearPlant, simulate
 from .case import Case, CaseConfig, build_case, simulator_pool, timed_stage
 
