@@ -99,7 +99,7 @@ def test_paper_closed_loop_compiled_path_agrees_with_linear_path(paper):
     lin = liu2022.model()
     fast = simulate(LinearPlant(lin), law, liu2022.exosystem(), w0=W0, t_end=2.0)
     slow = simulate(LinearPlant(lin), law, liu2022.exosystem(), w0=W0, t_end=2.0, linear_fast_path=False)
-    assert fast.counters["mode"] == "linear" and slow.counters["mode"] == "casadi"
+    assert fast.counters["mode"] == "linear" and slow.counters["mode"] in ("casadi", "jit")
     assert np.max(np.abs(fast.x - slow.x)) <= 1e-13
     assert np.max(np.abs(fast.u - slow.u)) <= 1e-13
     assert slow.counters["newton_residual_max"] <= 1e-12

@@ -138,10 +138,17 @@ def test_newton_failure_after_step_reductions_raises():
     op = OperatingPoint(x=[0.0], u=[0.0], w=[0.0], xdot=[0.0], state_names=("x",), input_names=("u",),
                         disturbance_names=("w",))
     with pytest.raises(SimulationError, match="simulation failed at t") as info:
-        simulate(NonlinearPlant(model, op), None, t_end=2.0, x0=[1.0], history=[1.0])
+        simulate(NonlinearPlant(model, op), None, t_end=2.0, x0=[1.0], history=[1.0], h=0.01)
     err = info.value
     assert err.t <= 1.0 and err.trajectory is not None
     assert err.trajectory.counters["h"] == pytest.approx(0.01 / 4)  # two step reductions
+    # the step chosen from the tolerance: every candidate down to h_1 / 2^MAX_REFINEMENTS failed
+    from auv_symbolic.simulate.driver import MAX_REFINEMENTS
+
+    with pytest.raises(SimulationError, match="simulation failed at t") as info:
+        simulate(NonlinearPlant(model, op), None, t_end=2.0, x0=[1.0], history=[1.0])
+    tried = info.value.trajectory.counters["h_tried"]
+    assert info.value.t <= 1.0 and tried == pytest.approx([0.1 / 2 ** j for j in range(MAX_REFINEMENTS + 1)])
 
 
 def test_scalar_only_history_function_is_called_point_by_point(plant, law):

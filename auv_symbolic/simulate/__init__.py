@@ -36,15 +36,18 @@ Layout (after scipy's ``_ivp``; this module only re-exports):
 from __future__ import annotations
 
 from .._callable_module import make_module_callable
-from .base import ExosystemProtocol, LawProtocol, PlantProtocol, SimulationSetupError
-from .driver import DEFAULT_MAX_STEP, Simulator, collocation_step, simulate
+from .base import ActuatorLimitWarning, ExosystemProtocol, LawProtocol, PlantProtocol, SimulationSetupError
+from .cache import StepCacheInfo, clear_step_cache, step_cache_info
+from .driver import (DEFAULT_ATOL, DEFAULT_MAX_STEP, DEFAULT_MAX_STEP_NONLINEAR, DEFAULT_RTOL, Simulator,
+                     collocation_step, simulate)
 from .plants import LinearPlant, NonlinearPlant, TrimTrajectory
 from .radau import RadauTableau, radau_iia
 from .trajectory import Trajectory
 
 __all__ = ["simulate", "Simulator", "LinearPlant", "NonlinearPlant", "Trajectory", "SimulationSetupError",
-           "radau_iia", "RadauTableau", "collocation_step", "DEFAULT_MAX_STEP", "PlantProtocol", "LawProtocol",
-           "ExosystemProtocol", "TrimTrajectory"]
+           "ActuatorLimitWarning", "radau_iia", "RadauTableau", "collocation_step", "DEFAULT_MAX_STEP",
+           "DEFAULT_MAX_STEP_NONLINEAR", "DEFAULT_RTOL", "DEFAULT_ATOL", "PlantProtocol", "LawProtocol",
+           "ExosystemProtocol", "TrimTrajectory", "clear_step_cache", "step_cache_info", "StepCacheInfo"]
 
 # `auv_symbolic.simulate` is the module and, called, the function (see _callable_module)
 make_module_callable(__name__)

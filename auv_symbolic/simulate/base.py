@@ -23,12 +23,16 @@ import numpy as np
 
 from ..errors import ArgumentTypeError, SimulationError
 
-__all__ = ["SimulationSetupError", "ExosystemProtocol", "LawProtocol", "PlantProtocol", "LinearModelProtocol",
+__all__ = ["SimulationSetupError", "ActuatorLimitWarning", "ExosystemProtocol", "LawProtocol", "PlantProtocol", "LinearModelProtocol",
            "VehicleModelProtocol", "OperatingPointProtocol", "protocol_members", "missing_members", "require"]
 
 
 class SimulationSetupError(SimulationError, ValueError):
-    """A simulation set up wrongly (t_end, step, delay grid): nothing was run."""
+    """A simulation set up wrongly (t_end, step, delay grid, a run past a work bound): nothing was run."""
+
+
+class ActuatorLimitWarning(UserWarning):
+    """A plant without saturation was commanded beyond its model's actuator limits (once per run)."""
 
 
 class ExosystemProtocol(Protocol):
@@ -142,6 +146,13 @@ class PlantProtocol(Protocol):
 
     def outputs(self, x_dev, u_dev, t) -> np.ndarray:
         """Outputs (q, N) from deviation states (n, N) and inputs (p, N) at the times t (N,)."""
+
+    def inside(self, z, u, d, t):
+        """CasADi expression: 1 where the deviation point lies inside the plant's domain, else 0
+        (the constant 1 for a plant whose equations hold everywhere)."""
+
+    def violation(self, z, u, d, t) -> str | None:
+        """For numbers: the message naming the bound the point ``(z, u, d)`` at ``t`` leaves, or None."""
 
 
 class LinearModelProtocol(Protocol):

@@ -1,4 +1,4 @@
-"""Plant + law wiring and the CasADi step function of the closed loop.
+"""Plant + law wiring: the closed loop's structure (what fixes a step) and values (what feeds it).
 
 Integration coordinates are always deviations ``z = x - x*(t)`` from the
 plant's reference trajectory (see :mod:`.plants`). With first-order
@@ -14,8 +14,9 @@ What the wiring reads of a law and an exosystem is declared in
 
 from __future__ import annotations
 
+import threading
+from collections import OrderedDict
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 
@@ -24,10 +25,12 @@ from .._names import indices_of
 from ..errors import ArgumentValueError, NameSelectionError, ShapeError
 from .base import ExosystemProtocol, LawProtocol, PlantProtocol, SimulationSetupError, require
 from .history import DistributedDelayQuadrature
-from .radau import RadauTableau, lagrange_matrix, newton_stages
+from .radau import RadauTableau
 
-__all__ = ["LawWiring", "ExoWiring", "wire_law", "wire_exosystem", "OutputLayout", "StepOutputs", "StepProgram",
-           "build_step"]
+__all__ = ["LawWiring", "ExoWiring", "wire_law", "wire_exosystem", "LoopStructure", "LoopValues", "loop_setup",
+           "memory_weights", "clear_memory_weights", "OutputLayout", "StepOutputs"]
+
+_WEIGHTS_LOCK = threading.Lock()
 
 _LAW_FIX = ("pass a SuppressionLaw (auv.design_law), or give the object every attribute listed "
             "(None where a law has no feedforward, names or exosystem)")
@@ -199,7 +202,215 @@ def wire_exosystem(plant: PlantProtocol, law: LawProtocol | None,
 
 
 # --------------------------------------------------------------------------
-# the step program
+# what fixes a step (its structure) and what only feeds it (its values)
+@dataclass(frozen=True)
+class LoopStructure:
+    """The shape of a closed-loop step: sizes, index maps, the grid (hashable; a cache key).
+
+    Two loops with the same structure share one built (compiled) step; their
+    numbers (:class:`LoopValues`: the law's gains and memory weights, the
+    exosystem's matrices, the limits) are inputs of that step.
+
+    Attributes
+    ----------
+    n_x, n_a : int
+        Plant states; actuator states (law inputs with first-order dynamics).
+    n_u, n_d : int
+        Plant inputs and disturbance channels.
+    state_idx, input_idx : tuple of int
+        Plant rows of the law's states and inputs (empty: open loop).
+    act_idx : tuple of int
+        Positions, among the law's inputs, of those with actuator dynamics.
+    m : int
+        Exosystem states.
+    channel_idx : tuple of int
+        Plant channels of the rows of ``H`` (repeats add).
+    feedforward, saturated : bool
+        The law has a ``K_w``; the plant saturates its inputs.
+    stages : int
+    h : float
+        Step (s).
+    n_plant_delay, n_law_delay : int
+        The delays in steps (``tau = N h``; 0 for none).
+    """
+
+    n_x: int
+    n_a: int
+    n_u: int
+    n_d: int
+    state_idx: tuple
+    input_idx: tuple
+    act_idx: tuple
+    m: int
+    channel_idx: tuple
+    feedforward: bool
+    saturated: bool
+    stages: int
+    h: float
+    n_plant_delay: int
+    n_law_delay: int
+
+    @property
+    def n_z(self) -> int:
+        """Integrated states (plant, then actuator positions)."""
+        return self.n_x + self.n_a
+
+    @property
+    def n_l(self) -> int:
+        return len(self.state_idx)
+
+    @property
+    def p_l(self) -> int:
+        return len(self.input_idx)
+
+    @property
+    def n_h(self) -> int:
+        return len(self.channel_idx)
+
+    @property
+    def n_window(self) -> int:
+        """Steps of history the step reads (at least one: the predictor's block)."""
+        return max(self.n_plant_delay, self.n_law_delay, 1)
+
+    @property
+    def acc_size(self) -> int:
+        """Length of the accumulator ``[z_k, w_k, blocks k - n_window .. k - 1]``."""
+        return self.n_z + self.m + self.n_window * (self.stages + 1) * self.n_z
+
+
+@dataclass(frozen=True, eq=False)
+class LoopValues:
+    """The numbers a step of a given :class:`LoopStructure` runs with (deviation units).
+
+    Attributes
+    ----------
+    K : (p_l, n_l) ndarray
+    K_w : (p_l, m) ndarray
+        Zeros without feedforward.
+    quad : DistributedDelayQuadrature or None
+        The law's memory weights (None without a law delay).
+    Ec : (s, m, m) ndarray
+        ``expm(G c_i h)``: the exosystem at the stage times.
+    Eh : (m, m) ndarray
+        ``expm(G h)``.
+    H : (n_h, m) ndarray
+    lo, hi : (p_l,) ndarray or None
+        Saturation of the law's inputs about trim, +-1e300 where unlimited.
+    Tinv : (n_a,) ndarray or None
+        Inverse actuator time constants (1/s).
+    """
+
+    K: np.ndarray
+    K_w: np.ndarray
+    quad: DistributedDelayQuadrature | None
+    Ec: np.ndarray
+    Eh: np.ndarray
+    H: np.ndarray
+    lo: np.ndarray | None
+    hi: np.ndarray | None
+    Tinv: np.ndarray | None
+
+
+def loop_setup(plant: PlantProtocol, lw: LawWiring | None, ew: ExoWiring, tab: RadauTableau, h: float,
+               n_plant_delay: int, n_law_delay: int) -> tuple[LoopStructure, LoopValues]:
+    """The structure and the values of the closed loop at step ``h``.
+
+    The memory weights are the one costly part (a batched ``expm``); they are
+    cached by their inputs (:func:`memory_weights`), the exosystem's matrices too.
+    """
+
+    s = tab.stages
+    tc = plant.time_constants
+    if lw is not None:
+        sidx, uidx = tuple(int(i) for i in lw.state_idx), tuple(int(i) for i in lw.input_idx)
+        K, K_w = np.asarray(lw.K), np.asarray(lw.K_w)
+    else:
+        sidx, uidx = (), ()
+        K, K_w = np.zeros((0, 0)), np.zeros((0, ew.n_states))
+    act = ()
+    if lw is not None and tc is not None:
+        act = tuple(int(j) for j in np.flatnonzero(~np.isnan(tc[lw.input_idx])))
+    m = ew.n_states
+    feedforward = lw is not None and m > 0 and K_w.shape[1] > 0
+    sat = plant.saturation
+    st = LoopStructure(n_x=plant.n_states, n_a=len(act), n_u=plant.n_inputs, n_d=plant.n_disturbances,
+                       state_idx=sidx, input_idx=uidx, act_idx=act, m=m,
+                       channel_idx=tuple(int(i) for i in ew.channel_idx), feedforward=bool(feedforward),
+                       saturated=sat is not None and lw is not None, stages=s, h=float(h),
+                       n_plant_delay=int(n_plant_delay), n_law_delay=int(n_law_delay))
+    quad = None
+    if lw is not None and n_law_delay > 0:
+        quad = memory_weights(lw.A, lw.A1, n_law_delay, h, tab, st.n_window)
+    lo = hi = None
+    if st.saturated:
+        u_ref = plant.u_ref[list(uidx)]
+        lo = np.where(np.isfinite(sat[0][list(uidx)]), sat[0][list(uidx)] - u_ref, -1e300)
+        hi = np.where(np.isfinite(sat[1][list(uidx)]), sat[1][list(uidx)] - u_ref, 1e300)
+    Tinv = 1.0 / tc[list(uidx)][list(act)] if act else None
+    Ec, Eh = exosystem_steps(ew.G, h, tab)
+    if not feedforward:
+        K_w = np.zeros((len(uidx), m))
+    return st, LoopValues(K=K, K_w=K_w, quad=quad, Ec=np.asarray(Ec), Eh=np.asarray(Eh), H=np.asarray(ew.H),
+                          lo=lo, hi=hi, Tinv=Tinv)
+
+
+_WEIGHTS: "OrderedDict[tuple, DistributedDelayQuadrature]" = OrderedDict()
+_WEIGHTS_MAX = 64
+
+
+def memory_weights(A, A1, n_delay: int, h: float, tab: RadauTableau, n_window: int) -> DistributedDelayQuadrature:
+    """:meth:`DistributedDelayQuadrature.build`, cached by its inputs (with the exosystem
+    matrices, the last 64 kept).
+
+    A notebook that reruns a loop, or an ensemble, builds the weights once.
+    """
+    A, A1 = np.ascontiguousarray(A, dtype=float), np.ascontiguousarray(A1, dtype=float)
+    key = (A.shape, A.tobytes(), A1.tobytes(), int(n_delay), float(h), tab.stages, int(n_window))
+    with _WEIGHTS_LOCK:
+        hit = _WEIGHTS.get(key)
+        if hit is not None:
+            _WEIGHTS.move_to_end(key)
+            return hit
+    quad = DistributedDelayQuadrature.build(A, A1, n_delay, h, tab, n_window)
+    with _WEIGHTS_LOCK:
+        _WEIGHTS[key] = quad
+        while len(_WEIGHTS) > _WEIGHTS_MAX:
+            _WEIGHTS.popitem(last=False)
+    return quad
+
+
+def exosystem_steps(G: np.ndarray, h: float, tab: RadauTableau) -> tuple[np.ndarray, np.ndarray]:
+    """``(expm(G c_i h) for each stage (s, m, m), expm(G h))``, cached by their inputs."""
+    import scipy.linalg
+
+    m = G.shape[0]
+    if not m:
+        return np.zeros((tab.stages, 0, 0)), np.zeros((0, 0))
+    G = np.ascontiguousarray(G, dtype=float)
+    key = ("exo", G.shape, G.tobytes(), float(h), tab.stages)
+    with _WEIGHTS_LOCK:
+        hit = _WEIGHTS.get(key)
+        if hit is not None:
+            _WEIGHTS.move_to_end(key)
+            return hit
+    times = np.concatenate([np.asarray(tab.c) * h, [h]])
+    E = np.asarray(scipy.linalg.expm(G[None] * times[:, None, None]))
+    out = (readonly(E[:-1]), readonly(E[-1]))
+    with _WEIGHTS_LOCK:
+        _WEIGHTS[key] = out
+        while len(_WEIGHTS) > _WEIGHTS_MAX:
+            _WEIGHTS.popitem(last=False)
+    return out
+
+
+def clear_memory_weights() -> None:
+    """Forget the cached memory weights and exosystem matrices."""
+    with _WEIGHTS_LOCK:
+        _WEIGHTS.clear()
+
+
+# --------------------------------------------------------------------------
+# what a run gives, per step
 @dataclass(frozen=True, eq=False)
 class StepOutputs:
     """What the steps of a run give, per step k (time along the first axis).
@@ -216,6 +427,8 @@ class StepOutputs:
         The law's transformed state at the end of each step.
     residual : (K,) ndarray
         max |stage residual| after the Newton iterations (zeros for the matrix step).
+    inside : (K,) ndarray
+        1 where every stage value of the step is inside the plant's domain, else 0.
     """
 
     Z: np.ndarray
@@ -223,17 +436,22 @@ class StepOutputs:
     U: np.ndarray
     x_tilde: np.ndarray
     residual: np.ndarray
+    inside: np.ndarray
 
 
 @dataclass(frozen=True)
 class OutputLayout:
-    """Rows of the step's per-step output column: ``[vec(Z), w_next, vec(U), x_tilde, residual]``."""
+    """Rows of the step's per-step output column: ``[vec(Z), w_next, vec(U), x_tilde, residual, inside]``."""
 
     n_z: int
     stages: int
     m: int
     p_law: int
     n_law: int
+
+    @property
+    def rows(self) -> int:
+        return self.n_z * self.stages + self.m + self.p_law * self.stages + self.n_law + 2
 
     def split(self, out: np.ndarray) -> StepOutputs:
         """The (rows, K) outputs of K steps as a :class:`StepOutputs`."""
@@ -243,196 +461,5 @@ class OutputLayout:
         u_end = u_start + p_l * s
         U = out[u_start:u_end].T.reshape(K, s, p_l) if p_l else np.zeros((K, s, 0))
         return StepOutputs(Z=out[:z_end].T.reshape(K, s, n_z), w_next=out[z_end:u_start], U=U,
-                           x_tilde=out[u_end:u_end + self.n_law], residual=out[u_end + self.n_law])
-
-
-@dataclass(frozen=True, eq=False)
-class StepProgram:
-    """Everything a run needs: the CasADi step and the layout of its accumulator and outputs.
-
-    The accumulator is ``[z_k (n_z), w_k (m), blocks k - n_window .. k - 1]``, a
-    block being the values at the nodes ``[0, c_1..c_s]`` of one step.
-    """
-
-    step: Any                  # casadi.Function (acc, t_k) -> (acc_next, out)
-    tab: RadauTableau
-    h: float
-    n_plant_delay: int
-    n_law_delay: int
-    n_window: int
-    n_z: int
-    n_x: int
-    m: int
-    p_law: int
-    quadrature: DistributedDelayQuadrature | None
-    iterations: int
-    linear: bool
-    newton: str
-    layout: OutputLayout
-
-    @property
-    def acc_size(self) -> int:
-        """Length of the accumulator."""
-        return self.n_z + self.m + self.n_window * (self.tab.stages + 1) * self.n_z
-
-
-def build_step(plant: PlantProtocol, lw: LawWiring | None, ew: ExoWiring, tab: RadauTableau, *, h: float,
-               n_plant_delay: int, n_law_delay: int, iterations: int, newton: str = "exact") -> StepProgram:
-    """Build the closed-loop collocation step as one ``casadi.Function``.
-
-    Parameters
-    ----------
-    plant : PlantProtocol
-    lw : LawWiring or None
-        The law in the plant's coordinates (None: open loop).
-    ew : ExoWiring
-    tab : RadauTableau
-    h : float
-        Step (s).
-    n_plant_delay, n_law_delay : int
-        The delays in steps (``tau = N h``; 0 for none).
-    iterations : int
-        Newton iterations per step (a fixed count, unrolled into the step).
-    newton : str
-        ``"exact"`` (the exact Jacobian at every iterate), ``"simplified"``
-        (the exact Jacobian at the predictor, reused) or ``"frozen"`` (the exact
-        Jacobian at the reference trajectory, inverted once at build time: the
-        step is then pure SX, no linear solve at run time; linear convergence
-        whose rate is the distance from the reference).
-
-    Returns
-    -------
-    StepProgram
-    """
-    import casadi as ca
-    import scipy.linalg
-
-    s = tab.stages
-    q = s + 1
-    n = plant.n_states
-    tc = plant.time_constants
-    p_l = 0 if lw is None else lw.K.shape[0]
-    n_l = 0 if lw is None else lw.K.shape[1]
-    act = lw is not None and tc is not None and np.any(~np.isnan(tc[lw.input_idx]))
-    act_idx = np.flatnonzero(~np.isnan(tc[lw.input_idx])) if act else np.zeros(0, dtype=int)
-    n_a = act_idx.size
-    n_z = n + n_a
-    m = ew.G.shape[0]
-    n_window = max(n_plant_delay, n_law_delay, 1)
-    quad = None
-    if lw is not None and n_law_delay > 0:
-        quad = DistributedDelayQuadrature.build(lw.A, lw.A1, n_law_delay, h, tab, n_window)
-
-    exp_Gh = scipy.linalg.expm(ew.G * h) if m else np.zeros((0, 0))
-    exp_Gc = np.stack([scipy.linalg.expm(ew.G * (ci * h)) for ci in tab.c]) if m else np.zeros((s, 0, 0))
-
-    # the step body is SX (fast virtual machine, inlined model); only the Newton loop with its
-    # numeric linear solves is MX
-    X = ca.SX
-    acc = X.sym("acc", n_z + m + n_window * q * n_z)
-    t_k = X.sym("t_k")
-    z_k = acc[:n_z]
-    w_k = acc[n_z:n_z + m]
-    window = acc[n_z + m:]
-    Wmat = ca.reshape(window, n_z, q * n_window)  # column b*q + l
-    V = X.sym("V", n_z * s)
-    Z = ca.reshape(V, n_z, s)
-
-    # exosystem at the stage times, exactly
-    W_st = [ca.mtimes(ca.DM(exp_Gc[i]), w_k) for i in range(s)] if m else [X.zeros(0, 1)] * s
-
-    # law memory at the stage times: window part (explicit) + current part (implicit)
-    if quad is not None:
-        win_law = ca.vec(Wmat[list(lw.state_idx), :])
-        cur = ca.horzcat(z_k, Z)
-        cur_law = ca.vec(cur[list(lw.state_idx), :])
-        I_st = [ca.mtimes(ca.sparsify(ca.DM(quad.window[i])), win_law)
-                + ca.mtimes(ca.sparsify(ca.DM(quad.current[i])), cur_law) for i in range(s)]
-    else:
-        I_st = [X.zeros(n_l, 1)] * s
-
-    sat = plant.saturation
-    u_ref_l = plant.u_ref[lw.input_idx] if lw is not None else np.zeros(0)
-    F_cols, U_cols = [], []
-    for i in range(s):
-        Zi = Z[:, i]
-        x_i = Zi[:n]
-        if n_plant_delay > 0:
-            b = n_window - n_plant_delay
-            x_tau = Wmat[:n, b * q + (i + 1)]
-        else:
-            x_tau = x_i
-        u_full = X.zeros(plant.n_inputs, 1)
-        adot = X.zeros(n_a, 1)
-        if lw is not None:
-            x_til = x_i[list(lw.state_idx)] + I_st[i]
-            u_cmd = -ca.mtimes(ca.DM(lw.K), x_til)
-            if m and lw.K_w.shape[1]:  # a law without feedforward (K_w None) has no columns
-                u_cmd = u_cmd - ca.mtimes(ca.DM(lw.K_w), W_st[i])
-            if sat is not None:
-                lo = sat[0][lw.input_idx] - u_ref_l
-                hi = sat[1][lw.input_idx] - u_ref_l
-                lo_dm = ca.DM(np.where(np.isfinite(lo), lo, -1e300))
-                hi_dm = ca.DM(np.where(np.isfinite(hi), hi, 1e300))
-                u_cmd = ca.fmin(ca.fmax(u_cmd, lo_dm), hi_dm)
-            u_app = u_cmd
-            if n_a:
-                a = Zi[n:]
-                T = ca.DM(tc[lw.input_idx][act_idx])
-                adot = (u_cmd[list(act_idx)] - a) / T
-                parts = [u_cmd[j] for j in range(p_l)]
-                for jj, j in enumerate(act_idx):
-                    parts[j] = a[jj]
-                u_app = ca.vertcat(*parts)
-            U_cols.append(u_app)
-            for j in range(p_l):
-                u_full[int(lw.input_idx[j])] = u_app[j]
-        d_full = X.zeros(plant.n_disturbances, 1)
-        if m:
-            d_l = ca.mtimes(ca.DM(ew.H), W_st[i])
-            for r in range(ew.H.shape[0]):
-                d_full[int(ew.channel_idx[r])] = d_full[int(ew.channel_idx[r])] + d_l[r]
-        xdot = plant.rhs(x_i, x_tau, u_full, d_full, t_k + tab.c[i] * h)
-        F_cols.append(ca.vertcat(xdot, adot))
-    F = ca.horzcat(*F_cols)
-    R = V - ca.repmat(z_k, s, 1) - h * ca.vec(ca.mtimes(F, ca.DM(tab.A).T))
-    RJ = ca.Function("stage_equations", [V, acc, t_k], [R, ca.jacobian(R, V)])
-    R_only = ca.Function("stage_residual", [V, acc, t_k], [R])
-
-    # predictor: the last block's collocation polynomial, extrapolated, shifted to start at z_k
-    last = Wmat[:, (n_window - 1) * q:n_window * q]
-    L_ext = lagrange_matrix(tab.nodes, 1.0 + tab.c)  # (s, q)
-    L_ext[:, -1] -= 1.0
-    Z0 = ca.repmat(z_k, 1, s) + ca.mtimes(last, ca.DM(L_ext).T)
-    predictor = ca.Function("predictor", [acc], [ca.vec(Z0)])
-
-    # outputs at the solution: applied law inputs, x_tilde at the last stage, the next accumulator
-    U_expr = ca.vec(ca.horzcat(*U_cols)) if U_cols else X.zeros(0, 1)
-    xt_last = (Z[list(lw.state_idx), s - 1] + I_st[s - 1]) if lw is not None else X.zeros(0, 1)
-    w_next = ca.mtimes(ca.DM(exp_Gh), w_k) if m else X.zeros(0, 1)
-    new_block = ca.vec(ca.horzcat(z_k, Z))
-    acc_next = ca.vertcat(Z[:, s - 1], w_next, window[q * n_z:], new_block)
-    post = ca.Function("post", [V, acc, t_k], [acc_next, ca.vertcat(V, w_next, U_expr, xt_last)])
-
-    if newton == "frozen":
-        J0 = np.array(RJ(np.zeros(V.numel()), np.zeros(acc.numel()), 0.0)[1])
-        J0inv = ca.DM(np.linalg.inv(J0))
-        Vk = predictor(acc)
-        for _ in range(iterations):
-            Vk = Vk - ca.mtimes(J0inv, R_only(Vk, acc, t_k))
-        res = ca.mmax(ca.fabs(R_only(Vk, acc, t_k)))
-        acc_next_s, small_s = post(Vk, acc, t_k)
-        step = ca.Function("collocation_step", [acc, t_k], [acc_next_s, ca.vertcat(small_s, res)],
-                           ["acc", "t_k"], ["acc_next", "out"])
-    else:
-        acc_m = ca.MX.sym("acc", acc.numel())
-        t_m = ca.MX.sym("t_k")
-        V_sol, res = newton_stages(lambda v: R_only(v, acc_m, t_m), lambda v: RJ(v, acc_m, t_m)[1],
-                                   predictor(acc_m), iterations, newton == "simplified")
-        acc_next_m, small_m = post(V_sol, acc_m, t_m)
-        step = ca.Function("collocation_step", [acc_m, t_m], [acc_next_m, ca.vertcat(small_m, res)],
-                           ["acc", "t_k"], ["acc_next", "out"])
-    return StepProgram(step=step, tab=tab, h=h, n_plant_delay=n_plant_delay, n_law_delay=n_law_delay,
-                       n_window=n_window, n_z=n_z, n_x=n, m=m, p_law=p_l, quadrature=quad,
-                       iterations=iterations, linear=bool(plant.is_linear), newton=newton,
-                       layout=OutputLayout(n_z=n_z, stages=s, m=m, p_law=p_l, n_law=n_l))
+                           x_tilde=out[u_end:u_end + self.n_law], residual=out[u_end + self.n_law],
+                           inside=out[u_end + self.n_law + 1])

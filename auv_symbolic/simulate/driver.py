@@ -1,39 +1,86 @@
-"""The driver: :func:`simulate` and :class:`Simulator` (a closed loop built once, run many times).
+"""The driver: :func:`simulate` and :class:`Simulator` (a closed loop, its steps from the cache).
 
-A run is: choose the step ``h = tau / N`` (:func:`collocation_step`), wire the
-law and the exosystem into the plant by name (:mod:`.closed_loop`), build the
-collocation step and the way it is iterated (:mod:`.runs`), evaluate the
-history on the first window (:mod:`.history`), run, check every step
-(non-finite values, Newton residual), halve ``h`` on a failure, and assemble
-the :class:`~.trajectory.Trajectory`.
+A call wires the law and the exosystem into the plant by name
+(:mod:`.closed_loop`), chooses the step and the Newton variant, takes the
+collocation step for that structure from the cache (:mod:`.cache`; built and
+compiled once), evaluates the history on the first window (:mod:`.history`),
+runs, checks every step (non-finite values, Newton residual, the plant's
+domain), estimates the error and assembles the :class:`~.trajectory.Trajectory`.
+
+How the step is chosen (``h`` not given)
+----------------------------------------
+The candidates are ``h_1 = tau / N``, the largest step not above ``max_step``
+that divides the delays (:func:`collocation_step`), then ``h_1 / 2``,
+``h_1 / 4``, ... The loop is run at ``2 h_1`` when that divides the delays too,
+then at each candidate in turn; two runs at ``2 h`` and ``h`` give the error
+estimate of the finer one,
+
+    e(h) ~ max_k |x_h(t_k) - x_2h(t_k)| / (2^p - 1),   p = :data:`ESTIMATE_ORDER` = 2,
+
+(Richardson; p = 2 is the order every Lipschitz, piecewise smooth right-hand
+side keeps -- saturation, ``|v| v`` cross-flow drag -- where a smooth one has
+``2 s - 1 = 5``; so for a smooth loop the estimate is pessimistic, by up to
+10x, never optimistic). The first candidate whose estimate is within
+``rtol * max_k |x_dev(t_k)| + atol`` is returned, with the estimate in
+``Trajectory.error_estimate``. The runs are deterministic: the same call
+gives the same step and the same numbers, whatever ran before.
+
+``max_step`` defaults to :data:`DEFAULT_MAX_STEP` (0.01 s) for a linear plant
+-- its steps are one matrix product each, so the grid is as fine as it ever
+was -- and to :data:`DEFAULT_MAX_STEP_NONLINEAR` (0.1 s) otherwise, where the
+tolerance, not the grid, should decide the cost.
+
+How the Newton variant is chosen (``newton="auto"``)
+----------------------------------------------------
+Frozen Newton first (the stage Jacobian at the reference, inverted once: no
+linear solve while running, the fastest for a loop near its operating
+point); a run whose residual does not converge to ``newton_tol`` is repeated
+with exact Newton at the same step; a run that still fails at every
+candidate step raises :class:`~auv_symbolic.errors.SimulationError`.
 """
 
 from __future__ import annotations
 
+import functools
 import math
-import time
-from dataclasses import dataclass
+import os
+import warnings
 from typing import Sequence
 
 import numpy as np
 
 from .._arrays import as_vector, delay_seconds, finite_number, positive_number, whole_number
+from ..compiled import c_compiler
 from ..errors import ArgumentTypeError, SimulationError
 from .base import (ExosystemProtocol, LawProtocol, LinearModelProtocol, PlantProtocol, SimulationSetupError,
                    missing_members)
-from .closed_loop import StepOutputs, build_step, wire_exosystem, wire_law
-from .history import History, history_blocks
+from .blas import single_blas_thread
+from .closed_loop import wire_exosystem, wire_law
+from .execution import DEFAULT_ITERATIONS, Attempt, Level, assemble, run_start
+from .failures import domain_message, numerical_message, warn_actuator_limits
+from .history import History
+from .limits import MAX_DELAY_STEPS, MAX_STEPS, WorkLimits
 from .plants import LinearPlant
 from .radau import radau_iia
-from .runs import CompiledRun, MatrixRun
 from .trajectory import Trajectory
 
-__all__ = ["simulate", "Simulator", "collocation_step", "as_plant", "DEFAULT_MAX_STEP"]
+__all__ = ["simulate", "Simulator", "collocation_step", "as_plant", "DEFAULT_MAX_STEP",
+           "DEFAULT_MAX_STEP_NONLINEAR", "DEFAULT_RTOL", "DEFAULT_ATOL", "ESTIMATE_ORDER", "MAX_REFINEMENTS"]
 
-#: default largest step (s) when the user does not fix h
+#: default largest step (s) of a linear plant (a matrix product per step)
 DEFAULT_MAX_STEP = 0.01
+#: default largest step (s) of any other plant (the tolerance refines it)
+DEFAULT_MAX_STEP_NONLINEAR = 0.1
+#: default relative tolerance on the estimated error, against the largest deviation of the run
+DEFAULT_RTOL = 1e-8
+#: default absolute tolerance (state units) added to it
+DEFAULT_ATOL = 1e-12
+#: the convergence order the error estimate assumes (see the module docstring)
+ESTIMATE_ORDER = 2
+#: halvings of the first candidate step the selection tries at most
+MAX_REFINEMENTS = 5
 
-_NEWTON_VARIANTS = ("exact", "simplified", "frozen")
+_NEWTON_VARIANTS = ("auto", "exact", "simplified", "frozen")
 
 
 def _positive_seconds(value, name: str) -> float:
@@ -91,6 +138,7 @@ def collocation_step(tau: float | Sequence[float], max_step: float = DEFAULT_MAX
     raise SimulationSetupError(f"no common step divides the delays {taus}: give h explicitly")
 
 
+
 def _delay_steps(tau: float, h: float, what: str) -> int:
     if tau == 0.0:
         return 0
@@ -103,6 +151,7 @@ def _delay_steps(tau: float, h: float, what: str) -> int:
             f"{what} tau = {tau:g} s is not a multiple of the step h = {h:g} s (tau/h = {ratio:.6g}); "
             f"the delayed stage values must fall on the grid: choose h = tau/N, e.g. {hint}")
     return N
+
 
 
 def as_plant(plant) -> PlantProtocol:
@@ -130,45 +179,22 @@ def as_plant(plant) -> PlantProtocol:
         f"no {', '.join(repr(name) for name in lacks)}). Fix: auv.LinearPlant(lin) or auv.NonlinearPlant(model, op)")
 
 
-@dataclass(frozen=True, eq=False)
-class RunStart:
-    """Where a run starts, in deviation coordinates.
+
+class Simulator:
+    """A closed loop set up once, run many times (for different ``w0``, histories, ``t_end``).
+
+    Parameters are those of :func:`simulate`; see there. ``t_end`` is the
+    default duration of :meth:`run`. The constructor prepares (builds, or takes
+    from the step cache) the steps of the first candidate step size, so its
+    time is the loop's build time; :meth:`run` builds only what a finer step or
+    another Newton variant needs, once.
 
     Attributes
     ----------
-    z0 : (n_z,) ndarray
-        Integrated state at t = 0 (actuator positions after the plant states).
-    w0 : (m,) ndarray
-        Exosystem state at t = 0.
-    blocks : (n_window, s + 1, n_z) ndarray
-        The history at the nodes of the steps before t = 0.
-    """
-
-    z0: np.ndarray
-    w0: np.ndarray
-    blocks: np.ndarray
-
-    def accumulator(self) -> np.ndarray:
-        """The first accumulator of the step: ``[z0, w0, vec(blocks)]``."""
-        return np.concatenate([self.z0, self.w0, self.blocks.reshape(-1)])
-
-
-@dataclass(frozen=True, eq=False)
-class Attempt:
-    """One run at one step size: its outputs and the first step that failed, if any."""
-
-    run: MatrixRun | CompiledRun
-    start: RunStart
-    outputs: StepOutputs
-    n_ok: int
-    run_time: float
-    failure: str | None = None
-
-
-class Simulator:
-    """A closed loop built once, run many times (for different ``w0``, histories).
-
-    Parameters are those of :func:`simulate` that fix the compiled step; see there.
+    build_time, compile_time : float
+        Seconds this simulator spent preparing steps, and compiling C among them.
+    builds : int
+        Steps it built (the others came from the cache).
 
     Examples
     --------
@@ -177,63 +203,93 @@ class Simulator:
     """
 
     def __init__(self, plant: PlantProtocol, law: LawProtocol | None = None,
-                 exosystem: ExosystemProtocol | None = None, *, t_end: float, h: float | None = None,
-                 stages: int = 3, newton_iterations: int | None = None, jit: bool = False,
-                 max_step_reductions: int = 2, newton_tol: float = 1e-10, max_step: float = DEFAULT_MAX_STEP,
-                 linear_fast_path: bool = True, newton: str = "exact"):
-        t_end = _positive_seconds(t_end, "t_end")
+                 exosystem: ExosystemProtocol | None = None, *, t_end: float = 10.0, h: float | None = None,
+                 stages: int = 3, rtol: float = DEFAULT_RTOL, atol: float = DEFAULT_ATOL, newton: str = "auto",
+                 newton_iterations: int | None = None, newton_tol: float = 1e-10, jit: bool | str = "auto",
+                 max_step: float | None = None, max_step_reductions: int = 2, linear_fast_path: bool = True,
+                 estimate_error: bool = True, max_steps: int = MAX_STEPS, max_delay_steps: int = MAX_DELAY_STEPS,
+                 max_memory: float | None = None):
+        self.t_end = _positive_seconds(t_end, "t_end")
         plant = as_plant(plant)
         self.plant = plant
         self.law = law
         self.tab = radau_iia(whole_number(stages, "stages", 1, SimulationSetupError))
         self.lw = wire_law(plant, law)
         self.ew = wire_exosystem(plant, law, exosystem)
-        self.t_end = t_end
-        self.jit = bool(jit)
-        self.max_step_reductions = whole_number(max_step_reductions, "max_step_reductions", 0, SimulationSetupError)
-        self.newton_tol = positive_number(newton_tol, "newton_tol", SimulationSetupError)
-        max_step = positive_number(max_step, "max_step (s)", SimulationSetupError)
-        self.linear_fast_path = bool(linear_fast_path)
-        if newton not in _NEWTON_VARIANTS:
-            raise SimulationSetupError(f"newton must be 'exact', 'simplified' or 'frozen', got {newton!r}")
+        self.rtol = positive_number(rtol, "rtol", SimulationSetupError)
+        self.atol = finite_number(atol, "atol", SimulationSetupError)
+        if self.atol < 0:
+            raise SimulationSetupError(f"atol must be >= 0, got {atol!r}")
+        if not isinstance(newton, str) or newton not in _NEWTON_VARIANTS:
+            raise SimulationSetupError(f"newton must be 'auto', 'exact', 'simplified' or 'frozen', got {newton!r}")
         self.newton = newton
-        law_tau = self.lw.tau if self.lw is not None else 0.0
-        self.h0 = _positive_seconds(h, "step h") if h is not None else collocation_step([plant.tau, law_tau],
-                                                                                         max_step)
+        chain = ("frozen", "exact") if newton == "auto" else (newton,)
         if newton_iterations is None:
-            newton_iterations = 1 if plant.is_linear else {"exact": 3, "simplified": 3, "frozen": 4}[newton]
-        self.newton_iterations = whole_number(newton_iterations, "newton_iterations", 1, SimulationSetupError)
-        self._runs: dict[float, MatrixRun | CompiledRun] = {}
-        self.build_time = 0.0
-        self.compile_time = 0.0
-        self._prepare(self.h0)
-
-    # -- building ------------------------------------------------------------
-    def _prepare(self, h: float) -> MatrixRun | CompiledRun:
-        if h in self._runs:
-            return self._runs[h]
-        N_p = _delay_steps(self.plant.tau, h, "plant delay")
-        N_l = _delay_steps(self.lw.tau, h, "law delay") if self.lw is not None else 0
-        t0 = time.perf_counter()
-        K = max(1, math.ceil(self.t_end / h - 1e-9))
-        if self.plant.is_linear and self.linear_fast_path:
-            # the step is linear in the accumulator: its matrix is the step applied to the identity
-            # (two exact Newton iterations: the second polishes the round-off of the first solve)
-            run = MatrixRun.build(build_step(self.plant, self.lw, self.ew, self.tab, h=h, n_plant_delay=N_p,
-                                             n_law_delay=N_l, iterations=2), K)
+            self.iterations = {v: DEFAULT_ITERATIONS[v] for v in chain}
         else:
-            program = build_step(self.plant, self.lw, self.ew, self.tab, h=h, n_plant_delay=N_p, n_law_delay=N_l,
-                                 iterations=self.newton_iterations, newton=self.newton)
-            run, compile_time = CompiledRun.build(program, K, self.jit)
-            self.compile_time += compile_time
-        self.build_time += time.perf_counter() - t0
-        self._runs[h] = run
-        return run
+            count = whole_number(newton_iterations, "newton_iterations", 1, SimulationSetupError)
+            self.iterations = {v: count for v in chain}
+        self.chain = chain
+        self.newton_tol = positive_number(newton_tol, "newton_tol", SimulationSetupError)
+        self.use_matrix = bool(plant.is_linear) and bool(linear_fast_path)
+        self.jit = False if self.use_matrix else _jit_choice(jit)
+        self.max_step_reductions = whole_number(max_step_reductions, "max_step_reductions", 0, SimulationSetupError)
+        self.linear_fast_path = bool(linear_fast_path)
+        self.estimate_error = bool(estimate_error)
+        self.limits = WorkLimits.of(max_steps, max_delay_steps, max_memory)
+        self.law_tau = self.lw.tau if self.lw is not None else 0.0
+        if max_step is None:
+            max_step = DEFAULT_MAX_STEP if plant.is_linear else DEFAULT_MAX_STEP_NONLINEAR
+        self.max_step = positive_number(max_step, "max_step (s)", SimulationSetupError)
+        self.h_fixed = _positive_seconds(h, "step h") if h is not None else None
+        self.h0 = self.h_fixed if h is not None else collocation_step([plant.tau, self.law_tau], self.max_step)
+        self._levels: dict[float, Level] = {}
+        self.build_time = self.compile_time = 0.0
+        self.builds = 0
+        with single_blas_thread():
+            first = self._level(self.h0)  # validates the grid and the window, builds the first step
+            self.limits.check_run(first.structure, self.t_end, _n_steps(self.t_end, self.h0),
+                                  len(plant.output_names))
+            self._prepare_steps(first)
+        # what the constructor built counts for the first run's trajectory (simulate() is both)
+        self._unreported = (self.builds, self.build_time, self.compile_time)
 
-    # -- running -------------------------------------------------------------
-    def run(self, w0=None, history=None, x0=None) -> Trajectory:
+    # -- the levels (one step size each) ----------------------------------------
+    def _admissible(self, h: float) -> bool:
+        return all(t == 0.0 or abs(t / h - round(t / h)) <= 1e-9 * max(1.0, t / h) and round(t / h) >= 1
+                   for t in (self.plant.tau, self.law_tau))
+
+    def _level(self, h: float) -> Level:
+        if h not in self._levels:
+            N_p = _delay_steps(self.plant.tau, h, "plant delay")
+            N_l = _delay_steps(self.law_tau, h, "law delay") if self.lw is not None else 0
+            for tau, N, what in ((self.plant.tau, N_p, "plant delay"), (self.law_tau, N_l, "law delay")):
+                self.limits.check_delay(tau, h, N, what)
+            self._levels[h] = Level.prepare(self.plant, self.lw, self.ew, self.tab, h, N_p, N_l,
+                                            use_matrix=self.use_matrix, jit=self.jit)
+        return self._levels[h]
+
+    def _prepare_steps(self, level: Level) -> None:
+        before = (level.builds, level.build_time, level.compile_time)
+        if self.use_matrix:
+            level.matrix_run()
+        else:
+            run = level.compiled_run(self.chain[0], self.iterations[self.chain[0]])
+            level.parameters(run.program)
+        self._account(level, before)
+
+    def _account(self, level: Level, before) -> tuple[int, float, float]:
+        added = (level.builds - before[0], level.build_time - before[1], level.compile_time - before[2])
+        self.builds += added[0]
+        self.build_time += added[1]
+        self.compile_time += added[2]
+        return added
+
+    # -- running -----------------------------------------------------------------
+    def run(self, w0=None, history=None, x0=None, t_end: float | None = None) -> Trajectory:
         """Run from the given exosystem state and history; see :func:`simulate`."""
         plant = self.plant
+        t_end = self.t_end if t_end is None else _positive_seconds(t_end, "t_end")
         m = self.ew.n_states
         if w0 is None:
             w0 = self.ew.w0 if self.ew.w0 is not None else np.zeros(m)
@@ -245,121 +301,176 @@ class Simulator:
             # zero deviation on [-tau, 0] means the reference itself (positions grow, a turn turns)
             history = x0 if x0 is not None else plant.reference
         hist = History(history, n, reference=plant.trim_trajectory)
-        h = self.h0
-        reductions = 0
-        while True:
-            attempt = self._attempt(h, w0, hist, x0)
-            if attempt.failure is None:
-                return self._assemble(attempt, step_reductions=reductions)
-            if reductions >= self.max_step_reductions:
-                traj = self._assemble(attempt)
-                k, x_last = attempt.n_ok, traj.x[:, -1]
-                raise SimulationError(
-                    f"simulation failed at t = {k * h:g} s (step {k} of {attempt.run.n_steps}, h = {h:g} s): "
-                    f"{attempt.failure}; state there {np.array2string(x_last, precision=4)}",
-                    t=k * h, x=x_last, trajectory=traj)
-            reductions += 1
-            h = h / 2.0
-            self._prepare(h)
-
-    def _attempt(self, h: float, w0: np.ndarray, hist: History, x0) -> Attempt:
-        run = self._prepare(h)
-        prog = run.program
-        tab = prog.tab
-        q, n, n_z, Nw = tab.stages + 1, prog.n_x, prog.n_z, prog.n_window
-        plant = self.plant
-        # history blocks, in deviation coordinates
-        times = (h * np.arange(-Nw, 0)[:, None] + h * tab.nodes[None, :]).reshape(-1)
-        blocks_x = history_blocks(hist, tab, h, Nw) - plant.reference(times).T.reshape(Nw, q, n)
-        hb = np.zeros((Nw, q, n_z))
-        hb[:, :, :n] = blocks_x
-        z0 = np.zeros(n_z)
-        z0[:n] = (x0 if x0 is not None else hist(np.array([0.0]))[:, 0]) - plant.reference(0.0)
-        start = RunStart(z0=z0, w0=w0, blocks=hb)
-        K = run.n_steps
-        t_start = time.perf_counter()
-        out = run.outputs(start.accumulator(), h * np.arange(K))
-        run_time = time.perf_counter() - t_start
-        # failure: first step with a non-finite value or an unconverged Newton solve
-        Z, res = out.Z, out.residual
-        scale = 1.0 + np.max(np.abs(np.nan_to_num(Z, nan=0.0, posinf=0.0, neginf=0.0)), axis=(1, 2))
-        bad_nf = ~np.all(np.isfinite(Z.reshape(K, -1)), axis=1)
-        bad = np.flatnonzero(bad_nf | ~(res <= self.newton_tol * scale))
-        if not bad.size:
-            return Attempt(run, start, out, K, run_time)
-        k = int(bad[0])
-        why = "a non-finite state" if bad_nf[k] else f"Newton residual {res[k]:.3g} after {prog.iterations} iterations"
-        return Attempt(run, start, out, k, run_time, why)
-
-    def _assemble(self, attempt: Attempt, step_reductions: int | None = None) -> Trajectory:
-        """The trajectory of the first ``attempt.n_ok`` steps (``step_reductions`` joins the counters)."""
-        plant, lw, ew = self.plant, self.lw, self.ew
-        run, out, K = attempt.run, attempt.outputs, attempt.n_ok
-        z0, w0, hb = attempt.start.z0, attempt.start.w0, attempt.start.blocks
-        prog = run.program
-        h, tab = prog.h, prog.tab
-        s, n, n_z = tab.stages, prog.n_x, prog.n_z
-        Z = out.Z
-        t = h * np.arange(K + 1)
-        zg = np.vstack([z0[None, :], Z[:K, s - 1, :]]).T  # (n_z, K+1)
-        x_dev = zg[:n]
-        x = x_dev + plant.reference(t)
-        u_dev = np.zeros((plant.n_inputs, K + 1))
-        x_tilde = None
-        w = np.column_stack([w0, out.w_next[:, :K]]) if prog.m else np.zeros((0, K + 1))
-        if lw is not None:
-            # t = 0: stage s of a virtual step -1 (its window is history)
-            if prog.quadrature is not None:
-                win = np.concatenate([np.zeros((1,) + hb.shape[1:]), hb[:-1]], axis=0)[:, :, list(lw.state_idx)]
-                cur = hb[-1][:, list(lw.state_idx)]
-                I0 = prog.quadrature.evaluate(win, cur)[:, s - 1]
+        builds, build_time, compile_time = self._unreported
+        self._unreported = (0, 0.0, 0.0)
+        self._call = {"builds": builds, "build_time": build_time, "compile_time": compile_time, "steps_run": 0,
+                      "h_tried": []}
+        with single_blas_thread():
+            if self.h_fixed is not None:
+                traj = self._run_fixed(hist, w0, x0, t_end)
             else:
-                I0 = np.zeros(lw.K.shape[1])
-            xt0 = z0[list(lw.state_idx)] + I0
-            u0 = -lw.K @ xt0 - (lw.K_w @ w0 if prog.m and lw.K_w.shape[1] else 0.0)
-            if plant.saturation is not None:
-                lo = plant.saturation[0][lw.input_idx] - plant.u_ref[lw.input_idx]
-                hi = plant.saturation[1][lw.input_idx] - plant.u_ref[lw.input_idx]
-                u0 = np.clip(u0, lo, hi)
-            if n_z > n:  # actuator states start at trim
-                act = np.flatnonzero(~np.isnan(plant.time_constants[lw.input_idx]))
-                u0 = np.array(u0, dtype=float)
-                u0[act] = z0[n:]
-            u_dev[lw.input_idx, 0] = u0
-            u_dev[lw.input_idx, 1:] = out.U[:K, s - 1, :].T
-            x_tilde = np.column_stack([xt0, out.x_tilde[:, :K]])
-        u = u_dev + plant.u_ref[:, None]
-        d = np.zeros((plant.n_disturbances, K + 1))
-        if prog.m:
-            np.add.at(d, ew.channel_idx, ew.H @ w)
-        starts = np.vstack([z0[None, :], Z[:K - 1, s - 1, :]]) if K else np.zeros((0, n_z))
-        steps = np.concatenate([starts[:, None, :], Z[:K]], axis=1)
-        nfev, njev = run.work(K, self.newton)
-        counters = {
-            "nsteps": K, "h": h, "stages": s, "n_delay": prog.n_plant_delay, "n_law_delay": prog.n_law_delay,
-            "newton_iterations": prog.iterations, "newton": self.newton, "nfev": nfev, "njev": njev,
-            "newton_residual_max": float(np.max(out.residual[:K])) if K else 0.0,
-            "build_time": self.build_time, "compile_time": self.compile_time, "run_time": attempt.run_time,
-            "mode": run.mode,
-        }
-        if step_reductions is not None:
-            counters["step_reductions"] = step_reductions
-        ok = K == run.n_steps
-        return Trajectory(
-            t=t, x=x, x_dev=x_dev, u=u, u_dev=u_dev, w=w, d=d, y=plant.outputs(x_dev, u_dev, t), x_tilde=x_tilde,
-            state_names=plant.state_names, input_names=plant.input_names,
-            disturbance_names=plant.disturbance_names, output_names=plant.output_names,
-            law_state_names=lw.state_names if lw is not None else (),
-            counters=counters, success=ok, message="ok" if ok else "failed (see SimulationError)",
-            h=h, tau=plant.tau, nodes=tab.nodes, block_start=-h * prog.n_window,
-            blocks=np.concatenate([hb[:, :, :n], steps[:, :, :n]], axis=0), reference=plant.trim_trajectory,
-        )
+                traj = self._run_selected(hist, w0, x0, t_end)
+        warn_actuator_limits(plant, self.lw, traj)
+        return traj
+
+    def _attempt(self, h: float, hist: History, w0, x0, t_end: float) -> Attempt:
+        level = self._level(h)
+        K = _n_steps(t_end, h)
+        self.limits.check_run(level.structure, t_end, K, len(self.plant.output_names))
+        before = (level.builds, level.build_time, level.compile_time)
+        start = run_start(self.plant, level.structure, self.tab, hist, w0, x0)
+        attempt = level.attempt(start, K, self.chain, self.iterations, self.newton_tol)
+        added = self._account(level, before)
+        self._call["builds"] += added[0]
+        self._call["build_time"] += added[1]
+        self._call["compile_time"] += added[2]
+        self._call["steps_run"] += attempt.n_steps * max(1, len(attempt.tried))
+        self._call["h_tried"].append(h)
+        if attempt.failure == "domain":
+            self._raise(attempt, domain_message(self.plant, attempt))
+        return attempt
+
+    def _run_fixed(self, hist, w0, x0, t_end) -> Trajectory:
+        h = self.h_fixed
+        for reduction in range(self.max_step_reductions + 1):
+            attempt = self._attempt(h, hist, w0, x0, t_end)
+            if attempt.failure is None:
+                break
+            if reduction == self.max_step_reductions:
+                self._raise(attempt, numerical_message(self.plant, attempt))
+            h = h / 2.0
+        counters = {"step_reductions": reduction}
+        estimate = math.nan
+        if self.estimate_error:
+            other = 2.0 * h if self._admissible(2.0 * h) else h / 2.0
+            try:
+                check = self._attempt(other, hist, w0, x0, t_end)
+            except SimulationError:  # the other step left the domain: no estimate
+                check = None
+            if check is not None and check.failure is None:
+                fine, coarse = (attempt, check) if other > h else (check, attempt)
+                diff = _max_difference(fine, coarse)
+                # of the finer run: diff / (2^p - 1); of the coarser one (ours, when other = h / 2): 2^p times that
+                estimate = diff / (2 ** ESTIMATE_ORDER - 1) * (1.0 if other > h else 2 ** ESTIMATE_ORDER)
+                counters["error_estimate_h"] = other
+        return self._finish(attempt, estimate, counters)
+
+    def _run_selected(self, hist, w0, x0, t_end) -> Trajectory:
+        previous = None
+        if self.estimate_error and self._admissible(2.0 * self.h0):
+            try:
+                previous = self._attempt(2.0 * self.h0, hist, w0, x0, t_end)
+            except SimulationSetupError:  # the estimator's run would exceed a limit: compare candidates only
+                previous = None
+            if previous is not None and previous.failure is not None:
+                previous = None
+        last_failure, best = None, None
+        h = self.h0
+        for j in range(MAX_REFINEMENTS + 1):
+            if j:
+                h = self.h0 / 2 ** j
+                try:
+                    self._level(h)
+                    self.limits.check_run(self._levels[h].structure, t_end, _n_steps(t_end, h),
+                                          len(self.plant.output_names))
+                except SimulationSetupError as exc:
+                    if best is None:
+                        raise
+                    return self._finish(*best, {"tolerance_met": False}, note=str(exc).split(". Fix")[0])
+            attempt = self._attempt(h, hist, w0, x0, t_end)
+            if attempt.failure is not None:
+                last_failure, previous = attempt, None
+                continue
+            if not self.estimate_error:
+                return self._finish(attempt, math.nan, {})
+            if previous is not None:
+                estimate = _max_difference(attempt, previous) / (2 ** ESTIMATE_ORDER - 1)
+                counters = {"error_estimate_h": previous.level.structure.h}
+                best = (attempt, estimate, counters)
+                if estimate <= self._tolerance(attempt):
+                    return self._finish(attempt, estimate, counters)
+            previous = attempt
+        if best is not None:
+            attempt, estimate, counters = best
+            return self._finish(attempt, estimate, {**counters, "tolerance_met": False},
+                                note=f"{MAX_REFINEMENTS} halvings of h")
+        if previous is not None:  # one successful run only: no estimate
+            return self._finish(previous, math.nan, {})
+        self._raise(last_failure, numerical_message(self.plant, last_failure))
+
+    def _tolerance(self, attempt: Attempt) -> float:
+        n, K = self.plant.n_states, attempt.n_ok
+        Z = attempt.outputs.Z[:K, -1, :n]
+        scale = max(float(np.max(np.abs(Z))) if Z.size else 0.0, float(np.max(np.abs(attempt.start.z0[:n]))))
+        return self.rtol * scale + self.atol
+
+    def _finish(self, attempt: Attempt, estimate: float, extra: dict, note: str | None = None) -> Trajectory:
+        counters = {"builds": self._call["builds"], "build_time": self._call["build_time"],
+                    "compile_time": self._call["compile_time"], "steps_run": self._call["steps_run"],
+                    "h_tried": list(self._call["h_tried"]), "rtol": self.rtol, "atol": self.atol,
+                    "error_tolerance": self._tolerance(attempt), "estimate_order": ESTIMATE_ORDER,
+                    "newton_tried": list(attempt.tried) or [attempt.newton], **extra}
+        traj = assemble(attempt, counters, estimate)
+        if not extra.get("tolerance_met", True):
+            warnings.warn(f"simulate: the estimated error {estimate:.3g} is above the tolerance "
+                          f"{counters['error_tolerance']:.3g} (rtol = {self.rtol:g}) at h = {attempt.level.structure.h:g} s;"
+                          f" the selection stopped at {note}. Fix: a looser rtol, or a finer h given explicitly "
+                          "(with max_steps / max_memory raised)", stacklevel=3)
+        return traj
+
+    # -- failures ------------------------------------------------------------------
+    def _raise(self, attempt: Attempt, reason: str):
+        traj = assemble(attempt, {"builds": self._call["builds"], "h_tried": list(self._call["h_tried"])})
+        h, k = attempt.level.structure.h, attempt.n_ok
+        x_last = traj.x[:, -1]
+        raise SimulationError(
+            f"simulation failed at t = {k * h:g} s (step {k} of {attempt.n_steps}, h = {h:g} s): {reason}; "
+            f"state there {np.array2string(x_last, precision=4)}", t=k * h, x=x_last, trajectory=traj)
+
+
+def _n_steps(t_end: float, h: float) -> int:
+    return max(1, math.ceil(t_end / h - 1e-9))
+
+
+def _max_difference(fine: Attempt, coarse: Attempt) -> float:
+    """max |x_fine - x_coarse| over the coarse grid (every r-th fine point), plant states."""
+    r = int(round(coarse.level.structure.h / fine.level.structure.h))
+    n = fine.level.structure.n_x
+    xf = np.vstack([fine.start.z0[None, :n], fine.outputs.Z[:fine.n_ok, -1, :n]])[::r]
+    xc = np.vstack([coarse.start.z0[None, :n], coarse.outputs.Z[:coarse.n_ok, -1, :n]])
+    m = min(len(xf), len(xc))
+    return float(np.max(np.abs(xf[:m] - xc[:m]))) if m else math.nan
+
+
+def _jit_choice(jit) -> bool:
+    if isinstance(jit, str):
+        if jit != "auto":
+            raise SimulationSetupError(f"jit must be True, False or 'auto', got {jit!r}")
+        return _have_compiler(os.environ.get("AUV_SYMBOLIC_JIT", ""), os.environ.get("CC", ""),
+                              os.environ.get("PATH", ""))
+    if not isinstance(jit, (bool, np.bool_)):
+        raise ArgumentTypeError(f"jit must be True, False or 'auto', got {type(jit).__name__} {jit!r}")
+    return bool(jit)
+
+
+@functools.lru_cache(maxsize=8)
+def _have_compiler(jit_env: str, cc: str, path: str) -> bool:
+    """Whether :func:`~auv_symbolic.compiled.c_compiler` finds one (cached by what it reads)."""
+    return c_compiler() is not None
+
 
 
 def simulate(plant: PlantProtocol, law: LawProtocol | None = None, exosystem: ExosystemProtocol | None = None,
              w0=None, t_end: float = 10.0, history=None, x0=None, h: float | None = None, stages: int = 3,
-             **options) -> Trajectory:
+             *, rtol: float = DEFAULT_RTOL, **options) -> Trajectory:
     """Simulate a delayed plant under the suppression law (or open loop).
+
+    The step, the Newton variant and the compiled code are chosen for you
+    (module docstring of :mod:`auv_symbolic.simulate.driver`): the step is the
+    largest candidate whose estimated error is within ``rtol``, the collocation
+    step is built (and compiled to C when a compiler is there) once per closed-loop
+    structure and reused by every later call, whatever ``w0``, ``x0``, history,
+    amplitude or ``t_end`` it gets (``traj.counters["builds"]`` is 0 then).
 
     Parameters
     ----------
@@ -387,34 +498,46 @@ def simulate(plant: PlantProtocol, law: LawProtocol | None = None, exosystem: Ex
     x0 : (n,) array_like, optional
         State at t = 0 if different from ``history(0)`` (a jump is allowed).
     h : float, optional
-        Step (s). Must divide the delay(s): ``tau = N h``. Default:
-        :func:`collocation_step`, the largest ``tau / N <= 0.01 s``.
+        Step (s); must divide the delay(s): ``tau = N h``. Default: chosen from
+        ``rtol`` (candidates ``tau / N <= max_step`` and their halvings). A given
+        ``h`` is used as it is (halved only after a failed step), and its error
+        estimated from one more run at ``2 h`` (``h / 2`` when ``2 h`` does not divide the delay).
     stages : int
         Radau IIA stages s (order 2s - 1); 3 by default.
+    rtol : float
+        Tolerance on the estimated error of the states over the grid, relative to
+        their largest deviation in the run: ``error_estimate <= rtol max|x_dev| + atol``.
+        Default 1e-8 (the README's nonlinear loop: estimate 8e-9 m, error 3e-9 m against a
+        run 64 times finer).
     **options
-        ``newton_iterations`` (fixed count per step; 1 for linear plants,
-        3 otherwise, 4 for ``newton="frozen"``), ``newton_tol`` (1e-10, on
-        max |stage residual| relative to 1 + max |Z|), ``newton`` (``"exact"``:
-        the exact CasADi Jacobian at every iterate; ``"simplified"``: at the
-        predictor, reused; ``"frozen"``: at the reference trajectory, inverted
-        once at build time, so the compiled step has no linear solve -- the
-        fastest for loops that stay near their operating point; a step whose
-        residual does not converge is caught by the check below),
-        ``jit`` (compile the run to C), ``max_step_reductions`` (2: on a failed
-        Newton solve or a non-finite state the run is repeated with h/2),
-        ``max_step``, ``linear_fast_path``.
+        ``atol`` (1e-12, state units); ``max_step`` (largest candidate step, s: 0.01 for a
+        linear plant, 0.1 otherwise); ``newton`` (``"auto"``: frozen, then exact where it
+        does not converge; or one of ``"exact"`` -- the exact CasADi Jacobian at every
+        iterate --, ``"simplified"`` -- at the predictor, reused --, ``"frozen"`` -- at the
+        reference trajectory, inverted once: no linear solve at run time); ``newton_iterations``
+        (per step: 3, 4 for frozen); ``newton_tol`` (1e-10, on max |stage residual| relative
+        to 1 + max |Z|); ``jit`` (``"auto"``: compile the step to C when a compiler is there;
+        True, False); ``max_step_reductions`` (2: a failed run at a given ``h`` is repeated at
+        h/2); ``linear_fast_path`` (True: a linear plant without saturation runs as a
+        matrix); ``estimate_error`` (True); the work bounds ``max_steps`` (5e6),
+        ``max_delay_steps`` (4096) and ``max_memory`` (bytes; half the available memory):
+        see :mod:`~auv_symbolic.simulate.limits`.
 
     Returns
     -------
     Trajectory
+        With ``error_estimate`` and the counters of how it was obtained.
 
     Raises
     ------
     SimulationError
-        A run that diverged (non-finite state, Newton failing after the step
-        reductions); ``.t``, ``.x`` and ``.trajectory`` (up to the failure) are set.
+        A run that left the plant's domain (the message names the bound, e.g. "surge
+        speed u = ... left the domain of the nps_auv2 model"), or diverged (non-finite
+        state, Newton failing at every step size tried); ``.t``, ``.x`` and
+        ``.trajectory`` (up to the failure) are set.
     SimulationSetupError
-        ``t_end <= 0``, ``tau`` not a multiple of a given ``h``, bad stages or options.
+        ``t_end <= 0``, ``tau`` not a multiple of a given ``h``, bad stages or options, or
+        a run past a work bound (the message gives the number and the option).
     ArgumentTypeError
         A plant, law or exosystem without an attribute the simulator reads
         (named in the message), or an option of the wrong type.
@@ -425,13 +548,26 @@ def simulate(plant: PlantProtocol, law: LawProtocol | None = None, exosystem: Ex
     NameSelectionError
         A law state, input or disturbance name that the plant does not have.
 
+    Warns
+    -----
+    ActuatorLimitWarning
+        Once per run, when a plant without saturation is commanded beyond its model's limits.
+
     Examples
     --------
     >>> import auv_symbolic as auv
     >>> lin = auv.LinearDelayModel(A0=[[-1.0]], A1=[[0.5]], B=[[1.0]], tau=0.1)
     >>> traj = simulate(LinearPlant(lin), None, t_end=1.0, history=[1.0])
-    >>> bool(abs(traj.x[0, -1]) < 1.0)
-    True
+    >>> bool(abs(traj.x[0, -1]) < 1.0), bool(traj.error_estimate < 1e-8)
+    (True, True)
     """
-    sim = Simulator(plant, law, exosystem, t_end=t_end, h=h, stages=stages, **options)
+    unknown = set(options) - _OPTIONS
+    if unknown:
+        raise ArgumentTypeError(f"simulate() got unknown option(s) {sorted(unknown)}; the options are "
+                                f"{', '.join(sorted(_OPTIONS))}")
+    sim = Simulator(plant, law, exosystem, t_end=t_end, h=h, stages=stages, rtol=rtol, **options)
     return sim.run(w0=w0, history=history, x0=x0)
+
+
+_OPTIONS = frozenset({"atol", "newton", "newton_iterations", "newton_tol", "jit", "max_step", "max_step_reductions",
+                      "linear_fast_path", "estimate_error", "max_steps", "max_delay_steps", "max_memory"})

@@ -197,6 +197,16 @@ def history_blocks(history: History, tab: RadauTableau, h: float, n_blocks: int)
     return vals.T.reshape(n_blocks, tab.stages + 1, history.n)
 
 
+def expm_batch(A: np.ndarray, args: np.ndarray) -> np.ndarray:
+    """``expm(A * a)`` for every ``a`` of ``args``, in one batched call: (len(args), n, n)."""
+    import scipy.linalg
+
+    args = np.asarray(args, dtype=float).reshape(-1)
+    if args.size == 0:
+        return np.zeros((0,) + A.shape)
+    return np.asarray(scipy.linalg.expm(A[None, :, :] * args[:, None, None]))
+
+
 @dataclass(frozen=True, eq=False)
 class DistributedDelayQuadrature:
     """Weights of ``I(t_k + c_i h)`` on the stored blocks (see module docstring).
@@ -233,39 +243,40 @@ class DistributedDelayQuadrature:
         current = np.zeros((s, n, q_nodes, n))
         if n_delay == 0 or not np.any(A1):
             return cls(window.reshape(s, n, -1), current.reshape(s, n, -1), n_delay)
-        import scipy.linalg
-
         gl_x, gl_w = np.polynomial.legendre.leggauss(_GL_POINTS)
-        expm = scipy.linalg.expm
-
-        def piece(lo, hi, shift):
-            """h int_lo^hi expm(A((c - theta) h + shift)) l_l(theta) dtheta, per node l -> (q, n, n)."""
-            if hi - lo <= 0.0:
-                return np.zeros((q_nodes, n, n))
-            th = 0.5 * (hi - lo) * gl_x + 0.5 * (hi + lo)
-            wt = 0.5 * (hi - lo) * gl_w
-            L = lagrange_matrix(tab.nodes, th)  # (G, q)
-            out = np.zeros((q_nodes, n, n))
-            for g in range(th.size):
-                Eg = expm(A * ((c_i - th[g]) * h + shift)) @ A1
-                out += (h * wt[g] * L[g])[:, None, None] * Eg[None]
-            return out
-
+        # every argument of expm(A arg) the weights need, in one batched expm (not one call each):
+        # the two partial pieces of every stage (current step, oldest step) at the Gauss-Legendre
+        # points, and the Radau nodes of the whole steps in between
+        pieces = []  # (stage, lo, hi, shift, current?) of the partial steps
         for i in range(s):
-            c_i = tab.c[i]
-            # current step, [t_k, t_k + c_i h]: argument (c_i - theta) h - tau
-            cur = piece(0.0, c_i, -tau)
-            current[i] = np.transpose(cur, (1, 0, 2))
-            # oldest step of the window, k - n_delay: [c_i h, h], argument (c_i - theta) h
-            old = piece(c_i, 1.0, 0.0)
-            b_old = n_window - n_delay
-            window[i, :, b_old] += np.transpose(old, (1, 0, 2))
-            # whole steps q = 1 .. n_delay-1 back: Radau rule on the stage values
-            for q in range(1, n_delay):
-                b_idx = n_window - q
-                for l in range(s):
-                    arg = (q - n_delay + c_i - tab.c[l]) * h
-                    window[i, :, b_idx, l + 1] += h * tab.b[l] * (expm(A * arg) @ A1)
+            pieces.append((i, 0.0, float(tab.c[i]), -tau, True))   # current step [t_k, t_k + c_i h]
+            pieces.append((i, float(tab.c[i]), 1.0, 0.0, False))   # oldest step [c_i h, h] of step k - n_delay
+        thetas, weights, args = [], [], []
+        for i, lo, hi, shift, _ in pieces:
+            th = 0.5 * (hi - lo) * gl_x + 0.5 * (hi + lo)
+            thetas.append(th)
+            weights.append(0.5 * (hi - lo) * gl_w)
+            args.append((tab.c[i] - th) * h + shift)
+        q_back = np.arange(1, n_delay)  # whole steps 1 .. n_delay - 1 back
+        whole = (q_back[:, None, None] - n_delay + tab.c[None, :, None] - tab.c[None, None, :]) * h  # (q, i, l)
+        all_args = np.concatenate([np.concatenate(args), whole.reshape(-1)])
+        E = expm_batch(A, all_args) @ A1                       # (count, n, n)
+        n_gl = _GL_POINTS
+        for k, (i, lo, hi, _, is_current) in enumerate(pieces):
+            if hi - lo <= 0.0:
+                continue
+            L = lagrange_matrix(tab.nodes, thetas[k])          # (G, q)
+            Eg = E[k * n_gl:(k + 1) * n_gl]                    # (G, n, n)
+            # h int_lo^hi expm(A((c_i - theta) h + shift)) A1 l_l(theta) dtheta, per node l -> (n, q, n)
+            part = np.einsum("g,gl,gab->alb", h * weights[k], L, Eg)
+            if is_current:
+                current[i] += part
+            else:
+                window[i, :, n_window - n_delay] += part
+        if n_delay > 1:
+            # the Radau rule on the stage values (nodes 1..s) of the whole steps q = 1 .. n_delay - 1 back
+            Ew = E[len(pieces) * n_gl:].reshape(n_delay - 1, s, s, n, n)  # (q, i, l, n, n)
+            window[:, :, n_window - q_back, 1:] += h * np.einsum("l,qilab->iaqlb", tab.b, Ew)
         return cls(window.reshape(s, n, -1), current.reshape(s, n, -1), n_delay)
 
     def evaluate(self, window_blocks: np.ndarray, current_block: np.ndarray) -> np.ndarray:

@@ -218,6 +218,22 @@ class LinearPlant(_FrozenPlant):
         """``y = C x`` (deviations)."""
         return self.C @ x_dev
 
+    def inside(self, z, u, d, t):
+        """The linear model holds everywhere: the CasADi constant 1."""
+        import casadi as ca
+
+        return ca.SX(1)
+
+    def violation(self, z, u, d, t) -> str | None:
+        """None: a linear model has no domain to leave."""
+        return None
+
+    def cache_key(self) -> tuple[tuple, tuple]:
+        """``(key, keep)``: the plant's matrices by content (a new ``LinearPlant(lin)`` of the
+        same model hits the step cache), and nothing to keep alive."""
+        mats = tuple((M.shape, M.tobytes()) for M in (self.A0, self.A1, self.B, self.D))
+        return ("linear", mats, self.tau), ()
+
     def __repr__(self) -> str:
         return f"LinearPlant(states={self.n_states}, inputs={self.n_inputs}, tau={self.tau:g} s)"
 
@@ -308,9 +324,20 @@ class TrimTrajectory(FrozenArrays):
         return ca.vertcat(*x), ca.vertcat(*xd)
 
 
+#: what a model may state beyond VehicleModelProtocol: actuator limits (``saturation=True`` takes
+#: them) and its domain (a :class:`~auv_symbolic.dynamics.domain.ModelDomain`, checked at every step)
+_OPTIONAL_MEMBERS = ("input_lower", "input_upper", "domain")
+
+
+def _optional_members(model) -> dict:
+    """The optional members of a model, None where it has none."""
+    return {name: getattr(model, name, None) for name in _OPTIONAL_MEMBERS}
+
+
 def _model_limits(model):
-    """``(input_lower, input_upper)`` of the model, or None when it states none (both are optional)."""
-    lower, upper = getattr(model, "input_lower", None), getattr(model, "input_upper", None)
+    """``(input_lower, input_upper)`` of the model, or None when it states none."""
+    extra = _optional_members(model)
+    lower, upper = extra["input_lower"], extra["input_upper"]
     return None if lower is None or upper is None else (lower, upper)
 
 
@@ -375,7 +402,8 @@ class NonlinearPlant(_FrozenPlant):
             state_names=states, input_names=inputs, disturbance_names=disturbances, output_names=states,
             saturation=saturation_limits(saturation, inputs, _model_limits(model)),
             time_constants=actuator_time_constants(actuator_time_constant, inputs),
-            u_ref=readonly(op.u), w_ref=readonly(op.w), trim_trajectory=TrimTrajectory.of(op, states))
+            u_ref=readonly(op.u), w_ref=readonly(op.w), trim_trajectory=TrimTrajectory.of(op, states),
+            actuator_limits=_model_limits(model), domain=_optional_members(model)["domain"])
 
     def reference(self, t) -> np.ndarray:
         """The trim trajectory x*(t): (n,) or (n, M).
@@ -397,6 +425,30 @@ class NonlinearPlant(_FrozenPlant):
     def outputs(self, x_dev, u_dev, t) -> np.ndarray:
         """All states are outputs: ``y = x`` (absolute, ``x* + x_dev``)."""
         return x_dev + self.reference(t)
+
+    def inside(self, z, u, d, t):
+        """CasADi 1 where ``x* + z, u* + u, w* + d`` lies inside the model's enforced domain, else 0."""
+        import casadi as ca
+
+        if self.domain is None:
+            return ca.SX(1)
+        x_ref, _ = self.trim_trajectory.symbolic(t)
+        return self.domain.inside(x_ref + z, ca.DM(self.u_ref) + u, ca.DM(self.w_ref) + d)
+
+    def violation(self, z, u, d, t) -> str | None:
+        """The domain's message for the deviation point ``(z, u, d)`` at time ``t`` (numbers), or None."""
+        if self.domain is None:
+            return None
+        x = np.asarray(z, dtype=float) + self.reference(float(t))
+        return self.domain.violation(x, self.u_ref + np.asarray(u, dtype=float),
+                                     self.w_ref + np.asarray(d, dtype=float))
+
+    def cache_key(self) -> tuple[tuple, tuple]:
+        """``(key, keep)``: the model by identity (kept alive with the cached step, so its id is
+        never reused meanwhile) and the trim by content."""
+        ref = self.trim_trajectory
+        trim = tuple(np.asarray(v, dtype=float).tobytes() for v in (ref.x0, ref.xdot, self.u_ref, self.w_ref))
+        return ("nonlinear", id(self.model), id(self.f), trim, ref.turn, self.tau), (self.model, self.f)
 
     def __repr__(self) -> str:
         return (f"NonlinearPlant(model={self.model.model_id!r}, states={self.n_states}, inputs={self.n_inputs}, "

@@ -1,141 +1,139 @@
-"""How a built step is iterated over a run: one matrix, or one compiled CasADi call.
+"""How a built CasADi step is iterated: chunks of L steps in one compiled call.
 
-A :class:`~.closed_loop.StepProgram` maps the accumulator of step k to that of
-step k + 1 and the step's outputs. For a linear closed loop that map is linear,
-so it is applied as a precomputed matrix (:class:`MatrixRun`); otherwise the
-step is iterated with ``mapaccum`` inside one ``casadi.Function``, run by
-CasADi's virtual machine or compiled to C (:class:`CompiledRun`).
+A :class:`~.casadi_step.StepProgram` maps the accumulator of step k to that
+of step k + 1. :class:`CompiledRun` iterates it with ``mapaccum`` over a chunk
+of ``L`` steps (CasADi's virtual machine, or C), and a run of any length is
+``ceil(K / L)`` calls of that one Function, so nothing depends on ``t_end``
+and a run stops at the first chunk with a failed step. Many runs at once are
+the same chunk Function mapped over the runs (:meth:`CompiledRun.ensemble`):
+one call per chunk for all of them, no new compile.
+
+The linear closed loop is not iterated here: it is a matrix (:mod:`.linear_step`).
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
-from typing import Any, ClassVar
+import time
+from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
 from ..compiled import FAST_FLAGS, compile_function
 from .base import SimulationSetupError
-from .closed_loop import StepOutputs, StepProgram
+from .casadi_step import StepProgram
 
-__all__ = ["MatrixRun", "CompiledRun", "replay_steps"]
+__all__ = ["CompiledRun", "chunk_length", "replay_steps"]
+
+#: accumulator entries a chunk may hold for its L steps (mapaccum keeps them all: 8 bytes each)
+_CHUNK_ENTRIES = 4_000_000
+_MAX_CHUNK = 32
 
 
-@dataclass(frozen=True, eq=False)
-class MatrixRun:
-    """The linear step applied as a matrix: ``acc_{k+1} = Phi acc_k``, outputs ``Psi acc_k``.
-
-    Attributes
-    ----------
-    program : StepProgram
-    n_steps : int
-        Steps K of a run.
-    PhiT : (D, D) ndarray
-        ``Phi`` transposed (C-contiguous: each step is one row-vector product).
-    Psi : (rows, D) ndarray
-    """
-
-    program: StepProgram
-    n_steps: int
-    PhiT: np.ndarray
-    Psi: np.ndarray
-    mode: ClassVar[str] = "linear"
-
-    @classmethod
-    def build(cls, program: StepProgram, n_steps: int) -> "MatrixRun":
-        """``Phi`` and ``Psi`` as the step applied to the identity (one batched call of the step)."""
-        D = program.acc_size
-        acc_next, out = program.step.map(D + 1)(np.hstack([np.eye(D), np.zeros((D, 1))]), np.zeros((1, D + 1)))
-        acc_next, out = np.array(acc_next), np.array(out)
-        P = acc_next[:, :D] - acc_next[:, D:]
-        S = out[:, :D] - out[:, D:]
-        return cls(program, n_steps, np.ascontiguousarray(np.array(P).T), np.array(S))
-
-    def outputs(self, acc0: np.ndarray, times: np.ndarray) -> StepOutputs:
-        """The K steps from ``acc0`` (the times do not enter a linear time-invariant step)."""
-        K = self.n_steps
-        accs = np.empty((K + 1, acc0.size))
-        accs[0] = acc0
-        with np.errstate(over="ignore", invalid="ignore"):
-            for k in range(K):
-                np.dot(accs[k], self.PhiT, out=accs[k + 1])
-            out = self.Psi @ accs[:-1].T
-        return replace(self.program.layout.split(out), residual=np.zeros(K))
-
-    def work(self, n_steps: int, newton: str) -> tuple[int, int]:
-        """(nfev, njev): one Jacobian at build time, no right-hand-side calls while running."""
-        return 0, 1
+def chunk_length(acc_size: int) -> int:
+    """Steps per compiled call: 32, fewer when the delay window is long (memory of ``mapaccum``)."""
+    return int(max(1, min(_MAX_CHUNK, _CHUNK_ENTRIES // max(1, acc_size))))
 
 
 @dataclass(frozen=True, eq=False)
 class CompiledRun:
-    """The step iterated by ``mapaccum`` in one ``casadi.Function`` (VM or C).
+    """The step iterated by ``mapaccum`` over ``chunk`` steps in one ``casadi.Function``.
 
-    Long runs are two levels of ``mapaccum`` (chunks of 128 steps) so the
-    expression graph stays small; the run is padded to ``n_padded`` steps.
+    Attributes
+    ----------
+    program : StepProgram
+    function : casadi.Function
+        ``(acc, t (1, L), p) -> (acc after L steps, out (rows, L))``.
+    chunk : int
+        L.
+    mode : str
+        ``"jit"`` (compiled C) or ``"casadi"`` (the virtual machine).
+    compile_time : float
+        Seconds spent compiling (0 for the virtual machine).
     """
 
     program: StepProgram
-    n_steps: int
     function: Any
-    n_padded: int
+    chunk: int
     mode: str
+    compile_time: float
 
     @classmethod
-    def build(cls, program: StepProgram, n_steps: int, jit: bool) -> tuple["CompiledRun", float]:
-        """The run function and the time (s) spent creating (compiling) it."""
-        import time
-
+    def build(cls, program: StepProgram, jit: bool) -> "CompiledRun":
+        """The chunk Function, compiled to C when ``jit``."""
         import casadi as ca
 
-        K = n_steps
-        L = K if K <= 256 else 128
-        M = math.ceil(K / L)
+        L = chunk_length(program.structure.acc_size)
         inner = program.step.mapaccum("steps", L)
-        a = ca.MX.sym("a", program.acc_size)
-        tr = ca.MX.sym("tr", 1, L)
-        acc_all, out_all = inner(a, tr)
-        chunk = ca.Function("chunk", [a, tr], [acc_all[:, L - 1], out_all])
-        outer = chunk.mapaccum("run", M) if M > 1 else chunk
-        a2 = ca.MX.sym("a", program.acc_size)
-        tr2 = ca.MX.sym("tr", 1, L * M)
-        res = outer(a2, tr2)
-        t1 = time.perf_counter()
-        run = ca.Function("run", [a2, tr2], [res[0], res[1]])
+        a = ca.MX.sym("acc", program.structure.acc_size)
+        tr = ca.MX.sym("t", 1, L)
+        p = ca.MX.sym("p", program.params.size)
+        acc_all, out_all = inner(a, tr, p)
+        chunk = ca.Function("chunk", [a, tr, p], [acc_all[:, L - 1], out_all], ["acc", "t", "p"], ["acc_end", "out"])
+        t0 = time.perf_counter()
         if jit:
-            compiled = compile_function(run, flags=FAST_FLAGS)
+            compiled = compile_function(chunk, flags=FAST_FLAGS)
             if compiled is None:
                 raise SimulationSetupError("jit=True needs a C compiler on the PATH (cc or gcc, or $CC) and "
                                            "AUV_SYMBOLIC_JIT not set to 0; run with jit=False")
-            run = compiled
-        return cls(program, K, run, L * M, "jit" if jit else "casadi"), time.perf_counter() - t1
+            chunk = compiled
+        return cls(program, chunk, L, "jit" if jit else "casadi", time.perf_counter() - t0 if jit else 0.0)
 
-    def outputs(self, acc0: np.ndarray, times: np.ndarray) -> StepOutputs:
-        """The K steps from ``acc0`` at the step start times ``times`` (K,)."""
-        t_pad = self.program.h * np.arange(self.n_padded)
-        try:
-            _, out = self.function(acc0, t_pad.reshape(1, -1))
-            out = np.array(out)[:, :self.n_steps]
-        except RuntimeError:
-            # CasADi stops the whole compiled run at the first step it cannot evaluate (a
-            # linear solve on non-finite values); replay step by step to keep the run up to there
-            out = replay_steps(self.program.step, acc0, times)
-        return self.program.layout.split(out)
+    def outputs(self, acc0: np.ndarray, p: np.ndarray, n_steps: int, h: float, stop) -> np.ndarray:
+        """The (rows, K) outputs of the K steps from ``acc0``; chunks stop once ``stop(out)`` is True
+        (a failed step: the columns from there on are NaN).
+
+        The chunk Function is evaluated through a ``FunctionBuffer`` bound to numpy arrays: a
+        call costs microseconds, where converting its arguments to CasADi matrices and back
+        cost about a millisecond (0.15 us per number).
+        """
+        L = self.chunk
+        rows = self.program.layout.rows
+        n_chunks = math.ceil(n_steps / L)
+        out = np.full((n_chunks * L, rows), np.nan)  # row k: the outputs of step k (CasADi's column order)
+        acc = np.array(acc0, dtype=float)
+        acc_end = np.zeros_like(acc)
+        times = np.zeros(L)
+        p = np.ascontiguousarray(p, dtype=float)
+        buf, evaluate = self.function.buffer()
+        buf.set_arg(0, memoryview(acc))
+        buf.set_arg(1, memoryview(times))
+        buf.set_arg(2, memoryview(p))
+        buf.set_res(0, memoryview(acc_end))
+        for c in range(n_chunks):
+            k0 = c * L
+            times[:] = h * np.arange(k0, k0 + L, dtype=float)
+            target = out[k0:k0 + L]
+            buf.set_res(1, memoryview(target.reshape(-1)))
+            evaluate()
+            if buf.ret() != 0:
+                # CasADi stops the call at the first step it cannot evaluate (a linear solve on
+                # non-finite values): replay the chunk step by step up to there
+                target[:] = replay_steps(self.program.step, acc, times, p).T
+            k1 = min(n_steps, k0 + L)
+            if stop(out[k0:k1].T):
+                break
+            acc[:] = acc_end
+        return out[:n_steps].T
+
+    def ensemble(self, n_runs: int):
+        """The chunk Function mapped over ``n_runs`` (times and parameters shared): one call per chunk."""
+        return self.function.map("chunks", "serial", n_runs, [1, 2], [])
 
     def work(self, n_steps: int, newton: str) -> tuple[int, int]:
         """(nfev, njev) of ``n_steps`` steps: per stage and Newton iterate, Jacobians as ``newton`` evaluates them."""
-        K, nit, s = n_steps, self.program.iterations, self.program.tab.stages
+        K, nit, s = n_steps, self.program.iterations, self.program.structure.stages
         return K * s * (nit + 1), {"exact": K * nit, "simplified": K, "frozen": 1}[newton]
 
 
-def replay_steps(step, acc0: np.ndarray, times: np.ndarray) -> np.ndarray:
+def replay_steps(step, acc0: np.ndarray, times: np.ndarray, p: np.ndarray) -> np.ndarray:
     """The per-step outputs of ``step`` from ``acc0``, NaN from the first step that fails."""
     out = np.full((step.size1_out(1), times.size), np.nan)
     acc = acc0
     for k, t in enumerate(times):
         try:
-            acc, column = step(acc, t)
+            acc, column = step(acc, t, p)
         except RuntimeError:
             break
         out[:, k] = np.asarray(column).reshape(-1)

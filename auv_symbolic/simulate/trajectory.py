@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 from dataclasses import dataclass, field
 from typing import Any, Callable, Mapping
 
@@ -49,9 +50,12 @@ class Trajectory(FrozenArrays):
     law_state_names : tuple of str
     counters : dict
         ``nsteps``, ``nfev`` (right-hand-side evaluations, per stage), ``njev``,
-        ``newton_iterations`` (per step, fixed), ``newton_residual_max``,
-        ``step_reductions``, ``build_time``, ``run_time`` (s), ``h``, ``stages``,
-        ``n_delay``.
+        ``newton`` (the variant that ran: ``"frozen"``, ``"exact"``, ...; ``"matrix"`` for
+        the linear step matrix), ``newton_iterations`` (per step, fixed), ``newton_residual_max``,
+        ``mode`` (``"linear"``, ``"jit"``, ``"casadi"``), ``builds`` (steps this call built:
+        0 when every step came from the cache), ``build_time``, ``compile_time``, ``run_time``
+        (s), ``steps_run`` (every step computed, the error estimate's and retries included),
+        ``h``, ``h_tried``, ``stages``, ``n_delay``, and the error estimate's counters.
     success : bool
     message : str
     h : float
@@ -67,6 +71,11 @@ class Trajectory(FrozenArrays):
     reference : callable or None
         ``t -> x*(t)`` (n, M), the plant's trim trajectory; None when it is
         zero (linear plant): ``x = x_dev + reference(t)``.
+    error_estimate : float
+        Estimated largest error of ``x`` over the grid (state units: m, rad, m/s, ...),
+        from the same run at another step (see :func:`~auv_symbolic.simulate.simulate`,
+        ``rtol``); NaN when not estimated. ``counters`` say how: ``error_estimate_h``
+        (the other run's step), ``error_tolerance`` (what it was held to), ``rtol``, ``atol``.
 
     Examples
     --------
@@ -100,6 +109,7 @@ class Trajectory(FrozenArrays):
     block_start: float = 0.0
     blocks: np.ndarray | None = None
     reference: Callable[[Any], np.ndarray] | None = None
+    error_estimate: float = math.nan
 
     def __post_init__(self) -> None:
         fields = vars(self)
@@ -160,6 +170,7 @@ class Trajectory(FrozenArrays):
             "x_tilde": None if self.x_tilde is None else self.x_tilde.tolist(),
             "counters": {k: (v.item() if isinstance(v, np.generic) else v) for k, v in self.counters.items()},
             "success": bool(self.success), "message": self.message, "h": self.h, "tau": self.tau,
+            "error_estimate": None if math.isnan(self.error_estimate) else float(self.error_estimate),
         }
         return out
 

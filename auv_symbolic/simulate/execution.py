@@ -1,0 +1,301 @@
+"""One run at one step size: its step (from the cache), its start, its checks, its Trajectory.
+
+:class:`Level` is the closed loop prepared at one ``h``: the structure and the
+values (:func:`~.closed_loop.loop_setup`), and the steps it runs with, taken
+from the step cache (:mod:`.cache`): the linear step matrix, or the CasADi
+step for each Newton variant tried. :meth:`Level.attempt` runs it from a
+start; :func:`assemble` turns the outputs into a :class:`~.trajectory.Trajectory`.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .cache import cached, content_key, plant_key
+from .casadi_step import StepProgram, build_step
+from .closed_loop import ExoWiring, LawWiring, LoopStructure, LoopValues, StepOutputs, loop_setup
+from .history import History, history_blocks
+from .linear_step import LinearRun
+from .radau import RadauTableau, lagrange_matrix
+from .runs import CompiledRun
+from .trajectory import Trajectory
+
+__all__ = ["RunStart", "Attempt", "Level", "assemble", "DEFAULT_ITERATIONS"]
+
+#: Newton iterations per step, by variant
+DEFAULT_ITERATIONS = {"exact": 3, "simplified": 3, "frozen": 4}
+
+
+@dataclass(frozen=True, eq=False)
+class RunStart:
+    """Where a run starts, in deviation coordinates.
+
+    Attributes
+    ----------
+    z0 : (n_z,) ndarray
+        Integrated state at t = 0 (actuator positions after the plant states).
+    w0 : (m,) ndarray
+        Exosystem state at t = 0.
+    blocks : (n_window, s + 1, n_z) ndarray
+        The history at the nodes of the steps before t = 0.
+    """
+
+    z0: np.ndarray
+    w0: np.ndarray
+    blocks: np.ndarray
+
+    def accumulator(self) -> np.ndarray:
+        """The first accumulator of the step: ``[z0, w0, vec(blocks)]``."""
+        return np.concatenate([self.z0, self.w0, self.blocks.reshape(-1)])
+
+
+def run_start(plant, st: LoopStructure, tab: RadauTableau, hist: History, w0: np.ndarray, x0) -> RunStart:
+    """The start of a run at step ``st.h``: history blocks and ``z0`` as deviations."""
+    h, q, n, Nw = st.h, tab.stages + 1, st.n_x, st.n_window
+    times = (h * np.arange(-Nw, 0)[:, None] + h * tab.nodes[None, :]).reshape(-1)
+    hb = np.zeros((Nw, q, st.n_z))
+    hb[:, :, :n] = history_blocks(hist, tab, h, Nw) - plant.reference(times).T.reshape(Nw, q, n)
+    z0 = np.zeros(st.n_z)
+    z0[:n] = (x0 if x0 is not None else hist(np.array([0.0]))[:, 0]) - plant.reference(0.0)
+    return RunStart(z0=z0, w0=np.asarray(w0, dtype=float), blocks=hb)
+
+
+@dataclass(frozen=True, eq=False)
+class Attempt:
+    """One run at one step size: its outputs, how many steps passed the checks, and why the next failed.
+
+    ``failure`` is None (every step passed), ``"domain"`` (a finite step left the plant's
+    domain) or a numerical reason (a non-finite state, an unconverged Newton solve).
+    """
+
+    level: "Level"
+    run: object  # LinearRun or CompiledRun
+    start: RunStart
+    outputs: StepOutputs
+    n_steps: int
+    n_ok: int
+    newton: str
+    iterations: int
+    run_time: float
+    failure: str | None = None
+    tried: tuple = ()
+
+    @property
+    def mode(self) -> str:
+        return self.run.mode
+
+
+def first_failure(out: StepOutputs, newton_tol: float) -> tuple[int, str | None]:
+    """``(k, why)``: the first step that is non-finite, unconverged or outside the domain."""
+    K = out.residual.size
+    Z = out.Z.reshape(K, -1)
+    finite = np.all(np.isfinite(Z), axis=1)
+    scale = 1.0 + np.max(np.abs(np.where(finite[:, None], Z, 0.0)), axis=1, initial=0.0)
+    converged = out.residual <= newton_tol * scale
+    outside = finite & converged & ~(out.inside > 0.5)
+    bad = np.flatnonzero(~finite | ~converged | outside)
+    if not bad.size:
+        return K, None
+    k = int(bad[0])
+    if outside[k]:
+        return k, "domain"
+    if not finite[k]:
+        return k, "a non-finite state"
+    return k, f"Newton residual {out.residual[k]:.3g}"
+
+
+@dataclass(eq=False)
+class Level:
+    """The closed loop prepared at one step ``h`` (see the module docstring).
+
+    ``builds`` counts the steps this level built (cache misses), ``compile_time`` the C
+    compiles among them, ``build_time`` everything it spent preparing.
+    """
+
+    plant: object
+    lw: LawWiring | None
+    ew: ExoWiring
+    tab: RadauTableau
+    structure: LoopStructure
+    values: LoopValues
+    use_matrix: bool
+    jit: bool
+    builds: int = 0
+    build_time: float = 0.0
+    compile_time: float = 0.0
+    _runs: dict = field(default_factory=dict)
+    _params: dict = field(default_factory=dict)
+
+    @classmethod
+    def prepare(cls, plant, lw, ew, tab, h: float, n_plant_delay: int, n_law_delay: int, *, use_matrix: bool,
+                jit: bool) -> "Level":
+        t0 = time.perf_counter()
+        st, vals = loop_setup(plant, lw, ew, tab, h, n_plant_delay, n_law_delay)
+        level = cls(plant, lw, ew, tab, st, vals, use_matrix, jit)
+        level.build_time += time.perf_counter() - t0
+        return level
+
+    # -- the steps, from the cache --------------------------------------------
+    def matrix_run(self) -> LinearRun:
+        if "matrix" not in self._runs:
+            pk, keep = plant_key(self.plant)
+            lw, ew, vals = self.lw, self.ew, self.values
+            law = () if lw is None else content_key(lw.K, lw.K_w, lw.A, lw.A1) + (lw.tau,)
+            key = ("linear", pk, self.structure, law, content_key(ew.G, ew.H, vals.Tinv), self.tab.stages)
+            t0 = time.perf_counter()
+            run, built = cached(key, lambda: LinearRun.build(self.plant, self.structure, vals, self.tab), keep)
+            self.build_time += time.perf_counter() - t0
+            self.builds += int(built)
+            self._runs["matrix"] = run
+        return self._runs["matrix"]
+
+    def compiled_run(self, newton: str, iterations: int) -> CompiledRun:
+        if (newton, iterations) not in self._runs:
+            pk, keep = plant_key(self.plant)
+            key = ("casadi", pk, self.structure, newton, iterations, self.jit)
+
+            def build():
+                program = build_step(self.plant, self.structure, self.tab, newton=newton, iterations=iterations)
+                return CompiledRun.build(program, self.jit)
+
+            t0 = time.perf_counter()
+            run, built = cached(key, build, keep)
+            self.build_time += time.perf_counter() - t0
+            if built:
+                self.builds += 1
+                self.compile_time += run.compile_time
+            self._runs[(newton, iterations)] = run
+        return self._runs[(newton, iterations)]
+
+    def parameters(self, program: StepProgram) -> np.ndarray:
+        """The step's parameter vector; for frozen Newton with the inverse Jacobian at the reference."""
+        if program.newton not in self._params:
+            if program.newton == "frozen":
+                nV = self.structure.stages * self.structure.n_z
+                base = program.params.pack(self.values, np.zeros((nV, nV)))
+                pk, keep = plant_key(self.plant)
+                key = ("frozen_matrix", pk, self.structure, base.tobytes())
+                J0inv, _ = cached(key, lambda: program.frozen_matrix(base), keep)
+                p = program.params.pack(self.values, J0inv)
+            else:
+                p = program.params.pack(self.values)
+            self._params[program.newton] = p
+        return self._params[program.newton]
+
+    # -- running ---------------------------------------------------------------
+    def attempt(self, start: RunStart, n_steps: int, newton_chain: tuple, iterations: dict,
+                newton_tol: float) -> Attempt:
+        """Run ``n_steps`` from ``start``: the matrix for a linear loop, else each Newton variant of
+        ``newton_chain`` in turn until one passes every check (a domain exit ends the chain)."""
+        if self.use_matrix:
+            run = self.matrix_run()
+            t0 = time.perf_counter()
+            out = matrix_outputs(run, start, n_steps)
+            k, why = first_failure(out, newton_tol)
+            return Attempt(self, run, start, out, n_steps, k, "matrix", 1, time.perf_counter() - t0, why)
+        tried, attempt = [], None
+        for newton in newton_chain:
+            run = self.compiled_run(newton, iterations[newton])
+            p = self.parameters(run.program)
+            t0 = time.perf_counter()
+            raw = run.outputs(start.accumulator(), p, n_steps, self.structure.h,
+                              lambda cols: first_failure(run.program.layout.split(cols), newton_tol)[1] is not None)
+            out = run.program.layout.split(raw)
+            k, why = first_failure(out, newton_tol)
+            tried.append(newton)
+            attempt = Attempt(self, run, start, out, n_steps, k, newton, iterations[newton],
+                              time.perf_counter() - t0, why, tuple(tried))
+            if why is None or why == "domain":
+                break
+        return attempt
+
+
+def matrix_outputs(run: LinearRun, start: RunStart, n_steps: int) -> StepOutputs:
+    """Outputs of the linear step matrix from ``start`` (one run)."""
+    lay, st = run.layout, run.structure
+    window0 = np.zeros((st.n_window, lay.size))
+    window0[:, :lay.w0] = start.blocks.reshape(st.n_window, -1)
+    window0[-1, lay.w0:lay.u0] = start.w0
+    jump = start.z0 - start.blocks[-1, -1]
+    return run.outputs(run.blocks(window0, jump, n_steps))
+
+
+def assemble(attempt: Attempt, counters: dict, error_estimate: float = float("nan")) -> Trajectory:
+    """The trajectory of the first ``attempt.n_ok`` steps; ``counters`` join the run's own."""
+    level = attempt.level
+    plant, lw, ew, tab, st, vals = level.plant, level.lw, level.ew, level.tab, level.structure, level.values
+    out, K = attempt.outputs, attempt.n_ok
+    z0, w0, hb = attempt.start.z0, attempt.start.w0, attempt.start.blocks
+    h, s, n, n_z = st.h, tab.stages, st.n_x, st.n_z
+    Z = out.Z
+    t = h * np.arange(K + 1)
+    zg = np.vstack([z0[None, :], Z[:K, s - 1, :]]).T  # (n_z, K+1)
+    x_dev = zg[:n]
+    x = x_dev + plant.reference(t)
+    u_dev = np.zeros((plant.n_inputs, K + 1))
+    x_tilde = None
+    w = np.column_stack([w0, out.w_next[:, :K]]) if st.m else np.zeros((0, K + 1))
+    if lw is not None:
+        uidx = list(lw.input_idx)
+        # t = 0: stage s of a virtual step -1 (its window is history)
+        if vals.quad is not None:
+            win = np.concatenate([np.zeros((1,) + hb.shape[1:]), hb[:-1]], axis=0)[:, :, list(lw.state_idx)]
+            cur = hb[-1][:, list(lw.state_idx)]
+            I0 = vals.quad.evaluate(win, cur)[:, s - 1]
+        else:
+            I0 = np.zeros(lw.K.shape[1])
+        xt0 = z0[list(lw.state_idx)] + I0
+        u0 = -lw.K @ xt0 - (vals.K_w @ w0 if st.feedforward else 0.0)
+        if vals.lo is not None:
+            u0 = np.clip(u0, vals.lo, vals.hi)
+        if st.n_a:  # actuator states start at trim
+            u0 = np.array(u0, dtype=float)
+            u0[list(st.act_idx)] = z0[n:]
+        u_dev[uidx, 0] = u0
+        u_dev[uidx, 1:] = out.U[:K, s - 1, :].T
+        x_tilde = np.column_stack([xt0, out.x_tilde[:, :K]])
+    u = u_dev + plant.u_ref[:, None]
+    d = np.zeros((plant.n_disturbances, K + 1))
+    if st.m:
+        np.add.at(d, list(st.channel_idx), vals.H @ w)
+    starts = np.vstack([z0[None, :], Z[:K - 1, s - 1, :]]) if K else np.zeros((0, n_z))
+    steps = np.concatenate([starts[:, None, :], Z[:K]], axis=1)
+    nfev, njev = attempt.run.work(K, attempt.newton)
+    run_counters = {
+        "nsteps": K, "h": h, "stages": s, "n_delay": st.n_plant_delay, "n_law_delay": st.n_law_delay,
+        "newton_iterations": attempt.iterations,
+        "newton": attempt.newton, "nfev": nfev, "njev": njev,
+        "newton_residual_max": float(np.max(out.residual[:K])) if K else 0.0,
+        "run_time": attempt.run_time, "mode": attempt.mode,
+    }
+    run_counters.update(counters)
+    ok = K == attempt.n_steps
+    return Trajectory(
+        t=t, x=x, x_dev=x_dev, u=u, u_dev=u_dev, w=w, d=d, y=plant.outputs(x_dev, u_dev, t), x_tilde=x_tilde,
+        state_names=plant.state_names, input_names=plant.input_names,
+        disturbance_names=plant.disturbance_names, output_names=plant.output_names,
+        law_state_names=lw.state_names if lw is not None else (),
+        counters=run_counters, success=ok, message="ok" if ok else "failed (see SimulationError)",
+        h=h, tau=plant.tau, nodes=tab.nodes, block_start=-h * st.n_window,
+        blocks=np.concatenate([hb[:, :, :n], steps[:, :, :n]], axis=0), reference=plant.trim_trajectory,
+        error_estimate=error_estimate,
+    )
+
+
+def predicted_stages(start: RunStart, out: StepOutputs, k: int, tab: RadauTableau) -> tuple[np.ndarray, np.ndarray]:
+    """``(z_k, stage values (s, n_z))`` of step k as the predictor extrapolates them from the
+    block before it: finite where the solve of step k was not, for the domain's message."""
+    q = tab.stages + 1
+    if k == 0:
+        last = start.blocks[-1]
+        z_k = start.z0
+    else:
+        prev = start.z0 if k == 1 else out.Z[k - 2, -1]
+        last = np.vstack([prev[None, :], out.Z[k - 1]])
+        z_k = out.Z[k - 1, -1]
+    L_ext = lagrange_matrix(tab.nodes, 1.0 + np.asarray(tab.c))
+    L_ext[:, -1] -= 1.0
+    return z_k, z_k[None, :] + L_ext @ last.reshape(q, -1)

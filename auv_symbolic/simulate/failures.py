@@ -1,0 +1,88 @@
+"""What a failed or questionable run says: the domain bound it left, the actuator limits it passed.
+
+A step whose converged stage values leave the plant's domain ends the run
+with the domain's own message ("surge speed u = ... left the domain of the
+nps_auv2 model (u >= ...)"); a step that fails numerically (a non-finite
+state, a Newton solve that does not converge at any step size) is reported
+with the bound its solution was heading out of, when the predictor of that
+step (the last good step's collocation polynomial, extrapolated) is outside
+the domain. A plant without saturation commanded beyond its model's
+actuator limits is told once per run (:class:`~.base.ActuatorLimitWarning`).
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+
+from .base import ActuatorLimitWarning
+from .execution import Attempt, predicted_stages
+from .plants import NonlinearPlant
+from .trajectory import Trajectory
+
+__all__ = ["domain_message", "numerical_message", "warn_actuator_limits"]
+
+
+def _stage_point(plant, attempt: Attempt, k: int, Z: np.ndarray, U: np.ndarray, i: int):
+    """(z, u, d, t) of stage i of step k in plant coordinates (deviations)."""
+    level, st = attempt.level, attempt.level.structure
+    u = np.zeros(plant.n_inputs)
+    if st.p_l:
+        u[list(st.input_idx)] = U
+    d = np.zeros(plant.n_disturbances)
+    if st.m:
+        w_k = attempt.start.w0 if k == 0 else attempt.outputs.w_next[:, k - 1]
+        np.add.at(d, list(st.channel_idx), level.values.H @ (level.values.Ec[i] @ w_k))
+    return Z[:st.n_x], u, d, (k + level.tab.c[i]) * st.h
+
+
+def domain_message(plant, attempt: Attempt) -> str:
+    """The plant's message for the first stage of the failed step outside its domain."""
+    k, out = attempt.n_ok, attempt.outputs
+    for i in range(attempt.level.tab.stages):
+        message = plant.violation(*_stage_point(plant, attempt, k, out.Z[k, i], out.U[k, i], i))
+        if message is not None:
+            return message
+    return "a stage value left the plant's domain"
+
+
+def numerical_message(plant, attempt: Attempt) -> str:
+    """The numerical failure, and the domain bound the solution was heading out of, if any."""
+    k, out, tab = attempt.n_ok, attempt.outputs, attempt.level.tab
+    reason = attempt.failure
+    if reason.startswith("Newton"):
+        reason += f" after {attempt.iterations} {attempt.newton} Newton iterations"
+    with np.errstate(all="ignore"):
+        _, predicted = predicted_stages(attempt.start, out, k, tab)
+    if np.all(np.isfinite(predicted)):
+        U_prev = out.U[k - 1, -1] if k else np.zeros(out.U.shape[2])
+        for i in range(tab.stages):
+            message = plant.violation(*_stage_point(plant, attempt, k, predicted[i], U_prev, i))
+            if message is not None:
+                return f"{reason}; the solution extrapolated from the last good step leaves the domain: {message}"
+    return reason
+
+
+def warn_actuator_limits(plant, lw, traj: Trajectory) -> None:
+    """One warning when a plant without saturation is commanded beyond its model's actuator limits."""
+    if lw is None or not isinstance(plant, NonlinearPlant) or plant.saturation is not None:
+        return
+    limits = plant.actuator_limits
+    if limits is None:
+        return
+    worst = []
+    for j in lw.input_idx:
+        u = traj.u[j]
+        lo, hi = float(limits[0][j]), float(limits[1][j])
+        over = np.maximum(u - hi, lo - u)
+        k = int(np.argmax(over))
+        if over[k] > 1e-12 * max(1.0, abs(hi), abs(lo)):
+            bound = hi if u[k] > hi else lo
+            ratio = f"{abs(u[k] / bound):.2g}x its limit" if bound else "beyond its limit"
+            worst.append(f"{traj.input_names[j]} = {u[k]:.4g} at t = {traj.t[k]:g} s ({ratio} {bound:.4g})")
+    if worst:
+        warnings.warn(ActuatorLimitWarning(
+            f"the law commands {'; '.join(worst)}, beyond the model's actuator limits, and the plant does not "
+            "saturate: the run applies those values. Fix: NonlinearPlant(model, op, saturation=True) applies "
+            "the model's limits"), stacklevel=4)
