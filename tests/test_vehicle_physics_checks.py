@@ -277,7 +277,7 @@ def test_the_condition_bound_lies_well_below_where_the_simulator_fails(monkeypat
         x0 = op.x.copy()
         x0[8] += 0.01
         try:
-            traj = simulate(NonlinearPlant(model, op), None, t_end=2.0, x0=x0)
+            traj = simulate(NonlinearPlant(model, op), None, t_end=2.0, x0=x0, h=0.01)
             outcome[kappa] = traj.counters["step_reductions"]
         except auv.SimulationError as exc:
             outcome[kappa] = str(exc)

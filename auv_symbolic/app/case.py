@@ -10,8 +10,8 @@ check afterwards differs, the setup does not::
         -> delay_free -> design_law                                  = Case
 
 The pieces the demo and the sweep share after the setup live here too: the
-two plants the law is checked on, a pool of compiled simulators reused over
-disturbance amplitudes, and the closed loop's stability margin.
+two plants the law is checked on, the runs over disturbance amplitudes (one
+ensemble, one compiled step), and the closed loop's stability margin.
 """
 
 from __future__ import annotations
@@ -34,7 +34,7 @@ from ..errors import ArgumentTypeError, ShapeError
 from ..gains import SuppressionLaw, design_law
 from ..linearise import linearise
 from ..operating_point import OperatingPoint
-from ..simulate import LinearPlant, NonlinearPlant, Simulator, collocation_step
+from ..simulate import EnsembleRun, LinearPlant, NonlinearPlant, collocation_step, simulate, simulate_ensemble
 from ..trim import StraightLevel, trim
 from ..vehicle import Vehicle, load_vehicle
 
@@ -287,20 +287,23 @@ def build_case(config: CaseConfig) -> Case:
 def simulator_pool(exosystem: Exosystem, w0, t_end: float, h: float) -> Callable[..., Any]:
     """``run(plant, law, scale)``: the closed loop driven from ``w0 = scale * w0``.
 
-    One :class:`~auv_symbolic.simulate.Simulator` (one compiled step, 0.2-0.4 s
-    to build) per (plant, law) pair, reused for every scale: an amplitude only
-    changes the exosystem's initial state, not the step.
+    Every call takes its compiled step from the simulator's cache (one per closed-loop
+    structure): an amplitude only changes the exosystem's initial state, not the step.
     """
     w0 = np.asarray(w0, dtype=float)
-    simulators: dict = {}
 
     def run(plant, law, scale: float = 1.0):
-        key = (id(plant), id(law))
-        if key not in simulators:
-            # the pair is kept alive with its Simulator, so its id() cannot be reused meanwhile
-            simulators[key] = (Simulator(plant, law, exosystem, t_end=t_end, h=h), plant, law)
-        return simulators[key][0].run(w0=scale * w0)
+        return simulate(plant, law, exosystem, w0=scale * w0, t_end=t_end, h=h)
     return run
+
+
+def amplitude_runs(plant, law, exosystem: Exosystem, w0, scales, t_end: float, h: float) -> list:
+    """The closed loop from ``scale * w0`` for every scale, as one ensemble (one mapped evaluation
+    per chunk of steps for all scales): a Trajectory per scale, or the SimulationError that ended it."""
+    w0 = np.asarray(w0, dtype=float)
+    ens = simulate_ensemble(plant, law, [EnsembleRun(w0=float(a) * w0) for a in scales], exosystem=exosystem,
+                            t_end=t_end, h=h)
+    return [traj if traj is not None else ens.errors[i] for i, traj in enumerate(ens.trajectories)]
 
 
 def closed_loop_margin(law: SuppressionLaw, lin: LinearDelayModel) -> float:

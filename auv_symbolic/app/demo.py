@@ -23,7 +23,7 @@ from ..linear.roots import CharacteristicRoots, characteristic_roots
 from ..errors import ArgumentTypeError
 from ..gains import average_cost
 from ..simulate import LinearPlant, NonlinearPlant, simulate
-from .case import Case, CaseConfig, build_case, simulator_pool, timed_stage
+from .case import Case, CaseConfig, amplitude_runs, build_case, simulator_pool, timed_stage
 
 
 @dataclass(frozen=True, eq=False)
@@ -129,11 +129,16 @@ def run_demo(config: CaseConfig = CaseConfig(), progress: bool = True) -> DemoRe
     linear_plant = case.linear_plant()
 
     sim = simulator_pool(case.waves, w0, config.t_end, config.step)
+    # every amplitude (the nominal 1 included) of each closed loop is one ensemble: one compiled step,
+    # one mapped evaluation per chunk of steps for all of them
+    scales = sorted(set(config.amplitudes) | {1.0})
 
     with step("simulate"):
+        runs = {name: dict(zip(scales, amplitude_runs(plant, law, case.waves, w0, scales, config.t_end, config.step)))
+                for name, plant in (("linear", linear_plant), ("nonlinear", nonlinear_plant))}
         trajectories = {
-            "linear, closed loop": sim(linear_plant, law),
-            "nonlinear, closed loop": sim(nonlinear_plant, law),
+            "linear, closed loop": _trajectory(runs["linear"][1.0]),
+            "nonlinear, closed loop": _trajectory(runs["nonlinear"][1.0]),
             "linear subsystem, closed loop": sim(LinearPlant(case.linear), law),
             "linear, open loop": sim(linear_plant, None),
             "nonlinear, open loop": sim(NonlinearPlant(model, op), None),
@@ -147,10 +152,10 @@ def run_demo(config: CaseConfig = CaseConfig(), progress: bool = True) -> DemoRe
         saturation, remainders = [], []
 
         def run(scale: float):
-            nonlinear = sim(nonlinear_plant, law, scale)
+            nonlinear = _trajectory(runs["nonlinear"][scale])
             saturation.append(saturated_fraction(nonlinear, model, config.inputs))
             remainders.append(nonlinear_remainder_by_term(model, op, nonlinear))
-            return sim(linear_plant, law, scale), nonlinear
+            return _trajectory(runs["linear"][scale]), nonlinear
 
         small = [a for a in config.amplitudes if a <= 1.0]
         sweep = amplitude_sweep(run, config.amplitudes, states=config.states,
@@ -174,6 +179,13 @@ def run_demo(config: CaseConfig = CaseConfig(), progress: bool = True) -> DemoRe
     }
     return DemoResult(case, roots, vehicle_roots, trajectories, comparison, truncation, sweep, decay, costs,
                       timings)
+
+
+def _trajectory(result):
+    """The trajectory of an amplitude run, or the SimulationError that ended it, raised."""
+    if isinstance(result, Exception):
+        raise result
+    return result
 
 
 def saturated_fraction(traj, model, inputs: Sequence[str], margin: float = 1e-9) -> dict[str, float]:

@@ -150,7 +150,8 @@ def demo_report(result: "DemoResult", figures: Sequence[str]) -> str:
         lines.append(f"| {a:g} | {sweep.max_abs[k]:.3g} | {sweep.comparisons[k].worst.name} | "
                      f"{sweep.comparisons[k].max_rel:.3g} | {fraction} | {top} |")
     for a, message in sweep.extra.get("failures", {}).items():
-        lines.append(f"| {a:g} | diverged | - | - | - | {message} |")
+        lines.append(f"| {a:g} | {'left the model domain' if 'left the domain' in message else 'diverged'} | - | - | - | "
+                     f"{message} |")
     lines += [
         "",
         "Where the slope leaves 2, the fins saturate (fifth column) or a term's nonlinear part "

@@ -28,7 +28,7 @@ from .._casadi_lock import collect_garbage_under_lock, one_thread_in_casadi, res
 from ..compare import compare
 from ..errors import ArgumentTypeError, ArgumentValueError, AuvSymbolicError
 from ..simulate import collocation_step
-from .case import MAX_STEP, CaseConfig, build_case, closed_loop_margin, simulator_pool
+from .case import MAX_STEP, CaseConfig, amplitude_runs, build_case, closed_loop_margin
 
 
 @dataclass(frozen=True)
@@ -109,15 +109,19 @@ def sweep_cell(config: CaseConfig) -> CellResult:
         return CellResult(float("nan"), tuple(error), {"design": _failure(exc)})
     messages = {}
     margin = closed_loop_margin(case.law, case.linear)
-    linear_plant, nonlinear_plant = case.linear_plant(), case.nonlinear_plant()
-    sim = simulator_pool(case.waves, case.waves.w0, config.t_end, config.step)
-    for k, a in enumerate(config.amplitudes):
-        try:
-            lin_traj = sim(linear_plant, case.law, a)
-            nl_traj = sim(nonlinear_plant, case.law, a)
-            error[k] = compare(lin_traj, nl_traj, states=config.states, inputs=config.inputs).max_rel
-        except AuvSymbolicError as exc:
-            messages[f"{a:g}"] = _failure(exc)
+    # the cell's amplitudes share one closed loop: each plant's runs are one ensemble (one compiled step)
+    try:
+        lin_runs, nl_runs = (amplitude_runs(plant, case.law, case.waves, case.waves.w0, config.amplitudes,
+                                            config.t_end, config.step)
+                             for plant in (case.linear_plant(), case.nonlinear_plant()))
+    except AuvSymbolicError as exc:
+        return CellResult(margin, tuple(error), {"simulate": _failure(exc)})
+    for k, (a, lin_traj, nl_traj) in enumerate(zip(config.amplitudes, lin_runs, nl_runs)):
+        failed = next((r for r in (lin_traj, nl_traj) if isinstance(r, AuvSymbolicError)), None)
+        if failed is not None:
+            messages[f"{a:g}"] = _failure(failed)
+            continue
+        error[k] = compare(lin_traj, nl_traj, states=config.states, inputs=config.inputs).max_rel
     return CellResult(margin, tuple(error), messages)
 
 

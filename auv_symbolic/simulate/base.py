@@ -23,7 +23,8 @@ import numpy as np
 
 from ..errors import ArgumentTypeError, SimulationError
 
-__all__ = ["SimulationSetupError", "ActuatorLimitWarning", "ExosystemProtocol", "LawProtocol", "PlantProtocol", "LinearModelProtocol",
+__all__ = ["SimulationSetupError", "ActuatorLimitWarning", "ExosystemProtocol", "LawProtocol", "PlantProtocol",
+           "LinearModelProtocol",
            "VehicleModelProtocol", "OperatingPointProtocol", "protocol_members", "missing_members", "require"]
 
 

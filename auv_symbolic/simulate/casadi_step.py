@@ -10,11 +10,12 @@ So one built (and compiled) step serves every law of the same shape, every
 sea of the same size and every amplitude, initial state and duration; the
 cache (:mod:`.cache`) keys it by the structure alone.
 
-The graph is matrix-level (MX) with one SX function per stage evaluation of
-the plant (``stage_rhs``, mapped over the s stages): the generated C code
-holds the plant's right-hand side once, however many Newton iterations call
-it, so a compile takes seconds, not tens of seconds, and the cost of building
-does not grow with the delay window (the window is only sliced).
+The stage equations are one SX function (the plant inlined at the s stages)
+of inputs whose sizes do not depend on the delay window; the step around it is
+MX (it slices the window and calls that function at each Newton iterate), so
+the generated C code holds the plant once, however many iterations call it:
+a compile takes seconds, not tens of seconds, and building does not grow
+with the window.
 """
 
 from __future__ import annotations
@@ -35,6 +36,7 @@ class ParameterLayout:
     """Where each matrix sits in the step's parameter vector (column-major, CasADi's order)."""
 
     fields: tuple  # ((name, rows, cols), ...)
+    n_stage_fields: int
 
     @property
     def size(self) -> int:
@@ -42,6 +44,8 @@ class ParameterLayout:
 
     @classmethod
     def of(cls, st: LoopStructure, newton: str) -> "ParameterLayout":
+        """The fields for a loop: first those one stage evaluation reads (:attr:`stage_size` of them,
+        independent of the delay window), then those of the step."""
         s, q, m, p_l, n_l = st.stages, st.stages + 1, st.m, st.p_l, st.n_l
         fields = []
         if p_l:
@@ -49,25 +53,35 @@ class ParameterLayout:
             if st.feedforward:
                 fields.append(("K_w", p_l, m))
             if st.n_law_delay:
-                fields += [("Wwin", s * n_l, st.n_window * q * n_l), ("Wcur", s * n_l, q * n_l)]
+                fields.append(("Wcur", s * n_l, q * n_l))
             if st.saturated:
                 fields += [("lo", p_l, 1), ("hi", p_l, 1)]
             if st.n_a:
                 fields.append(("Tinv", st.n_a, 1))
         if m:
-            fields += [("Ec", s * m, m), ("Eh", m, m), ("H", st.n_h, m)]
+            fields.append(("H", st.n_h, m))
+        if not fields:  # an empty input makes the generated C copy nothing, which compilers warn about
+            fields.append(("unused", 1, 1))
+        stage = len(fields)
+        if p_l and st.n_law_delay:
+            fields.append(("Wwin", s * n_l, st.n_window * q * n_l))
+        if m:
+            fields += [("Ec", s * m, m), ("Eh", m, m)]
         if newton == "frozen":
             fields.append(("J0inv", s * st.n_z, s * st.n_z))
-        if not fields:  # an empty input makes mapaccum emit a copy of nothing, which C compilers warn about
-            fields.append(("unused", 1, 1))
-        return cls(tuple(fields))
+        return cls(tuple(fields), stage)
 
-    def unpack(self, p) -> dict[str, Any]:
-        """The named matrices of a CasADi parameter vector ``p``."""
+    @property
+    def stage_size(self) -> int:
+        """Entries read by one stage evaluation (the leading part of the vector)."""
+        return sum(r * c for _, r, c in self.fields[:self.n_stage_fields])
+
+    def unpack(self, p, stage_only: bool = False) -> dict[str, Any]:
+        """The named matrices of a CasADi parameter vector ``p`` (its stage part with ``stage_only``)."""
         import casadi as ca
 
         out, off = {}, 0
-        for name, r, c in self.fields:
+        for name, r, c in self.fields[:self.n_stage_fields] if stage_only else self.fields:
             out[name] = ca.reshape(p[off:off + r * c], r, c)
             off += r * c
         return out
@@ -128,7 +142,7 @@ def build_step(plant, st: LoopStructure, tab: RadauTableau, *, newton: str, iter
     Parameters
     ----------
     plant : PlantProtocol
-        Its ``rhs`` (and ``inside``, the domain) become the SX function of one stage.
+        Its ``rhs`` (and ``inside``, the domain) enter the SX stage equations.
     st : LoopStructure
     tab : RadauTableau
     newton : str
@@ -142,6 +156,15 @@ def build_step(plant, st: LoopStructure, tab: RadauTableau, *, newton: str, iter
     Returns
     -------
     StepProgram
+
+    Notes
+    -----
+    The stage equations ``R(V) = V - z_k - h (A (x) I) F(V)`` are one SX function of the
+    stage values ``V``, a context the step computes once from its accumulator (``z_k``, the
+    window's part of the law's memory, the exosystem at the stage times, the delayed stage
+    values: their sizes do not depend on the window) and the stage parameters; its exact
+    Jacobian is SX too. The step itself is MX: it slices the window, calls those functions and
+    solves, so the generated C holds the plant once per function, not once per Newton iterate.
     """
     import casadi as ca
 
@@ -150,96 +173,110 @@ def build_step(plant, st: LoopStructure, tab: RadauTableau, *, newton: str, iter
     p_l, n_l, Nw, h = st.p_l, st.n_l, st.n_window, st.h
     sidx, uidx, act = list(st.state_idx), list(st.input_idx), list(st.act_idx)
     lay = ParameterLayout.of(st, newton)
+    quad = bool(p_l and st.n_law_delay)
+    n_ctx = n_z + (n_l * s if quad else 0) + m * s + (n * s if st.n_plant_delay else 0)
 
-    # one stage of the plant: SX, inlined model; mapped over the stages (the C code holds it once)
-    z, zt = ca.SX.sym("z", n), ca.SX.sym("z_tau", n)
-    u, d, t = ca.SX.sym("u", st.n_u), ca.SX.sym("d", st.n_d), ca.SX.sym("t")
-    stage_rhs = ca.Function("stage_rhs", [z, zt, u, d, t], [plant.rhs(z, zt, u, d, t), plant.inside(z, u, d, t)])
-    rhs_all = stage_rhs.map(s)
+    # -- the stage equations, SX ------------------------------------------------
+    V = ca.SX.sym("V", s * n_z)
+    ctx = ca.SX.sym("ctx", n_ctx)
+    t = ca.SX.sym("t")
+    ps = ca.SX.sym("p", lay.stage_size)
+    P = lay.unpack(ps, stage_only=True)
+    z_k = ctx[:n_z]
+    off = n_z
+    I_win = ca.reshape(ctx[off:off + n_l * s], n_l, s) if quad else None
+    off += n_l * s if quad else 0
+    W_st = ca.reshape(ctx[off:off + m * s], m, s)
+    off += m * s
+    X_tau = ca.reshape(ctx[off:off + n * s], n, s) if st.n_plant_delay else None
+    Z = ca.reshape(V, n_z, s)
+    cur_law = ca.vec(ca.horzcat(z_k, Z)[sidx, :]) if quad else None
+    F_cols, U_cols, inside = [], [], []
+    xt_last = ca.SX(0, 1)
+    for i in range(s):
+        x_i = Z[:n, i]
+        x_tau = X_tau[:, i] if st.n_plant_delay else x_i
+        u_full = ca.SX.zeros(st.n_u, 1)
+        adot = ca.SX(0, 1)
+        if p_l:
+            x_til = x_i[sidx]
+            if quad:
+                x_til = x_til + I_win[:, i] + ca.mtimes(P["Wcur"][i * n_l:(i + 1) * n_l, :], cur_law)
+            u_cmd = -ca.mtimes(P["K"], x_til)
+            if st.feedforward:
+                u_cmd = u_cmd - ca.mtimes(P["K_w"], W_st[:, i])
+            if st.saturated:
+                u_cmd = ca.fmin(ca.fmax(u_cmd, P["lo"]), P["hi"])
+            parts = [u_cmd[j] for j in range(p_l)]
+            if n_a:
+                a = Z[n:, i]
+                adot = (u_cmd[act] - a) * P["Tinv"]
+                for jj, j in enumerate(act):
+                    parts[j] = a[jj]
+            u_app = ca.vertcat(*parts)
+            U_cols.append(u_app)
+            for j in range(p_l):
+                u_full[uidx[j]] = u_app[j]
+            if i == s - 1:
+                xt_last = x_til
+        d_full = ca.SX.zeros(st.n_d, 1)
+        if m:
+            d_l = ca.mtimes(P["H"], W_st[:, i])
+            for r, ch in enumerate(st.channel_idx):
+                d_full[ch] = d_full[ch] + d_l[r]
+        t_i = t + float(tab.c[i]) * h
+        F_cols.append(ca.vertcat(plant.rhs(x_i, x_tau, u_full, d_full, t_i), adot))
+        inside.append(plant.inside(x_i, u_full, d_full, t_i))
+    F = ca.horzcat(*F_cols)
+    R = V - ca.repmat(z_k, s, 1) - h * ca.vec(ca.mtimes(F, ca.DM(np.asarray(tab.A)).T))
+    U_all = ca.vec(ca.horzcat(*U_cols)) if U_cols else ca.SX(0, 1)
+    residual = ca.Function("stage_residual", [V, ctx, t, ps], [R])
+    # what the step reports besides the stages: no plant evaluation in it (the code holds the plant once)
+    outputs = ca.Function("stage_outputs", [V, ctx, t, ps], [U_all, xt_last, ca.mmin(ca.vertcat(*inside))])
+    jac_sx = ca.Function("stage_jacobian", [V, ctx, t, ps], [ca.jacobian(R, V)])
 
+    # -- the step, MX -------------------------------------------------------------
     acc = ca.MX.sym("acc", st.acc_size)
     t_k = ca.MX.sym("t_k")
     p = ca.MX.sym("p", lay.size)
-    V = ca.MX.sym("V", s * n_z)
-    P = lay.unpack(p)
-    z_k, w_k = acc[:n_z], acc[n_z:n_z + m]
+    Pm = lay.unpack(p)
+    p_stage = p[:lay.stage_size]
+    zk = acc[:n_z]
+    wk = acc[n_z:n_z + m]
     Wmat = ca.reshape(acc[n_z + m:], n_z, q * Nw)  # column b q + l: block b, node l
-    times = t_k + ca.DM(np.asarray(tab.c).reshape(1, -1)) * h
-
-    # Python-side selections (constants): the law's inputs in the plant's, the channels
-    Su = np.zeros((st.n_u, p_l))
-    Su[uidx, range(p_l)] = 1.0
-    Sd = np.zeros((st.n_d, st.n_h))
-    Sd[list(st.channel_idx), range(st.n_h)] = 1.0
-
-    def stage_values(Vs, accs, ts, ps):
-        """F (n_z, s), applied inputs (p_l, s), x_tilde (n_l, s), inside (1, s) at the stage values Vs."""
-        P_ = lay.unpack(ps)
-        zk, wk = accs[:n_z], accs[n_z:n_z + m]
-        Wm = ca.reshape(accs[n_z + m:], n_z, q * Nw)
-        tms = ts + ca.DM(np.asarray(tab.c).reshape(1, -1)) * h
-        Z = ca.reshape(Vs, n_z, s)
-        X = Z[:n, :]
+    parts = [zk]
+    if quad:
+        parts.append(ca.mtimes(Pm["Wwin"], ca.vec(Wmat[sidx, :])))
+    if m:
+        parts.append(ca.mtimes(Pm["Ec"], wk))
+    if st.n_plant_delay:
         b = Nw - st.n_plant_delay
-        Xtau = Wm[:n, b * q + 1:b * q + 1 + s] if st.n_plant_delay else X
-        Wst = ca.reshape(ca.mtimes(P_["Ec"], wk), m, s) if m else ca.MX(0, s)
-        Ufull = ca.MX.zeros(st.n_u, s)
-        Adot = ca.MX(0, s)
-        Uapp = ca.MX(0, s)
-        Xt = ca.MX(0, s)
-        if p_l:
-            Xt = X[sidx, :]
-            if st.n_law_delay:
-                win_law = ca.vec(Wm[sidx, :])
-                cur_law = ca.vec(ca.horzcat(zk, Z)[sidx, :])
-                Xt = Xt + ca.reshape(ca.mtimes(P_["Wwin"], win_law) + ca.mtimes(P_["Wcur"], cur_law), n_l, s)
-            Ucmd = -ca.mtimes(P_["K"], Xt)
-            if st.feedforward:
-                Ucmd = Ucmd - ca.mtimes(P_["K_w"], Wst)
-            if st.saturated:
-                Ucmd = ca.fmin(ca.fmax(Ucmd, ca.repmat(P_["lo"], 1, s)), ca.repmat(P_["hi"], 1, s))
-            Uapp = Ucmd
-            if n_a:
-                Apos = Z[n:, :]
-                Adot = (Ucmd[act, :] - Apos) * ca.repmat(P_["Tinv"], 1, s)
-                keep = np.ones(p_l)
-                keep[act] = 0.0
-                Sa = np.zeros((p_l, n_a))
-                Sa[act, range(n_a)] = 1.0
-                Uapp = ca.mtimes(ca.DM(np.diag(keep)), Ucmd) + ca.mtimes(ca.DM(Sa), Apos)
-            Ufull = ca.mtimes(ca.DM(Su), Uapp)
-        Dfull = ca.mtimes(ca.DM(Sd), ca.mtimes(P_["H"], Wst)) if m else ca.MX.zeros(st.n_d, s)
-        Xdot, inside = rhs_all(X, Xtau, Ufull, Dfull, tms)
-        return ca.vertcat(Xdot, Adot), Uapp, Xt, inside
-
-    F, Uapp, Xt, inside = stage_values(V, acc, t_k, p)
-    R = V - ca.repmat(z_k, s, 1) - h * ca.vec(ca.mtimes(F, ca.DM(np.asarray(tab.A)).T))
-    residual = ca.Function("stage_residual", [V, acc, t_k, p], [R])
-    outputs = ca.Function("stage_outputs", [V, acc, t_k, p],
-                          [R, ca.vec(Uapp), Xt[:, s - 1] if p_l else ca.MX(0, 1), ca.mmin(inside)])
-    jac = ca.Function("stage_jacobian", [V, acc, t_k, p], [ca.jacobian(R, V)])
+        parts.append(ca.vec(Wmat[:n, b * q + 1:b * q + 1 + s]))
+    context = ca.vertcat(*parts)
 
     # predictor: the last block's collocation polynomial, extrapolated, shifted to start at z_k
     last = Wmat[:, (Nw - 1) * q:Nw * q]
     L_ext = lagrange_matrix(tab.nodes, 1.0 + np.asarray(tab.c))  # (s, q)
     L_ext[:, -1] -= 1.0
-    Vk = ca.vec(ca.repmat(z_k, 1, s) + ca.mtimes(last, ca.DM(L_ext).T))
+    Vk = ca.vec(ca.repmat(zk, 1, s) + ca.mtimes(last, ca.DM(L_ext).T))
     if newton == "frozen":
-        J0inv = P["J0inv"]
         for _ in range(iterations):
-            Vk = Vk - ca.mtimes(J0inv, residual(Vk, acc, t_k, p))
+            Vk = Vk - ca.mtimes(Pm["J0inv"], residual(Vk, context, t_k, p_stage))
     else:
-        J_fixed = jac(Vk, acc, t_k, p) if newton == "simplified" else None
+        J_fixed = jac_sx(Vk, context, t_k, p_stage) if newton == "simplified" else None
         for _ in range(iterations):
-            J = J_fixed if J_fixed is not None else jac(Vk, acc, t_k, p)
-            Vk = Vk - ca.solve(J, residual(Vk, acc, t_k, p), "qr")
-    R_end, U_end, xt_end, inside_end = outputs(Vk, acc, t_k, p)
+            J = J_fixed if J_fixed is not None else jac_sx(Vk, context, t_k, p_stage)
+            Vk = Vk - ca.solve(J, residual(Vk, context, t_k, p_stage), "qr")
+    R_end = residual(Vk, context, t_k, p_stage)
+    U_end, xt_end, inside_end = outputs(Vk, context, t_k, p_stage)
     Z_end = ca.reshape(Vk, n_z, s)
-    w_next = ca.mtimes(P["Eh"], w_k) if m else ca.MX(0, 1)
-    acc_next = ca.vertcat(Z_end[:, s - 1], w_next, acc[n_z + m + q * n_z:], ca.vec(ca.horzcat(z_k, Z_end)))
+    w_next = ca.mtimes(Pm["Eh"], wk) if m else ca.MX(0, 1)
+    acc_next = ca.vertcat(Z_end[:, s - 1], w_next, acc[n_z + m + q * n_z:], ca.vec(ca.horzcat(zk, Z_end)))
     out = ca.vertcat(Vk, w_next, U_end, xt_end, ca.mmax(ca.fabs(R_end)), inside_end)
     step = ca.Function("collocation_step", [acc, t_k, p], [acc_next, out], ["acc", "t_k", "p"],
                        ["acc_next", "out"])
+    Vs = ca.MX.sym("V", s * n_z)
+    jac = ca.Function("step_jacobian", [Vs, acc, t_k, p], [jac_sx(Vs, context, t_k, p_stage)])
     return StepProgram(step=step, structure=st, params=lay,
                        layout=OutputLayout(n_z=n_z, stages=s, m=m, p_law=p_l, n_law=n_l),
                        newton=newton, iterations=iterations, stage_jacobian=jac)

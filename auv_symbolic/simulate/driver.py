@@ -44,7 +44,6 @@ from __future__ import annotations
 import functools
 import math
 import os
-import warnings
 from typing import Sequence
 
 import numpy as np
@@ -56,12 +55,13 @@ from .base import (ExosystemProtocol, LawProtocol, LinearModelProtocol, PlantPro
                    missing_members)
 from .blas import single_blas_thread
 from .closed_loop import wire_exosystem, wire_law
-from .execution import DEFAULT_ITERATIONS, Attempt, Level, assemble, run_start
-from .failures import domain_message, numerical_message, warn_actuator_limits
+from .execution import DEFAULT_ITERATIONS, Level
+from .failures import warn_actuator_limits
 from .history import History
 from .limits import MAX_DELAY_STEPS, MAX_STEPS, WorkLimits
 from .plants import LinearPlant
 from .radau import radau_iia
+from .selection import ESTIMATE_ORDER, MAX_REFINEMENTS, Request, n_steps_of, run_requests
 from .trajectory import Trajectory
 
 __all__ = ["simulate", "Simulator", "collocation_step", "as_plant", "DEFAULT_MAX_STEP",
@@ -75,10 +75,6 @@ DEFAULT_MAX_STEP_NONLINEAR = 0.1
 DEFAULT_RTOL = 1e-8
 #: default absolute tolerance (state units) added to it
 DEFAULT_ATOL = 1e-12
-#: the convergence order the error estimate assumes (see the module docstring)
-ESTIMATE_ORDER = 2
-#: halvings of the first candidate step the selection tries at most
-MAX_REFINEMENTS = 5
 
 _NEWTON_VARIANTS = ("auto", "exact", "simplified", "frozen")
 
@@ -248,7 +244,7 @@ class Simulator:
         self.builds = 0
         with single_blas_thread():
             first = self._level(self.h0)  # validates the grid and the window, builds the first step
-            self.limits.check_run(first.structure, self.t_end, _n_steps(self.t_end, self.h0),
+            self.limits.check_run(first.structure, self.t_end, n_steps_of(self.t_end, self.h0),
                                   len(plant.output_names))
             self._prepare_steps(first)
         # what the constructor built counts for the first run's trajectory (simulate() is both)
@@ -288,11 +284,22 @@ class Simulator:
     # -- running -----------------------------------------------------------------
     def run(self, w0=None, history=None, x0=None, t_end: float | None = None) -> Trajectory:
         """Run from the given exosystem state and history; see :func:`simulate`."""
-        plant = self.plant
         t_end = self.t_end if t_end is None else _positive_seconds(t_end, "t_end")
-        m = self.ew.n_states
+        with single_blas_thread():
+            result = run_requests(self, [self.request(w0, history, x0)], t_end)[0]
+        if isinstance(result, SimulationError):
+            raise result
+        warn_actuator_limits(self.plant, self.lw, result)
+        return result
+
+    def request(self, w0=None, history=None, x0=None, exosystem=None) -> Request:
+        """A validated run of this loop (:func:`~.selection.run_requests`); ``exosystem``: another
+        sea of the same size on the same channels (an ensemble's run), None: the loop's own."""
+        plant = self.plant
+        ew = self.ew if exosystem is None else wire_exosystem(plant, self.law, exosystem)
+        m = ew.n_states
         if w0 is None:
-            w0 = self.ew.w0 if self.ew.w0 is not None else np.zeros(m)
+            w0 = ew.w0 if ew.w0 is not None else np.zeros(m)
         w0 = as_vector(w0, "w0 (exosystem initial state)", m)
         n = plant.n_states
         if x0 is not None:
@@ -300,154 +307,33 @@ class Simulator:
         if history is None:
             # zero deviation on [-tau, 0] means the reference itself (positions grow, a turn turns)
             history = x0 if x0 is not None else plant.reference
-        hist = History(history, n, reference=plant.trim_trajectory)
-        builds, build_time, compile_time = self._unreported
-        self._unreported = (0, 0.0, 0.0)
-        self._call = {"builds": builds, "build_time": build_time, "compile_time": compile_time, "steps_run": 0,
-                      "h_tried": []}
-        with single_blas_thread():
-            if self.h_fixed is not None:
-                traj = self._run_fixed(hist, w0, x0, t_end)
-            else:
-                traj = self._run_selected(hist, w0, x0, t_end)
-        warn_actuator_limits(plant, self.lw, traj)
-        return traj
+        return Request(History(history, n, reference=plant.trim_trajectory), w0, x0, ew)
 
-    def _attempt(self, h: float, hist: History, w0, x0, t_end: float) -> Attempt:
-        level = self._level(h)
-        K = _n_steps(t_end, h)
-        self.limits.check_run(level.structure, t_end, K, len(self.plant.output_names))
-        before = (level.builds, level.build_time, level.compile_time)
-        start = run_start(self.plant, level.structure, self.tab, hist, w0, x0)
-        attempt = level.attempt(start, K, self.chain, self.iterations, self.newton_tol)
-        added = self._account(level, before)
-        self._call["builds"] += added[0]
-        self._call["build_time"] += added[1]
-        self._call["compile_time"] += added[2]
-        self._call["steps_run"] += attempt.n_steps * max(1, len(attempt.tried))
-        self._call["h_tried"].append(h)
-        if attempt.failure == "domain":
-            self._raise(attempt, domain_message(self.plant, attempt))
-        return attempt
+    # what selection.run_requests reads of the simulator
+    def level(self, h: float) -> Level:
+        return self._level(h)
 
-    def _run_fixed(self, hist, w0, x0, t_end) -> Trajectory:
-        h = self.h_fixed
-        for reduction in range(self.max_step_reductions + 1):
-            attempt = self._attempt(h, hist, w0, x0, t_end)
-            if attempt.failure is None:
-                break
-            if reduction == self.max_step_reductions:
-                self._raise(attempt, numerical_message(self.plant, attempt))
-            h = h / 2.0
-        counters = {"step_reductions": reduction}
-        estimate = math.nan
-        if self.estimate_error:
-            other = 2.0 * h if self._admissible(2.0 * h) else h / 2.0
-            try:
-                check = self._attempt(other, hist, w0, x0, t_end)
-            except SimulationError:  # the other step left the domain: no estimate
-                check = None
-            if check is not None and check.failure is None:
-                fine, coarse = (attempt, check) if other > h else (check, attempt)
-                diff = _max_difference(fine, coarse)
-                # of the finer run: diff / (2^p - 1); of the coarser one (ours, when other = h / 2): 2^p times that
-                estimate = diff / (2 ** ESTIMATE_ORDER - 1) * (1.0 if other > h else 2 ** ESTIMATE_ORDER)
-                counters["error_estimate_h"] = other
-        return self._finish(attempt, estimate, counters)
+    def admissible(self, h: float) -> bool:
+        return self._admissible(h)
 
-    def _run_selected(self, hist, w0, x0, t_end) -> Trajectory:
-        previous = None
-        if self.estimate_error and self._admissible(2.0 * self.h0):
-            try:
-                previous = self._attempt(2.0 * self.h0, hist, w0, x0, t_end)
-            except SimulationSetupError:  # the estimator's run would exceed a limit: compare candidates only
-                previous = None
-            if previous is not None and previous.failure is not None:
-                previous = None
-        last_failure, best = None, None
-        h = self.h0
-        for j in range(MAX_REFINEMENTS + 1):
-            if j:
-                h = self.h0 / 2 ** j
-                try:
-                    self._level(h)
-                    self.limits.check_run(self._levels[h].structure, t_end, _n_steps(t_end, h),
-                                          len(self.plant.output_names))
-                except SimulationSetupError as exc:
-                    if best is None:
-                        raise
-                    return self._finish(*best, {"tolerance_met": False}, note=str(exc).split(". Fix")[0])
-            attempt = self._attempt(h, hist, w0, x0, t_end)
-            if attempt.failure is not None:
-                last_failure, previous = attempt, None
-                continue
-            if not self.estimate_error:
-                return self._finish(attempt, math.nan, {})
-            if previous is not None:
-                estimate = _max_difference(attempt, previous) / (2 ** ESTIMATE_ORDER - 1)
-                counters = {"error_estimate_h": previous.level.structure.h}
-                best = (attempt, estimate, counters)
-                if estimate <= self._tolerance(attempt):
-                    return self._finish(attempt, estimate, counters)
-            previous = attempt
-        if best is not None:
-            attempt, estimate, counters = best
-            return self._finish(attempt, estimate, {**counters, "tolerance_met": False},
-                                note=f"{MAX_REFINEMENTS} halvings of h")
-        if previous is not None:  # one successful run only: no estimate
-            return self._finish(previous, math.nan, {})
-        self._raise(last_failure, numerical_message(self.plant, last_failure))
+    def account(self, level: Level, before) -> tuple[int, float, float]:
+        return self._account(level, before)
 
-    def _tolerance(self, attempt: Attempt) -> float:
-        n, K = self.plant.n_states, attempt.n_ok
-        Z = attempt.outputs.Z[:K, -1, :n]
-        scale = max(float(np.max(np.abs(Z))) if Z.size else 0.0, float(np.max(np.abs(attempt.start.z0[:n]))))
-        return self.rtol * scale + self.atol
-
-    def _finish(self, attempt: Attempt, estimate: float, extra: dict, note: str | None = None) -> Trajectory:
-        counters = {"builds": self._call["builds"], "build_time": self._call["build_time"],
-                    "compile_time": self._call["compile_time"], "steps_run": self._call["steps_run"],
-                    "h_tried": list(self._call["h_tried"]), "rtol": self.rtol, "atol": self.atol,
-                    "error_tolerance": self._tolerance(attempt), "estimate_order": ESTIMATE_ORDER,
-                    "newton_tried": list(attempt.tried) or [attempt.newton], **extra}
-        traj = assemble(attempt, counters, estimate)
-        if not extra.get("tolerance_met", True):
-            warnings.warn(f"simulate: the estimated error {estimate:.3g} is above the tolerance "
-                          f"{counters['error_tolerance']:.3g} (rtol = {self.rtol:g}) at h = {attempt.level.structure.h:g} s;"
-                          f" the selection stopped at {note}. Fix: a looser rtol, or a finer h given explicitly "
-                          "(with max_steps / max_memory raised)", stacklevel=3)
-        return traj
-
-    # -- failures ------------------------------------------------------------------
-    def _raise(self, attempt: Attempt, reason: str):
-        traj = assemble(attempt, {"builds": self._call["builds"], "h_tried": list(self._call["h_tried"])})
-        h, k = attempt.level.structure.h, attempt.n_ok
-        x_last = traj.x[:, -1]
-        raise SimulationError(
-            f"simulation failed at t = {k * h:g} s (step {k} of {attempt.n_steps}, h = {h:g} s): {reason}; "
-            f"state there {np.array2string(x_last, precision=4)}", t=k * h, x=x_last, trajectory=traj)
+    def take_unreported(self) -> tuple[int, float, float]:
+        """What the constructor built and has not yet reported on a trajectory (then zero)."""
+        out, self._unreported = self._unreported, (0, 0.0, 0.0)
+        return out
 
 
-def _n_steps(t_end: float, h: float) -> int:
-    return max(1, math.ceil(t_end / h - 1e-9))
-
-
-def _max_difference(fine: Attempt, coarse: Attempt) -> float:
-    """max |x_fine - x_coarse| over the coarse grid (every r-th fine point), plant states."""
-    r = int(round(coarse.level.structure.h / fine.level.structure.h))
-    n = fine.level.structure.n_x
-    xf = np.vstack([fine.start.z0[None, :n], fine.outputs.Z[:fine.n_ok, -1, :n]])[::r]
-    xc = np.vstack([coarse.start.z0[None, :n], coarse.outputs.Z[:coarse.n_ok, -1, :n]])
-    m = min(len(xf), len(xc))
-    return float(np.max(np.abs(xf[:m] - xc[:m]))) if m else math.nan
-
-
-def _jit_choice(jit) -> bool:
+def _jit_choice(jit) -> bool | str:
+    """True, False, or ``"frozen"`` for ``"auto"`` with a compiler: the frozen step compiled, the
+    fallbacks (exact, simplified Newton) on the virtual machine."""
     if isinstance(jit, str):
         if jit != "auto":
             raise SimulationSetupError(f"jit must be True, False or 'auto', got {jit!r}")
-        return _have_compiler(os.environ.get("AUV_SYMBOLIC_JIT", ""), os.environ.get("CC", ""),
+        have = _have_compiler(os.environ.get("AUV_SYMBOLIC_JIT", ""), os.environ.get("CC", ""),
                               os.environ.get("PATH", ""))
+        return "frozen" if have else False
     if not isinstance(jit, (bool, np.bool_)):
         raise ArgumentTypeError(f"jit must be True, False or 'auto', got {type(jit).__name__} {jit!r}")
     return bool(jit)
@@ -516,8 +402,10 @@ def simulate(plant: PlantProtocol, law: LawProtocol | None = None, exosystem: Ex
         iterate --, ``"simplified"`` -- at the predictor, reused --, ``"frozen"`` -- at the
         reference trajectory, inverted once: no linear solve at run time); ``newton_iterations``
         (per step: 3, 4 for frozen); ``newton_tol`` (1e-10, on max |stage residual| relative
-        to 1 + max |Z|); ``jit`` (``"auto"``: compile the step to C when a compiler is there;
-        True, False); ``max_step_reductions`` (2: a failed run at a given ``h`` is repeated at
+        to 1 + max |Z|); ``jit`` (``"auto"``: compile the frozen-Newton step to C when a compiler
+        is there, a few seconds once per structure, and run the exact and simplified fallbacks,
+        whose Jacobians take far longer to compile, on CasADi's virtual machine; True: compile
+        every variant; False: none); ``max_step_reductions`` (2: a failed run at a given ``h`` is repeated at
         h/2); ``linear_fast_path`` (True: a linear plant without saturation runs as a
         matrix); ``estimate_error`` (True); the work bounds ``max_steps`` (5e6),
         ``max_delay_steps`` (4096) and ``max_memory`` (bytes; half the available memory):

@@ -10,7 +10,7 @@ start; :func:`assemble` turns the outputs into a :class:`~.trajectory.Trajectory
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -21,6 +21,7 @@ from .history import History, history_blocks
 from .linear_step import LinearRun
 from .radau import RadauTableau, lagrange_matrix
 from .runs import CompiledRun
+from .base import SimulationSetupError
 from .trajectory import Trajectory
 
 __all__ = ["RunStart", "Attempt", "Level", "assemble", "DEFAULT_ITERATIONS"]
@@ -68,11 +69,16 @@ class Attempt:
     """One run at one step size: its outputs, how many steps passed the checks, and why the next failed.
 
     ``failure`` is None (every step passed), ``"domain"`` (a finite step left the plant's
-    domain) or a numerical reason (a non-finite state, an unconverged Newton solve).
+    domain) or a numerical reason (a non-finite state, an unconverged Newton solve);
+    ``exit`` is the domain's message when the solution left (or, for a numerical failure, was
+    heading out of) the plant's domain at the failed step: no other step size or Newton
+    variant is tried then.
     """
 
     level: "Level"
     run: object  # LinearRun or CompiledRun
+    values: LoopValues
+    ew: ExoWiring
     start: RunStart
     outputs: StepOutputs
     n_steps: int
@@ -82,10 +88,16 @@ class Attempt:
     run_time: float
     failure: str | None = None
     tried: tuple = ()
+    exit: str | None = None
 
     @property
     def mode(self) -> str:
         return self.run.mode
+
+    @property
+    def final(self) -> bool:
+        """True when the run cannot do better at another step: it passed, or it left the domain."""
+        return self.failure is None or self.exit is not None
 
 
 def first_failure(out: StepOutputs, newton_tol: float) -> tuple[int, str | None]:
@@ -122,16 +134,17 @@ class Level:
     structure: LoopStructure
     values: LoopValues
     use_matrix: bool
-    jit: bool
+    jit: bool | str  # True, False or "frozen" (compile that variant only)
     builds: int = 0
     build_time: float = 0.0
     compile_time: float = 0.0
     _runs: dict = field(default_factory=dict)
     _params: dict = field(default_factory=dict)
+    _values: dict = field(default_factory=dict)
 
     @classmethod
     def prepare(cls, plant, lw, ew, tab, h: float, n_plant_delay: int, n_law_delay: int, *, use_matrix: bool,
-                jit: bool) -> "Level":
+                jit: bool | str) -> "Level":
         t0 = time.perf_counter()
         st, vals = loop_setup(plant, lw, ew, tab, h, n_plant_delay, n_law_delay)
         level = cls(plant, lw, ew, tab, st, vals, use_matrix, jit)
@@ -155,11 +168,15 @@ class Level:
     def compiled_run(self, newton: str, iterations: int) -> CompiledRun:
         if (newton, iterations) not in self._runs:
             pk, keep = plant_key(self.plant)
-            key = ("casadi", pk, self.structure, newton, iterations, self.jit)
+            # jit "frozen" (the default with a compiler): only the frozen step is compiled (a few seconds);
+            # the exact and simplified fallbacks, whose Jacobians take tens of seconds to compile, run on
+            # CasADi's virtual machine unless compiling was asked for (jit=True)
+            jit = self.jit is True or (self.jit == "frozen" and newton == "frozen")
+            key = ("casadi", pk, self.structure, newton, iterations, jit)
 
             def build():
                 program = build_step(self.plant, self.structure, self.tab, newton=newton, iterations=iterations)
-                return CompiledRun.build(program, self.jit)
+                return CompiledRun.build(program, jit)
 
             t0 = time.perf_counter()
             run, built = cached(key, build, keep)
@@ -170,63 +187,143 @@ class Level:
             self._runs[(newton, iterations)] = run
         return self._runs[(newton, iterations)]
 
-    def parameters(self, program: StepProgram) -> np.ndarray:
-        """The step's parameter vector; for frozen Newton with the inverse Jacobian at the reference."""
-        if program.newton not in self._params:
+    def values_for(self, ew: ExoWiring) -> LoopValues:
+        """The loop's values with the exosystem ``ew`` (an ensemble's run may bring its own sea)."""
+        if ew is self.ew:
+            return self.values
+        key = id(ew)
+        if key not in self._values:
+            st, vals = loop_setup(self.plant, self.lw, ew, self.tab, self.structure.h, self.structure.n_plant_delay,
+                                  self.structure.n_law_delay)
+            if st != self.structure:
+                raise SimulationSetupError(
+                    f"an exosystem of {ew.n_states} states driving {ew.channel_names} does not fit the loop set "
+                    f"up for {self.ew.n_states} states driving {self.ew.channel_names}: every run of an ensemble "
+                    "needs an exosystem of the same size on the same channels")
+            self._values[key] = (ew, vals)  # ew kept alive with its id
+        return self._values[key][1]
+
+    def matrix_run_for(self, ew: ExoWiring) -> LinearRun:
+        """The step matrix with the exosystem ``ew`` (cached by content, like :meth:`matrix_run`)."""
+        if ew is self.ew:
+            return self.matrix_run()
+        vals = self.values_for(ew)
+        return self._matrix_run(ew, vals)
+
+    def matrix_run(self) -> LinearRun:
+        if "matrix" not in self._runs:
+            self._runs["matrix"] = self._matrix_run(self.ew, self.values)
+        return self._runs["matrix"]
+
+    def _matrix_run(self, ew: ExoWiring, vals: LoopValues) -> LinearRun:
+        pk, keep = plant_key(self.plant)
+        lw = self.lw
+        law = () if lw is None else content_key(lw.K, lw.K_w, lw.A, lw.A1) + (lw.tau,)
+        key = ("linear", pk, self.structure, law, content_key(ew.G, ew.H, vals.Tinv), self.tab.stages)
+        t0 = time.perf_counter()
+        run, built = cached(key, lambda: LinearRun.build(self.plant, self.structure, vals, self.tab), keep)
+        self.build_time += time.perf_counter() - t0
+        self.builds += int(built)
+        return run
+
+    def parameters(self, program: StepProgram, vals: LoopValues | None = None) -> np.ndarray:
+        """The step's parameter vector; for frozen Newton with the inverse Jacobian at the reference
+        (which the exosystem does not enter: one matrix for every run of an ensemble)."""
+        vals = self.values if vals is None else vals
+        key = (program.newton, id(vals))
+        if key not in self._params:
             if program.newton == "frozen":
-                nV = self.structure.stages * self.structure.n_z
-                base = program.params.pack(self.values, np.zeros((nV, nV)))
-                pk, keep = plant_key(self.plant)
-                key = ("frozen_matrix", pk, self.structure, base.tobytes())
-                J0inv, _ = cached(key, lambda: program.frozen_matrix(base), keep)
-                p = program.params.pack(self.values, J0inv)
+                p = program.params.pack(vals, self._frozen_matrix(program))
             else:
-                p = program.params.pack(self.values)
-            self._params[program.newton] = p
-        return self._params[program.newton]
+                p = program.params.pack(vals)
+            self._params[key] = (vals, p)
+        return self._params[key][1]
+
+    def _frozen_matrix(self, program: StepProgram) -> np.ndarray:
+        nV = self.structure.stages * self.structure.n_z
+        base = program.params.pack(self.values, np.zeros((nV, nV)))
+        pk, keep = plant_key(self.plant)
+        key = ("frozen_matrix", pk, self.structure, base.tobytes())
+        J0inv, _ = cached(key, lambda: program.frozen_matrix(base), keep)
+        return J0inv
 
     # -- running ---------------------------------------------------------------
     def attempt(self, start: RunStart, n_steps: int, newton_chain: tuple, iterations: dict,
                 newton_tol: float) -> Attempt:
-        """Run ``n_steps`` from ``start``: the matrix for a linear loop, else each Newton variant of
-        ``newton_chain`` in turn until one passes every check (a domain exit ends the chain)."""
+        """One run (see :meth:`attempt_many`)."""
+        return self.attempt_many([(start, self.ew)], n_steps, newton_chain, iterations, newton_tol)[0]
+
+    def attempt_many(self, requests, n_steps: int, newton_chain: tuple, iterations: dict,
+                     newton_tol: float) -> list[Attempt]:
+        """Run ``n_steps`` for each ``(start, exosystem wiring)`` of ``requests``, all at once.
+
+        A linear loop is its step matrix (one product per chunk for all runs that share the
+        exosystem's matrices); otherwise each Newton variant of ``newton_chain`` in turn, for the
+        runs it has not solved yet (a domain exit ends a run's chain), as one mapped evaluation.
+        """
+        out: list[Attempt | None] = [None] * len(requests)
         if self.use_matrix:
-            run = self.matrix_run()
-            t0 = time.perf_counter()
-            out = matrix_outputs(run, start, n_steps)
-            k, why = first_failure(out, newton_tol)
-            return Attempt(self, run, start, out, n_steps, k, "matrix", 1, time.perf_counter() - t0, why)
-        tried, attempt = [], None
+            groups: dict[int, list[int]] = {}
+            for r, (_, ew) in enumerate(requests):
+                groups.setdefault(id(self.values_for(ew)), []).append(r)
+            for members in groups.values():
+                ew = requests[members[0]][1]
+                run = self.matrix_run_for(ew)
+                t0 = time.perf_counter()
+                outs = matrix_outputs(run, [requests[r][0] for r in members], n_steps)
+                dt = (time.perf_counter() - t0) / len(members)
+                for r, o in zip(members, outs):
+                    k, why = first_failure(o, newton_tol)
+                    out[r] = with_exit(Attempt(self, run, self.values_for(ew), ew, requests[r][0], o, n_steps, k,
+                                               "matrix", 1, dt, why, ("matrix",)))
+            return out
+        todo = list(range(len(requests)))
+        tried: list[list[str]] = [[] for _ in requests]
         for newton in newton_chain:
-            run = self.compiled_run(newton, iterations[newton])
-            p = self.parameters(run.program)
-            t0 = time.perf_counter()
-            raw = run.outputs(start.accumulator(), p, n_steps, self.structure.h,
-                              lambda cols: first_failure(run.program.layout.split(cols), newton_tol)[1] is not None)
-            out = run.program.layout.split(raw)
-            k, why = first_failure(out, newton_tol)
-            tried.append(newton)
-            attempt = Attempt(self, run, start, out, n_steps, k, newton, iterations[newton],
-                              time.perf_counter() - t0, why, tuple(tried))
-            if why is None or why == "domain":
+            if not todo:
                 break
-        return attempt
+            run = self.compiled_run(newton, iterations[newton])
+            vals = [self.values_for(requests[r][1]) for r in todo]
+            ps = np.stack([self.parameters(run.program, v) for v in vals])
+            accs = np.stack([requests[r][0].accumulator() for r in todo])
+            layout = run.program.layout
+            t0 = time.perf_counter()
+            raw = run.outputs_many(accs, ps, n_steps, self.structure.h,
+                                   lambda cols: first_failure(layout.split(cols), newton_tol)[1] is not None)
+            dt = (time.perf_counter() - t0) / len(todo)
+            still = []
+            for j, r in enumerate(todo):
+                o = layout.split(raw[j])
+                k, why = first_failure(o, newton_tol)
+                tried[r].append(newton)
+                out[r] = with_exit(Attempt(self, run, vals[j], requests[r][1], requests[r][0], o, n_steps, k,
+                                           newton, iterations[newton], dt, why, tuple(tried[r])))
+                if not out[r].final:
+                    still.append(r)
+            todo = still
+        return out
 
 
-def matrix_outputs(run: LinearRun, start: RunStart, n_steps: int) -> StepOutputs:
-    """Outputs of the linear step matrix from ``start`` (one run)."""
+def matrix_outputs(run: LinearRun, starts: list[RunStart], n_steps: int) -> list[StepOutputs]:
+    """Outputs of the linear step matrix from each start (all runs in one product per chunk)."""
     lay, st = run.layout, run.structure
-    window0 = np.zeros((st.n_window, lay.size))
-    window0[:, :lay.w0] = start.blocks.reshape(st.n_window, -1)
-    window0[-1, lay.w0:lay.u0] = start.w0
-    jump = start.z0 - start.blocks[-1, -1]
-    return run.outputs(run.blocks(window0, jump, n_steps))
+    R = len(starts)
+    window0 = np.zeros((st.n_window, lay.size, R))
+    jump = np.zeros((st.n_z, R))
+    for r, start in enumerate(starts):
+        window0[:, :lay.w0, r] = start.blocks.reshape(st.n_window, -1)
+        window0[-1, lay.w0:lay.u0, r] = start.w0
+        jump[:, r] = start.z0 - start.blocks[-1, -1]
+    if R == 1:  # a matrix-vector product per chunk
+        return [run.outputs(run.blocks(window0[:, :, 0], jump[:, 0], n_steps))]
+    blocks = run.blocks(window0, jump, n_steps)
+    return [run.outputs(np.ascontiguousarray(blocks[:, :, r])) for r in range(R)]
 
 
 def assemble(attempt: Attempt, counters: dict, error_estimate: float = float("nan")) -> Trajectory:
     """The trajectory of the first ``attempt.n_ok`` steps; ``counters`` join the run's own."""
     level = attempt.level
-    plant, lw, ew, tab, st, vals = level.plant, level.lw, level.ew, level.tab, level.structure, level.values
+    plant, lw, ew, tab, st, vals = level.plant, level.lw, attempt.ew, level.tab, level.structure, attempt.values
     out, K = attempt.outputs, attempt.n_ok
     z0, w0, hb = attempt.start.z0, attempt.start.w0, attempt.start.blocks
     h, s, n, n_z = st.h, tab.stages, st.n_x, st.n_z
@@ -299,3 +396,40 @@ def predicted_stages(start: RunStart, out: StepOutputs, k: int, tab: RadauTablea
     L_ext = lagrange_matrix(tab.nodes, 1.0 + np.asarray(tab.c))
     L_ext[:, -1] -= 1.0
     return z_k, z_k[None, :] + L_ext @ last.reshape(q, -1)
+
+
+def stage_point(attempt: Attempt, k: int, Z: np.ndarray, U: np.ndarray, i: int):
+    """(z, u, d, t) of stage i of step k in plant coordinates (deviations), for the plant's ``violation``."""
+    level, st = attempt.level, attempt.level.structure
+    plant = level.plant
+    u = np.zeros(plant.n_inputs)
+    if st.p_l:
+        u[list(st.input_idx)] = U
+    d = np.zeros(plant.n_disturbances)
+    if st.m:
+        w_k = attempt.start.w0 if k == 0 else attempt.outputs.w_next[:, k - 1]
+        np.add.at(d, list(st.channel_idx), attempt.values.H @ (attempt.values.Ec[i] @ w_k))
+    return Z[:st.n_x], u, d, (k + level.tab.c[i]) * st.h
+
+
+def with_exit(attempt: Attempt) -> Attempt:
+    """``attempt`` with ``exit`` set: the domain's message for the failed step's stage values (a
+    finite step outside the domain), or for its predictor (a numerical failure whose solution
+    the last good step extrapolates out of the domain)."""
+    if attempt.failure is None:
+        return attempt
+    plant, tab, k, out = attempt.level.plant, attempt.level.tab, attempt.n_ok, attempt.outputs
+    if attempt.failure == "domain":
+        Z, U = out.Z[k], out.U[k]
+    else:
+        with np.errstate(all="ignore"):
+            _, Z = predicted_stages(attempt.start, out, k, tab)
+        if not np.all(np.isfinite(Z)):
+            return attempt
+        U = np.repeat((out.U[k - 1, -1] if k else np.zeros(out.U.shape[2]))[None, :], tab.stages, axis=0)
+    for i in range(tab.stages):
+        message = plant.violation(*stage_point(attempt, k, Z[i], U[i], i))
+        if message is not None:
+            return replace(attempt, exit=message)
+    return attempt
+

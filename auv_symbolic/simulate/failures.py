@@ -17,50 +17,23 @@ import warnings
 import numpy as np
 
 from .base import ActuatorLimitWarning
-from .execution import Attempt, predicted_stages
+from .execution import Attempt
 from .plants import NonlinearPlant
 from .trajectory import Trajectory
 
-__all__ = ["domain_message", "numerical_message", "warn_actuator_limits"]
+__all__ = ["failure_message", "warn_actuator_limits"]
 
 
-def _stage_point(plant, attempt: Attempt, k: int, Z: np.ndarray, U: np.ndarray, i: int):
-    """(z, u, d, t) of stage i of step k in plant coordinates (deviations)."""
-    level, st = attempt.level, attempt.level.structure
-    u = np.zeros(plant.n_inputs)
-    if st.p_l:
-        u[list(st.input_idx)] = U
-    d = np.zeros(plant.n_disturbances)
-    if st.m:
-        w_k = attempt.start.w0 if k == 0 else attempt.outputs.w_next[:, k - 1]
-        np.add.at(d, list(st.channel_idx), level.values.H @ (level.values.Ec[i] @ w_k))
-    return Z[:st.n_x], u, d, (k + level.tab.c[i]) * st.h
-
-
-def domain_message(plant, attempt: Attempt) -> str:
-    """The plant's message for the first stage of the failed step outside its domain."""
-    k, out = attempt.n_ok, attempt.outputs
-    for i in range(attempt.level.tab.stages):
-        message = plant.violation(*_stage_point(plant, attempt, k, out.Z[k, i], out.U[k, i], i))
-        if message is not None:
-            return message
-    return "a stage value left the plant's domain"
-
-
-def numerical_message(plant, attempt: Attempt) -> str:
-    """The numerical failure, and the domain bound the solution was heading out of, if any."""
-    k, out, tab = attempt.n_ok, attempt.outputs, attempt.level.tab
+def failure_message(attempt: Attempt) -> str:
+    """Why a run ended: the domain bound it left, or the numerical failure (and the bound its
+    solution was heading out of, when the predictor of the failed step says so)."""
+    if attempt.failure == "domain":
+        return attempt.exit or "a stage value left the plant's domain"
     reason = attempt.failure
     if reason.startswith("Newton"):
         reason += f" after {attempt.iterations} {attempt.newton} Newton iterations"
-    with np.errstate(all="ignore"):
-        _, predicted = predicted_stages(attempt.start, out, k, tab)
-    if np.all(np.isfinite(predicted)):
-        U_prev = out.U[k - 1, -1] if k else np.zeros(out.U.shape[2])
-        for i in range(tab.stages):
-            message = plant.violation(*_stage_point(plant, attempt, k, predicted[i], U_prev, i))
-            if message is not None:
-                return f"{reason}; the solution extrapolated from the last good step leaves the domain: {message}"
+    if attempt.exit is not None:
+        return f"{reason}; the solution extrapolated from the last good step leaves the domain: {attempt.exit}"
     return reason
 
 

@@ -117,9 +117,52 @@ class CompiledRun:
             acc[:] = acc_end
         return out[:n_steps].T
 
-    def ensemble(self, n_runs: int):
-        """The chunk Function mapped over ``n_runs`` (times and parameters shared): one call per chunk."""
-        return self.function.map("chunks", "serial", n_runs, [1, 2], [])
+    def outputs_many(self, accs: np.ndarray, ps: np.ndarray, n_steps: int, h: float, stop) -> np.ndarray:
+        """:meth:`outputs` of R runs at once: ``accs`` (R, D), ``ps`` (R, P) -> (R, rows, K).
+
+        One call of the chunk Function mapped over the runs per chunk (no new compile: the map
+        calls the compiled chunk); a chunk ends the loop once ``stop`` holds for every run.
+        """
+        R = accs.shape[0]
+        if R == 1:
+            return self.outputs(accs[0], ps[0], n_steps, h, stop)[None]
+        L, rows = self.chunk, self.program.layout.rows
+        n_chunks = math.ceil(n_steps / L)
+        out = np.full((R, n_chunks * L, rows), np.nan)
+        acc = np.array(accs, dtype=float)          # (R, D): column r of CasADi's (D, R)
+        acc_end = np.zeros_like(acc)
+        p = np.ascontiguousarray(ps, dtype=float)  # (R, P)
+        times = np.zeros(L)
+        chunk_out = np.zeros((R, L, rows))
+        mapped = self._mapped(R)
+        buf, evaluate = mapped.buffer()
+        buf.set_arg(0, memoryview(acc.reshape(-1)))
+        buf.set_arg(1, memoryview(times))
+        buf.set_arg(2, memoryview(p.reshape(-1)))
+        buf.set_res(0, memoryview(acc_end.reshape(-1)))
+        buf.set_res(1, memoryview(chunk_out.reshape(-1)))
+        done = np.zeros(R, dtype=bool)
+        for c in range(n_chunks):
+            k0 = c * L
+            times[:] = h * np.arange(k0, k0 + L, dtype=float)
+            evaluate()
+            if buf.ret() != 0:  # a run CasADi cannot evaluate: the others one by one, that one replayed
+                for r in range(R):
+                    chunk_out[r] = replay_steps(self.program.step, acc[r], times, p[r]).T
+            k1 = min(n_steps, k0 + L)
+            out[:, k0:k1] = chunk_out[:, :k1 - k0]
+            done |= np.array([stop(out[r, k0:k1].T) for r in range(R)])
+            if done.all():
+                break
+            acc[:] = acc_end
+        return out[:, :n_steps].transpose(0, 2, 1)
+
+    def _mapped(self, n_runs: int):
+        """The chunk Function mapped over ``n_runs`` (the times shared), evaluated by CasADi's threads."""
+        import os
+
+        threads = max(1, min(n_runs, os.cpu_count() or 1))
+        return self.function.map("chunks", "thread", n_runs, [1], [], {"max_num_threads": threads})
 
     def work(self, n_steps: int, newton: str) -> tuple[int, int]:
         """(nfev, njev) of ``n_steps`` steps: per stage and Newton iterate, Jacobians as ``newton`` evaluates them."""
