@@ -6,7 +6,15 @@ of steps, on
 (b) a nonlinear 12-state NPS AUV II closed loop (straight and level at
     1.5 m/s, restoring forces delayed by 0.1 s, a heave-pitch law on
     ``[w, q, z_d, theta]`` driving ``delta_s``, a 0.5 rad/s harmonic heave
-    force and pitch moment) over 100 s.
+    force and pitch moment) over 100 s;
+
+and, in :mod:`.simulate_paths`, what a user's call costs: (r) the README's loop with
+``simulate``'s defaults beside the fastest reused path, (e) ensembles against a loop
+of calls, (n) the linear path's cost against the state dimension and the delay.
+Every row's compile time is its own (ours: the C compiles of its steps; jitcdde's:
+its own), and the peer is scored where its output is defined (the column
+``error t >= 0.5 s``; jitcdde's samples inside its initial discontinuity phase are
+not the solution).
 
 The error of a run is the largest absolute state error at the times
 ``0.1 j`` against a reference: (a) the method of steps with DOP853 at
@@ -35,6 +43,7 @@ from typing import Any, Callable
 import numpy as np
 
 from ..errors import AuvSymbolicError
+from .simulate_paths import ensemble_rows, paper_default_rows, readme_problem, readme_rows, scaling_rows
 
 
 class BenchmarkDependencyError(AuvSymbolicError, ImportError):
@@ -286,6 +295,17 @@ def _err(x, ref):
     return float(np.max(np.abs(np.asarray(x) - ref)))
 
 
+#: samples from this time on score every method where jitcdde's output is defined: inside its initial
+#: discontinuity phase (the first few delays, stepped through on discontinuities) its samples are not
+#: the solution (its error floor 1.7e-7 on (b) came from one such sample; after 0.5 s it is ~1e-10)
+DEFINED_FROM = 0.5
+
+
+def _err_defined(x, ref, times):
+    keep = np.asarray(times) >= DEFINED_FROM - 1e-12
+    return float(np.max(np.abs(np.asarray(x)[:, keep] - ref[:, keep])))
+
+
 def ours_rows(prob: Problem, steps_per_delay, repeats: int, variants) -> list[dict]:
     """Work-precision rows of the collocation simulator."""
     from ..simulate import Simulator
@@ -295,12 +315,15 @@ def ours_rows(prob: Problem, steps_per_delay, repeats: int, variants) -> list[di
         for N in steps_per_delay:
             h = prob.tau / N
             t0 = time.perf_counter()
-            sim = Simulator(prob.plant, prob.law, prob.exo, t_end=prob.t_end, h=h, **opts)
+            # a tuned, reused path: the step fixed, no error estimate (one run per call)
+            sim = Simulator(prob.plant, prob.law, prob.exo, t_end=prob.t_end, h=h, estimate_error=False, **opts)
             build = time.perf_counter() - t0
             traj, best, med = _timed(lambda: sim.run(w0=prob.w0), repeats)
             k = int(round(prob.sample_dt / traj.h))
             rows.append({"problem": prob.name, "method": "collocation (this)", "setting": f"{label}, h = tau/{N}",
-                         "error": _err(traj.x_dev[:, ::k], prob.reference), "run_ms": 1e3 * best,
+                         "error": _err(traj.x_dev[:, ::k], prob.reference),
+                         "error_defined": _err_defined(traj.x_dev[:, ::k], prob.reference, prob.sample_times),
+                         "run_ms": 1e3 * best,
                          "run_ms_median": 1e3 * med, "build_s": build - sim.compile_time,
                          "compile_s": sim.compile_time, "steps": traj.counters["nsteps"],
                          "nfev": traj.counters["nfev"], "mode": traj.counters["mode"],
@@ -349,7 +372,9 @@ def jitcdde_rows(prob: Problem, rtols, repeats: int) -> list[dict]:
                          "compile_s": compile_s, "steps": None, "nfev": None, "mode": "C"})
             continue
         rows.append({"problem": prob.name, "method": "jitcdde (compiled, adaptive)", "setting": f"rtol = {rtol:.0e}",
-                     "error": _err(out[:prob.n], prob.reference), "run_ms": 1e3 * best, "run_ms_median": 1e3 * med,
+                     "error": _err(out[:prob.n], prob.reference),
+                     "error_defined": _err_defined(out[:prob.n], prob.reference, times),
+                     "run_ms": 1e3 * best, "run_ms_median": 1e3 * med,
                      "build_s": build, "compile_s": compile_s, "steps": None, "nfev": None, "mode": "C",
                      "_x": out[:prob.n]})  # the final state, for the peer test; dropped from the report
     return rows
@@ -361,8 +386,10 @@ def solve_ivp_rows(prob: Problem, rtols, repeats: int, method="DOP853") -> list[
     for rtol in rtols:
         f, best, med = _timed(lambda: _method_of_steps(prob, rtol=rtol, atol=rtol * 1e-3, method=method),
                               repeats)
+        x_f = f(prob.sample_times)
         rows.append({"problem": prob.name, "method": f"solve_ivp {method} + method of steps",
-                     "setting": f"rtol = {rtol:.0e}", "error": _err(f(prob.sample_times), prob.reference),
+                     "setting": f"rtol = {rtol:.0e}", "error": _err(x_f, prob.reference),
+                     "error_defined": _err_defined(x_f, prob.reference, prob.sample_times),
                      "run_ms": 1e3 * best, "run_ms_median": 1e3 * med, "build_s": 0.0, "compile_s": 0.0,
                      "steps": None, "nfev": f._nfev, "mode": "python"})
     return rows
@@ -370,18 +397,21 @@ def solve_ivp_rows(prob: Problem, rtols, repeats: int, method="DOP853") -> list[
 
 # --------------------------------------------------------------------------
 def format_table(rows) -> str:
-    head = ("| problem | method | setting | max error | run (ms) | build (s) | compile (s) | steps | nfev |\n"
-            "| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+    """Markdown table; ``compile (s)`` is each row's own (ours: its steps' C compiles; jitcdde: its own)."""
+    head = (f"| problem | method | setting | max error | error t >= {DEFINED_FROM:g} s | run (ms) | build (s) | "
+            "compile (s) | steps | nfev |\n| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     lines = [head]
     for r in rows:
-        lines.append(f"| {r['problem']} | {r['method']} | {r['setting']} | {r['error']:.2e} | {r['run_ms']:.3g} | "
+        defined = r.get("error_defined")
+        lines.append(f"| {r['problem']} | {r['method']} | {r['setting']} | {r['error']:.2e} | "
+                     f"{'-' if defined is None else format(defined, '.2e')} | {r['run_ms']:.3g} | "
                      f"{r['build_s']:.3g} | {r['compile_s']:.3g} | {r['steps'] if r['steps'] is not None else '-'} | "
                      f"{r['nfev'] if r['nfev'] is not None else '-'} |")
     return "\n".join(lines)
 
 
-def _fastest(rows, method_prefix, tol):
-    ok = [r for r in rows if r["method"].startswith(method_prefix) and r["error"] <= tol]
+def _fastest(rows, method_prefix, tol, key="error"):
+    ok = [r for r in rows if r["method"].startswith(method_prefix) and r.get(key, r["error"]) <= tol]
     return min(ok, key=lambda r: r["run_ms"]) if ok else None
 
 
@@ -394,7 +424,8 @@ def verdicts(rows) -> list[str]:
                       f"{a['run_ms']:.3g} ms)" if a else "MISSED (no run reached 1e-9)"))
     if any(r["problem"] == "b" for r in rows):
         ours = _fastest([r for r in rows if r["problem"] == "b"], "collocation", 1e-8)
-        peer = _fastest([r for r in rows if r["problem"] == "b"], "jitcdde", 1e-8)
+        # the peer scored where its output is defined (after its initial discontinuity phase)
+        peer = _fastest([r for r in rows if r["problem"] == "b"], "jitcdde", 1e-8, key="error_defined")
         if ours and peer:
             ratio = peer["run_ms"] / ours["run_ms"]
             out.append(f"(b) target error <= 1e-8 at >= 3x jitcdde's speed: {'MET' if ratio >= 3 else 'MISSED'} "
@@ -418,7 +449,11 @@ def run_benchmark(problems=("a", "b"), quick=False, with_jitcdde=True, repeats=N
         rep = repeats or (5 if quick else 20)
         rows += ours_rows(prob, (1, 2, 4, 8) if quick else (1, 2, 4, 5, 8, 10), rep,
                           [("s=3 linear step matrix", {}),
-                           ("s=3 CasADi VM", {"linear_fast_path": False, "newton": "frozen", "newton_iterations": 1})])
+                           ("s=3 CasADi VM", {"linear_fast_path": False, "newton": "frozen", "newton_iterations": 1,
+                                              "jit": False})])
+        default_rows, default_notes = paper_default_rows(prob, rep)
+        rows += default_rows
+        notes += default_notes
         rows += solve_ivp_rows(prob, (1e-6, 1e-9) if quick else (1e-6, 1e-8, 1e-10, 1e-12), 1 if quick else 3)
         if with_jitcdde:
             rows += jitcdde_rows(prob, (1e-6, 1e-9) if quick else (1e-6, 1e-8, 1e-10, 1e-12), 1 if quick else 3)
@@ -439,9 +474,9 @@ def run_benchmark(problems=("a", "b"), quick=False, with_jitcdde=True, repeats=N
         notes.append(f"(b) collocation s=3 at h = tau/32 vs that reference: "
                      f"{_err(fine.x_dev[:, ::int(round(prob.sample_dt / fine.h))], prob.reference):.1e}")
         rep = repeats or (1 if quick else 3)
-        variants = [("s=3 exact Newton x3, VM", {}),
-                    ("s=3 exact Newton x3, JIT", {"jit": True}),
-                    ("s=3 frozen Newton x4, VM", {"newton": "frozen"}),
+        variants = [("s=3 exact Newton x3, VM", {"newton": "exact", "jit": False}),
+                    ("s=3 exact Newton x3, JIT", {"newton": "exact", "jit": True}),
+                    ("s=3 frozen Newton x4, VM", {"newton": "frozen", "jit": False}),
                     ("s=3 frozen Newton x4, JIT", {"jit": True, "newton": "frozen"})]
         if quick:
             variants = [variants[0], variants[3]]
@@ -457,6 +492,33 @@ def run_benchmark(problems=("a", "b"), quick=False, with_jitcdde=True, repeats=N
             rows += jr
         rows += solve_ivp_rows(prob, (1e-8,) if quick else (1e-8, 1e-10), 1)
         log(format_table([r for r in rows if r["problem"] == "b"]))
+    if "r" in problems:
+        prob = readme_problem()
+        t0 = time.perf_counter()
+        prob.reference = _method_of_steps(prob, rtol=1e-12, atol=1e-15, method="DOP853")(prob.sample_times)
+        notes.append(f"(r) reference: method of steps, DOP853 rtol 1e-12 ({time.perf_counter() - t0:.2f} s)")
+        from ..simulate import Simulator
+
+        fine = Simulator(prob.plant, prob.law, prob.exo, t_end=prob.t_end, h=prob.tau / 64,
+                         estimate_error=False).run(w0=prob.w0)
+        notes.append(f"(r) collocation at h = tau/64 vs that reference: "
+                     f"{_err(fine.x_dev[:, ::int(round(prob.sample_dt / fine.h))], prob.reference):.1e}")
+        r_rows, r_notes = readme_rows(prob, repeats or (3 if quick else 7), prob.reference)
+        rows += r_rows
+        notes += r_notes
+        log(format_table(r_rows))
+    if "e" in problems:
+        a = paper_problem()
+        r = readme_problem()
+        e_rows, e_notes = ensemble_rows({"a": a, "r": r}, n_runs=20 if quick else 100)
+        rows += e_rows
+        notes += e_notes
+        log(format_table(e_rows))
+    if "n" in problems:
+        n_rows, n_notes = scaling_rows()
+        rows += n_rows
+        notes += n_notes
+        log(format_table(n_rows))
     for r in rows:
         r.pop("_x", None)
     return {"rows": rows, "verdicts": verdicts(rows), "notes": notes}
@@ -464,12 +526,16 @@ def run_benchmark(problems=("a", "b"), quick=False, with_jitcdde=True, repeats=N
 
 # --------------------------------------------------------------------------
 # CLI
+#: the benchmark's problems (see the module docstring and :mod:`.simulate_paths`)
+PROBLEMS = ("a", "b", "r", "e", "n")
+
+
 def _problem_list(text: str) -> str:
     import argparse
 
-    bad = [p for p in text.split(",") if p.strip() not in ("a", "b")]
+    bad = [p for p in text.split(",") if p.strip() not in PROBLEMS]
     if bad:
-        raise argparse.ArgumentTypeError(f"unknown problem(s) {bad}; choose from a, b")
+        raise argparse.ArgumentTypeError(f"unknown problem(s) {bad}; choose from {', '.join(PROBLEMS)}")
     return text
 
 
@@ -477,8 +543,10 @@ def register(sub) -> None:
     from ..app.arguments import positive_int
 
     parser = sub.add_parser("simulate", help="collocation simulator vs jitcdde and solve_ivp (work-precision)")
-    parser.add_argument("--problems", default="a,b", type=_problem_list,
-                        help="comma list of a (paper loop), b (NPS AUV II loop)")
+    parser.add_argument("--problems", default="a,b,r", type=_problem_list,
+                        help="comma list of a (paper loop), b (NPS AUV II loop), r (README loop: defaults against "
+                             "the tuned path), e (ensembles of 100 runs against a loop), n (scaling of the "
+                             "linear path with the state and the delay)")
     parser.add_argument("--quick", action="store_true", help="fewer settings and repeats")
     parser.add_argument("--no-jitcdde", action="store_true", help="skip the jitcdde peer")
     parser.add_argument("--repeats", type=positive_int, default=None, help="timing repeats per setting (best is reported)")

@@ -14,11 +14,13 @@ nothing.
 from __future__ import annotations
 
 import contextlib
+import threading
 from typing import Iterator
 
 __all__ = ["single_blas_thread"]
 
 _controller = None
+_depth = threading.local()  # nested blocks (simulate -> Simulator -> run) apply the limit once
 
 
 def _get_controller():
@@ -38,8 +40,12 @@ def _get_controller():
 def single_blas_thread() -> Iterator[None]:
     """``with single_blas_thread(): ...`` runs the block with one BLAS thread (about 50 us to enter)."""
     controller = _get_controller()
-    if not controller:
+    if not controller or getattr(_depth, "n", 0):
         yield
         return
-    with controller.limit(limits=1, user_api="blas"):
-        yield
+    _depth.n = 1
+    try:
+        with controller.limit(limits=1, user_api="blas"):
+            yield
+    finally:
+        _depth.n = 0

@@ -453,8 +453,9 @@ def simulate(plant: PlantProtocol, law: LawProtocol | None = None, exosystem: Ex
     if unknown:
         raise ArgumentTypeError(f"simulate() got unknown option(s) {sorted(unknown)}; the options are "
                                 f"{', '.join(sorted(_OPTIONS))}")
-    sim = Simulator(plant, law, exosystem, t_end=t_end, h=h, stages=stages, rtol=rtol, **options)
-    return sim.run(w0=w0, history=history, x0=x0)
+    with single_blas_thread():
+        sim = Simulator(plant, law, exosystem, t_end=t_end, h=h, stages=stages, rtol=rtol, **options)
+        return sim.run(w0=w0, history=history, x0=x0)
 
 
 _OPTIONS = frozenset({"atol", "newton", "newton_iterations", "newton_tol", "jit", "max_step", "max_step_reductions",

@@ -100,10 +100,16 @@ class Attempt:
         return self.failure is None or self.exit is not None
 
 
-def first_failure(out: StepOutputs, newton_tol: float) -> tuple[int, str | None]:
-    """``(k, why)``: the first step that is non-finite, unconverged or outside the domain."""
+def first_failure(out: StepOutputs, newton_tol: float, linear: bool = False) -> tuple[int, str | None]:
+    """``(k, why)``: the first step that is non-finite, unconverged or outside the domain
+    (``linear``: the step matrix's outputs, which have no residual and no domain)."""
     K = out.residual.size
     Z = out.Z.reshape(K, -1)
+    if linear:
+        finite = np.isfinite(Z).all(axis=1)
+        if finite.all():
+            return K, None
+        return int(np.argmin(finite)), "a non-finite state"
     finite = np.all(np.isfinite(Z), axis=1)
     scale = 1.0 + np.max(np.abs(np.where(finite[:, None], Z, 0.0)), axis=1, initial=0.0)
     converged = out.residual <= newton_tol * scale
@@ -273,7 +279,7 @@ class Level:
                 outs = matrix_outputs(run, [requests[r][0] for r in members], n_steps)
                 dt = (time.perf_counter() - t0) / len(members)
                 for r, o in zip(members, outs):
-                    k, why = first_failure(o, newton_tol)
+                    k, why = first_failure(o, newton_tol, linear=True)
                     out[r] = with_exit(Attempt(self, run, self.values_for(ew), ew, requests[r][0], o, n_steps, k,
                                                "matrix", 1, dt, why, ("matrix",)))
             return out

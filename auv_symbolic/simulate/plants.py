@@ -444,10 +444,16 @@ class NonlinearPlant(_FrozenPlant):
                                      self.w_ref + np.asarray(d, dtype=float))
 
     def cache_key(self) -> tuple[tuple, tuple]:
-        """``(key, keep)``: the model by identity (kept alive with the cached step, so its id is
-        never reused meanwhile) and the trim by content."""
+        """``(key, keep)``: the trim by content, and the model by its ``model_id`` when it is a
+        :class:`~auv_symbolic.dynamics.model.VehicleModel` (the id is a fingerprint of the vehicle's
+        parameters and the delay, so the same vehicle built again shares the step), otherwise by
+        identity (kept alive with the cached step, so its id is never reused meanwhile)."""
+        from ..dynamics.model import VehicleModel
+
         ref = self.trim_trajectory
         trim = tuple(np.asarray(v, dtype=float).tobytes() for v in (ref.x0, ref.xdot, self.u_ref, self.w_ref))
+        if isinstance(self.model, VehicleModel) and self.model.model_id:
+            return ("vehicle", self.model.model_id, trim, ref.turn, self.tau), ()
         return ("nonlinear", id(self.model), id(self.f), trim, ref.turn, self.tau), (self.model, self.f)
 
     def __repr__(self) -> str:
