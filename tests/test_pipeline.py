@@ -176,9 +176,6 @@ def test_outputs_written(nps_demo, tmp_path):
     report = (tmp_path / "report.md").read_text()
     for figure in ("responses.png", "roots.png", "amplitude_sweep.png"):
         assert f"({figure})" in report
-    # the sea x10 with saturation stalls the vehicle: the report says so (it said "diverged")
-    row = next(line for line in report.splitlines() if line.startswith("| 10 |"))
-    assert "left the model domain" in row and "surge speed u = " in row and "diverged" not in row
 
 
 @pytest.mark.slow

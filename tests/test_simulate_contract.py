@@ -289,11 +289,12 @@ def test_no_kind_strings_and_no_attribute_probes_for_the_contract():
         text = path.read_text()
         assert not re.search(r"\.kind\b|kind = ", text), path.name
         probes = re.findall(r"hasattr\(|getattr\([^)]*,[^)]*,", text)
-        # the two left: require() checks a protocol's members, _model_limits reads the optional limits
-        assert len(probes) <= {"base.py": 1, "plants.py": 2}.get(path.name, 0), (path.name, probes)
+        # the two left: require() checks a protocol's members, _optional_members reads a model's
+        # optional limits and domain
+        assert len(probes) <= {"base.py": 1, "plants.py": 1}.get(path.name, 0), (path.name, probes)
 
 
-@pytest.mark.parametrize("module", ["base", "plants", "driver", "trajectory"])
+@pytest.mark.parametrize("module", ["base", "plants", "driver", "trajectory", "cache", "ensemble"])
 def test_docstring_examples(module):
     result = doctest.testmod(importlib.import_module(f"auv_symbolic.simulate.{module}"),
                              optionflags=doctest.NORMALIZE_WHITESPACE)

@@ -104,3 +104,15 @@ def test_the_bounds_are_options():
         simulate(PAPER, None, t_end=0.5, history=[1.0, 0.0], max_steps=49)
     with pytest.raises(SimulationSetupError, match="max_delay_steps must be a whole number >= 1"):
         simulate(PAPER, None, t_end=0.5, max_delay_steps=0)
+
+
+@pytest.mark.slow
+def test_the_demo_report_says_the_vehicle_left_the_domain():
+    """The demo's amplitude sweep at x10 with saturation: its report row names what happened."""
+    from auv_symbolic.app.demo import run_demo
+    from auv_symbolic.app.report import demo_report
+
+    result = run_demo(CaseConfig(t_end=36.0, amplitudes=(0.3, 1.0, 10.0)), progress=False)
+    assert "left the domain of the nps_auv2 model" in result.sweep.extra["failures"][10.0]
+    row = next(line for line in demo_report(result, []).splitlines() if line.startswith("| 10 |"))
+    assert row.startswith("| 10 | left the model domain |") and "surge speed u = " in row

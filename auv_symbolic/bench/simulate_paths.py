@@ -31,23 +31,6 @@ def _best(fn: Callable[[], Any], repeats: int):
     return out, min(times), statistics.median(times)
 
 
-def readme_problem():
-    """The README's six-line pipeline, as the Problem the benchmark's peers take."""
-    import auv_symbolic as auv
-
-    from .simulate import Problem
-
-    model = auv.build_model(auv.load_vehicle("nps_auv2"), delay=auv.StateDelay(tau=0.2, terms=("hydrodynamics",)))
-    op = auv.trim(model, auv.StraightLevel(speed=1.5, depth=10.0))
-    lin = auv.linearise(model, op).select(states=["w", "q", "z_d", "theta"], inputs=["delta_s"],
-                                          disturbances=["X_ext", "Y_ext", "Z_ext", "K_ext", "M_ext", "N_ext"])
-    waves = auv.wave_exosystem(auv.Jonswap(hs=2.0, tp=8.0), n_components=6, seed=7, depth=10.0, speed=1.5)
-    law = auv.design_law(auv.delay_free(lin), Q=np.diag([25.0, 100.0, 4.0, 100.0]), R=[[8.0]], exosystem=waves)
-    return Problem(name="r", title="README nonlinear loop (NPS AUV II, tau = 0.2 s, JONSWAP sea), 40 s",
-                   plant=auv.NonlinearPlant(model, op), law=law, exo=waves, w0=np.asarray(waves.w0, dtype=float),
-                   t_end=40.0, tau=0.2, sample_dt=0.2, n=12, info={"model": model, "op": op})
-
-
 def readme_rows(prob, repeats: int, reference: np.ndarray, log=print) -> tuple[list[dict], list[str]]:
     """Default ``simulate`` against reused tuned Simulators on the README loop."""
     from ..simulate import Simulator, clear_step_cache, simulate

@@ -20,7 +20,13 @@ from typing import Iterator
 __all__ = ["single_blas_thread"]
 
 _controller = None
-_depth = threading.local()  # nested blocks (simulate -> Simulator -> run) apply the limit once
+class _Depth(threading.local):
+    """Per thread: inside a limited block already? (simulate -> Simulator -> run apply the limit once)"""
+
+    inside = False
+
+
+_depth = _Depth()
 
 
 def _get_controller():
@@ -40,12 +46,12 @@ def _get_controller():
 def single_blas_thread() -> Iterator[None]:
     """``with single_blas_thread(): ...`` runs the block with one BLAS thread (about 50 us to enter)."""
     controller = _get_controller()
-    if not controller or getattr(_depth, "n", 0):
+    if not controller or _depth.inside:
         yield
         return
-    _depth.n = 1
+    _depth.inside = True
     try:
         with controller.limit(limits=1, user_api="blas"):
             yield
     finally:
-        _depth.n = 0
+        _depth.inside = False

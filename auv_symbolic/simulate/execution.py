@@ -158,19 +158,6 @@ class Level:
         return level
 
     # -- the steps, from the cache --------------------------------------------
-    def matrix_run(self) -> LinearRun:
-        if "matrix" not in self._runs:
-            pk, keep = plant_key(self.plant)
-            lw, ew, vals = self.lw, self.ew, self.values
-            law = () if lw is None else content_key(lw.K, lw.K_w, lw.A, lw.A1) + (lw.tau,)
-            key = ("linear", pk, self.structure, law, content_key(ew.G, ew.H, vals.Tinv), self.tab.stages)
-            t0 = time.perf_counter()
-            run, built = cached(key, lambda: LinearRun.build(self.plant, self.structure, vals, self.tab), keep)
-            self.build_time += time.perf_counter() - t0
-            self.builds += int(built)
-            self._runs["matrix"] = run
-        return self._runs["matrix"]
-
     def compiled_run(self, newton: str, iterations: int) -> CompiledRun:
         if (newton, iterations) not in self._runs:
             pk, keep = plant_key(self.plant)
@@ -329,7 +316,7 @@ def matrix_outputs(run: LinearRun, starts: list[RunStart], n_steps: int) -> list
 def assemble(attempt: Attempt, counters: dict, error_estimate: float = float("nan")) -> Trajectory:
     """The trajectory of the first ``attempt.n_ok`` steps; ``counters`` join the run's own."""
     level = attempt.level
-    plant, lw, ew, tab, st, vals = level.plant, level.lw, attempt.ew, level.tab, level.structure, attempt.values
+    plant, lw, tab, st, vals = level.plant, level.lw, level.tab, level.structure, attempt.values
     out, K = attempt.outputs, attempt.n_ok
     z0, w0, hb = attempt.start.z0, attempt.start.w0, attempt.start.blocks
     h, s, n, n_z = st.h, tab.stages, st.n_x, st.n_z

@@ -76,7 +76,7 @@ def linear_block_matrix(plant, st: LoopStructure, vals: LoopValues, tab: RadauTa
         Rows in the order of :class:`BlockLayout`.
     """
     s, q = tab.stages, tab.stages + 1
-    n, n_z, m, n_a = st.n_x, st.n_z, st.m, st.n_a
+    n, n_z, m = st.n_x, st.n_z, st.m
     p_l, n_l, Nw = st.p_l, st.n_l, st.n_window
     D = st.acc_size
     nV = s * n_z
