@@ -73,9 +73,13 @@ def test_nonlinear_runs_equal_separate_simulate_calls_bit_for_bit():
     plant = _pendulum()
     exo = auv.Exosystem(G=[[0.0, 1.0], [-1.0, 0.0]], H=[[0.5, 0.0]], disturbance_names=("w",))
     runs = [EnsembleRun(w0=[a, 0.0], x0=[0.3 * a, 0.0]) for a in (0.2, 1.0, 2.0, 3.0)]
+    # a sea of its own (another frequency and force): the step's parameters differ, not the step
+    faster = auv.Exosystem(G=[[0.0, 2.0], [-2.0, 0.0]], H=[[0.8, 0.1]], disturbance_names=("w",))
+    runs.append(EnsembleRun(w0=[1.0, 1.0], exosystem=faster))
     ens = simulate_ensemble(plant, None, runs, exosystem=exo, t_end=6.0)
+    assert ens.counters["builds"] <= 2  # one structure: the step (and the estimator's step), once
     for run, traj in zip(runs, ens.trajectories):
-        alone = simulate(plant, None, exo, w0=run.w0, x0=run.x0, t_end=6.0)
+        alone = simulate(plant, None, run.exosystem or exo, w0=run.w0, x0=run.x0, t_end=6.0)
         assert traj.h == alone.h and traj.counters["newton"] == alone.counters["newton"]
         np.testing.assert_array_equal(traj.x, alone.x)  # the same compiled chunk, mapped: the same bits
 

@@ -155,19 +155,19 @@ def scaling_rows(log=print) -> tuple[list[dict], list[str]]:
     rows, notes = [], []
     tau = 0.1
     builds = {}
-    for n in (16, 32, 64):
+    for n, N in ((16, 10), (32, 10), (64, 10), (64, 64)):
         lin, law = _random_loop(n, tau)
         clear_step_cache()
         t0 = time.perf_counter()
-        Simulator(LinearPlant(lin), law, None, t_end=1.0, h=tau / 10, estimate_error=False)
-        builds[n] = time.perf_counter() - t0
+        Simulator(LinearPlant(lin), law, None, t_end=1.0, h=tau / N, estimate_error=False)
+        builds[n, N] = time.perf_counter() - t0
         rows.append({"problem": "n", "method": "Simulator build (linear step matrix)",
-                     "setting": f"random delayed loop, n = {n}, N = tau/h = 10", "error": float("nan"),
-                     "run_ms": float("nan"), "run_ms_median": float("nan"), "build_s": builds[n], "compile_s": 0.0,
-                     "steps": None, "nfev": None, "mode": "linear"})
+                     "setting": f"random delayed loop, n = {n}, N = tau/h = {N}", "error": float("nan"),
+                     "run_ms": float("nan"), "run_ms_median": float("nan"), "build_s": builds[n, N],
+                     "compile_s": 0.0, "steps": None, "nfev": None, "mode": "linear"})
     notes.append(f"(n) target Simulator build for a random 64-state delayed loop under 10 s: "
-                 f"{'MET' if builds[64] < 10 else 'MISSED'} (n = 16, 32, 64: "
-                 + ", ".join(f"{builds[k]:.2f} s" for k in (16, 32, 64)) + ")")
+                 f"{'MET' if max(builds[64, 10], builds[64, 64]) < 10 else 'MISSED'} ("
+                 + ", ".join(f"n = {n}, N = {N}: {v:.2f} s" for (n, N), v in builds.items()) + ")")
     lin, law = _random_loop(16, tau)
     per_step = {}
     for N in (16, 32, 64):
