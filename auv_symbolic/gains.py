@@ -24,6 +24,7 @@ import numpy as np
 import scipy.linalg as sla
 
 from ._arrays import FrozenArrays, as_matrix, as_vector, finite_number, readonly, whole_number
+from ._blas import one_blas_thread
 from .disturbance import Exosystem
 from .errors import ArgumentTypeError, ArgumentValueError, DesignError, ShapeError
 from .linear.delay_free import DelayFreeModel
@@ -179,6 +180,7 @@ class SuppressionLaw(FrozenArrays):
         W[:n, :n] += self.Q
         return 0.5 * (W + W.T)
 
+    @one_blas_thread
     def cost(self, x_tilde0, w0=None) -> float:
         """Analytic value of eq. (21) under the law, for an asymptotically stable exosystem.
 
@@ -221,6 +223,7 @@ class SuppressionLaw(FrozenArrays):
         Acl = self.A - self.B @ self.K
         return sla.solve_sylvester(Acl, -self.exosystem.G, -(self.DH - self.B @ self.K_w))
 
+    @one_blas_thread
     def average_cost(self, w0=None) -> float:
         """Analytic value of the average index (eq. 22) for a stable, not asymptotically stable exosystem.
 
@@ -369,6 +372,7 @@ def _fmt(values) -> str:
     return ", ".join(f"{complex(v).real:.6g}{complex(v).imag:+.6g}j" for v in values)
 
 
+@one_blas_thread
 def design_law(dfree: DelayFreeModel, Q, R, exosystem: Exosystem | None = None, *,
                root_count: int | None = None, stability_margin: float = 1e-3,
                refine: bool = True) -> SuppressionLaw:
@@ -500,6 +504,7 @@ def design_law(dfree: DelayFreeModel, Q, R, exosystem: Exosystem | None = None, 
     )
 
 
+@one_blas_thread
 def solve_equations(A, B, Q, R, G, DH, refine: bool = True):
     """Checks, CARE (24) and Sylvester (25): the numerical core of :func:`design_law` (public for the design benchmark).
 
@@ -564,77 +569,3 @@ def _psd_sqrt(Q: np.ndarray) -> np.ndarray:
     ev, V = np.linalg.eigh(Q)
     keep = ev > 1e-14 * max(1.0, ev.max())
     return (V[:, keep] * np.sqrt(ev[keep])).T
-
-
-# ---------------------------------------------------------------------------
-# costs from trajectory arrays (independent of the law object)
-# ---------------------------------------------------------------------------
-
-def _integrand(t, x_tilde, u, Q, R) -> tuple[np.ndarray, np.ndarray]:
-    t = as_vector(t, "t")
-    x = np.atleast_2d(np.asarray(x_tilde, dtype=float))
-    uu = np.atleast_2d(np.asarray(u, dtype=float))
-    if x.shape[-1] != t.size or uu.shape[-1] != t.size:
-        raise ShapeError(f"x_tilde {x.shape} and u {uu.shape} must have time ({t.size} samples) "
-                         "along the last axis")
-    Q = as_matrix(Q, "Q", (x.shape[0], x.shape[0]))
-    R = as_matrix(R, "R", (uu.shape[0], uu.shape[0]))
-    if not (np.all(np.isfinite(x)) and np.all(np.isfinite(uu))):
-        raise ArgumentValueError("x_tilde and u must be finite")
-    if t.size < 2 or np.any(np.diff(t) <= 0):
-        raise ArgumentValueError("t must hold at least two strictly increasing times")
-    return t, np.einsum("ik,ij,jk->k", x, Q, x) + np.einsum("ik,ij,jk->k", uu, R, uu)
-
-
-def quadratic_cost(t, x_tilde, u, Q, R, method: str = "simpson") -> float:
-    """Eq. (21) from trajectory arrays: ``int x~^T Q x~ + u^T R u dt`` over ``t``.
-
-    Parameters
-    ----------
-    t : (N,) array_like
-        Strictly increasing times (s).
-    x_tilde : (n, N) array_like
-        Transformed state ``x~`` at those times.
-    u : (p, N) array_like
-        Input.
-    Q, R : array_like
-        Weights.
-    method : {"simpson", "trapezoid"}
-        Quadrature rule (composite Simpson is 4th order on a uniform grid).
-
-    Returns
-    -------
-    float
-
-    Examples
-    --------
-    >>> import numpy as np
-    >>> t = np.linspace(0.0, 1.0, 11)
-    >>> round(quadratic_cost(t, np.ones((1, 11)), np.zeros((1, 11)), [[2.0]], [[1.0]]), 12)
-    2.0
-    """
-    from scipy.integrate import simpson, trapezoid
-
-    t, f = _integrand(t, x_tilde, u, Q, R)
-    if method == "simpson":
-        return float(simpson(f, x=t))
-    if method == "trapezoid":
-        return float(trapezoid(f, x=t))
-    raise ArgumentValueError(f"method must be 'simpson' or 'trapezoid', got {method!r}")
-
-
-def average_cost(t, x_tilde, u, Q, R, method: str = "simpson") -> float:
-    """Eq. (22) from trajectory arrays: :func:`quadratic_cost` divided by the duration.
-
-    For a long window (many periods of the slowest harmonic, after the
-    transient) it approaches the limit of eq. (22).
-
-    Examples
-    --------
-    >>> import numpy as np
-    >>> t = np.linspace(0.0, 2 * np.pi, 2001)
-    >>> round(average_cost(t, np.sin(t)[None], np.zeros((1, t.size)), [[1.0]], [[1.0]]), 8)
-    0.5
-    """
-    t_arr = as_vector(t, "t")
-    return quadratic_cost(t_arr, x_tilde, u, Q, R, method) / float(t_arr[-1] - t_arr[0])

@@ -154,7 +154,8 @@ def demo_report(result: "DemoResult", figures: Sequence[str]) -> str:
         lines.append(f"| {a:g} | {sweep.max_abs[k]:.3g} | {sweep.comparisons[k].worst.name} | "
                      f"{sweep.comparisons[k].max_rel:.3g} | {fraction} | {top} |")
     for a, message in sweep.extra.get("failures", {}).items():
-        lines.append(f"| {a:g} | failed (marked on the figure) | - | - | - | {message.replace('|', '/')} |")
+        what = "left the model domain" if "left the domain" in message else "failed"
+        lines.append(f"| {a:g} | {what} (marked on the figure) | - | - | - | {message.replace('|', '/')} |")
     lines += [
         "",
         "Where the slope leaves 2, the fins saturate (fifth column) or a term's nonlinear part "
