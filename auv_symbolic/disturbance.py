@@ -16,13 +16,14 @@ model (Morison inertia term with deep-water linear waves).
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from ._arrays import FrozenArrays, as_matrix, as_vector, finite_number, positive_number, whole_number
+from ._arrays import FrozenArrays, as_matrix, as_vector, finite_number, positive_number, readonly, whole_number
 from ._names import DISTURBANCE_NAMES_6DOF, checked_names, indices_of
 from .errors import ArgumentValueError, NameSelectionError, ShapeError
 
@@ -320,6 +321,13 @@ class SlenderBody:
                 raise ArgumentValueError(f"SlenderBody.{name} must be >= 0, got {getattr(self, name)!r}")
 
 
+@functools.lru_cache(maxsize=8)
+def _gauss_legendre(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Gauss-Legendre nodes and weights on [-1, 1], kept: the sea-state integral asks for a
+    thousand force maps, and ``leggauss`` costs more than the map itself."""
+    return tuple(readonly(a) for a in np.polynomial.legendre.leggauss(n))
+
+
 def wave_force_map(omega: float, depth: float, relative_direction: float, body: SlenderBody = SlenderBody(),
                    g: float = GRAVITY, n_quad: int = 24) -> np.ndarray:
     """6x2 map from one harmonic's state ``(a cos th, a sin th)`` to ``[X, Y, Z, K, M, N]``.
@@ -377,7 +385,7 @@ def wave_force_map(omega: float, depth: float, relative_direction: float, body: 
     ((6, 2), True)
     """
     k = omega**2 / g
-    xi, wq = np.polynomial.legendre.leggauss(int(n_quad))
+    xi, wq = _gauss_legendre(int(n_quad))
     xi = 0.5 * body.length * xi
     wq = 0.5 * body.length * wq
     kappa = k * math.cos(relative_direction)

@@ -35,7 +35,7 @@ import numpy as np
 import auv_symbolic as auv
 from auv_symbolic.analysis import (abscissa_over_delay, closed_loop_roots, delay_interval, frequency_response,
                                    loop_margins, response_statistics)
-from auv_symbolic.app.analyse import feedback_only, simulate_statistics, stability_chart
+from auv_symbolic.app.analyse import ensemble_statistics, feedback_only, stability_chart
 from auv_symbolic.app.case import CaseConfig, build_case, wave_body
 from auv_symbolic.plotting import new_figure
 from auv_symbolic.plotting.analysis import (plot_bode, plot_nyquist, plot_rms, plot_singular_values,
@@ -123,8 +123,15 @@ fig
 # The standard deviation of each signal in the case's JONSWAP sea (head seas), predicted by
 # integrating `S(omega) |G(j omega_e) H_w(omega) h|^2` over the spectrum through the wave-force map
 # at the encounter frequency. The law is taken feedback-only: a real sea does not hand it its
-# exosystem's state. Simulated: runs of the linearised whole vehicle, each in a fresh draw of 100
-# wave harmonics, under the same feedback-only law.
+# exosystem's state. Simulated: one `simulate_ensemble` of the linearised whole vehicle, each run in
+# its own draw of 100 wave harmonics (its own seed: frequencies in their bins and phases), under the
+# same feedback-only law; beside it two runs of the nonlinear delayed vehicle in the first two of
+# those seas. `auv-symbolic analyse` runs 100 linear and 4 nonlinear runs.
+#
+# The error bars are the Monte Carlo standard error: with `v_k` run k's variance over its 600 s
+# window, independent runs give `mean(v_k)` the standard error `sd(v_k) / sqrt(N)` (central limit
+# theorem, `sd` measured from the runs), and `sigma = sqrt(mean v_k)` the relative standard error
+# `sd(v_k) / (2 sqrt(N) mean v_k)` (delta method).
 
 # %%
 sea = auv.Jonswap(hs=cfg.hs, tp=cfg.tp)
@@ -133,8 +140,12 @@ stats = response_statistics(lin, law, sea, outputs=list(cfg.states), body=wave_b
 print(stats)
 print("significant values (4 std):", dict(zip(stats.names, stats.significant.round(4))))
 print("fraction of time the stern plane would sit at its limits:", stats.saturation_fraction)
-sim = simulate_statistics(case, stats.names, runs=4, components=100, run_time=500.0)
-fig = plot_rms(stats, sim.as_mapping(), spread=dict(zip(sim.names, sim.spread)))
+sim = ensemble_statistics(case, stats.names, plant="linear", runs=24, components=100, run_time=600.0)
+sim_nl = ensemble_statistics(case, stats.names, plant="nonlinear", runs=2, components=100, run_time=200.0)
+print(f"linear ensemble {sim.runs} runs in {sim.wall_time:.1f} s, nonlinear {sim_nl.runs} runs in "
+      f"{sim_nl.wall_time:.1f} s")
+fig = plot_rms(stats, sim.as_mapping(), spread=dict(zip(sim.names, sim.spread)), nonlinear=sim_nl.as_mapping(),
+               nonlinear_spread=dict(zip(sim_nl.names, sim_nl.spread)))
 fig
 
 # %% [markdown]
@@ -200,11 +211,14 @@ print("envelope, last 100 s over first 100 s:", ratios)
 assert ratios[0.78] < 0.5 and ratios[0.80] > 2.0
 
 # %% [markdown]
-# The predicted standard deviations against the runs: within three standard errors of the runs'
-# mean plus 1 % (the finite-window spread of a sum of random-phase harmonics is what the standard
-# error measures; the 100 harmonics' own discretisation of the spectrum is below 0.2 %).
+# The predicted standard deviations against the linear ensemble: within three standard errors
+# (plus 0.1 %: the sea is drawn between 0.1 % and 99.9 % of its energy). The nonlinear vehicle is
+# reported beside it, not held to it: its difference is the effect of the nonlinearity.
 
 # %%
 rel = sim.std / stats.std - 1.0
-print("simulated / predicted - 1:", dict(zip(stats.names, rel.round(4))), "standard errors:", sim.spread.round(4))
-assert np.all(np.abs(rel) < 3 * sim.spread + 0.01)
+print("linear ensemble / predicted - 1:", dict(zip(stats.names, rel.round(4))), "standard errors:",
+      sim.spread.round(4))
+print("nonlinear runs / predicted - 1:", dict(zip(stats.names, (sim_nl.std / stats.std - 1).round(4))))
+assert np.all(sim.spread < 0.02)
+assert np.all(np.abs(rel) < 3 * sim.spread + 1e-3)

@@ -205,7 +205,14 @@ class MemoryTransfer:
     def _kernel_norms(self) -> tuple[np.ndarray, np.ndarray]:
         """``u_k = k tau / 64`` and ``||expm(-A u_k)||_2`` (k = 0..63), for :meth:`bound`."""
         u = self.tau / 64 * np.arange(64)
-        return u, np.linalg.norm(sla.expm(-self.A[None] * u[:, None, None]), 2, axis=(1, 2))
+        # expm(-A u_k) = expm(-A h)^k: one exponential and 63 products, not 64 exponentials (the
+        # bound is used by every closed-loop root search; round-off k eps is far inside its slack)
+        step = sla.expm(-self.A * (self.tau / 64))
+        powers = np.empty((64,) + self.A.shape)
+        powers[0] = np.eye(self.n)
+        for k in range(1, 64):
+            powers[k] = powers[k - 1] @ step
+        return u, np.linalg.norm(powers, 2, axis=(1, 2))
 
     def bound(self, sigma: float = 0.0) -> float:
         """An upper bound of ``||T(s)||_2`` on the half-plane ``Re s >= sigma``.

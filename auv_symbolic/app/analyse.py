@@ -6,8 +6,9 @@ analysis of a design case's delayed loop (:mod:`auv_symbolic.analysis`, no Pade 
                -> delay_interval of the law's subsystem alone
                -> stability chart: per speed a design case, the rightmost closed-loop root over
                   the plant's delay, and its interval
-               -> linear-plant runs in a many-component sea under the feedback-only law: the
-                  simulated standard deviations the prediction is checked against
+               -> ensembles (simulate_ensemble) of linear-plant and nonlinear-plant runs, each in its
+                  own draw of a many-component sea, under the feedback-only law: the simulated
+                  standard deviations the prediction is checked against, with their standard error
 
 :func:`run_analyse` returns an :class:`AnalyseResult` (objects, not files);
 :mod:`.analyse_report` turns it into figures, ``margins.json`` and ``report.md``.
@@ -25,15 +26,16 @@ from .._arrays import positive_number, whole_number
 from ..analysis import (DelayInterval, LoopMargins, ResponseStatistics, abscissa_over_delay, delay_interval,
                         loop_margins, response_statistics)
 from ..disturbance import Jonswap, wave_exosystem
-from ..errors import ArgumentTypeError, ArgumentValueError, AuvSymbolicError, DesignError
-from ..simulate import LinearPlant, collocation_step, simulate
+from ..errors import ArgumentTypeError, ArgumentValueError, AuvSymbolicError, DesignError, SimulationError
+from ..simulate import EnsembleRun, LinearPlant, collocation_step, simulate_ensemble
 from .case import Case, CaseConfig, build_case, timed_stage, wave_body
 
 #: the stability chart's default speeds, as factors of the case's (NPS AUV II trims up to 1.9 m/s)
 SPEED_FACTORS = (0.5, 0.75, 1.0, 1.2)
 
-#: the longest collocation step of the linear-plant runs (s): waves below 2 rad/s, Radau IIA of order 5
-RUN_STEP = 0.05
+#: the longest collocation step of the sea-state runs (s): encounter frequencies below 2.1 rad/s, so
+#: omega h <= 0.21 for Radau IIA of order 5 (its error there ~1e-6 of the response, far below the runs' spread)
+RUN_STEP = 0.1
 
 
 @dataclass(frozen=True)
@@ -219,81 +221,138 @@ def stability_chart(config: CaseConfig, speeds: Sequence[float], points: int = 2
 
 @dataclass(frozen=True, eq=False)
 class SimulatedStatistics:
-    """Standard deviations of linear-plant runs in a many-component sea (the feedback-only law).
+    """Standard deviations of an ensemble of runs in the case's sea (the feedback-only law), with their
+    Monte Carlo standard error.
+
+    Each run ``k`` is a fresh draw of the sea (its own seed: frequencies in their bins and phases);
+    ``v_k`` is its variance over the window ``[settle, settle + run_time]``. The runs are
+    independent, so the ensemble's variance ``mean_k v_k`` has the standard error
+    ``sd(v_k) / sqrt(runs)`` (central limit theorem; ``sd`` from the runs themselves, no model of
+    the process), and the ensemble standard deviation ``sigma = sqrt(mean_k v_k)`` has, to first
+    order (the delta method), the relative standard error ``sd(v_k) / (2 sqrt(runs) mean_k v_k)``.
+    That error holds every source of run-to-run scatter: the finite window (close frequencies
+    do not average out), and the sea's own discretisation (where each harmonic falls in its bin).
 
     Attributes
     ----------
     names : tuple of str
-        The signals (the prediction's names).
+        The signals (states or inputs of the plant).
     std : (k,) ndarray
-        Mean over the runs of each run's standard deviation after ``settle`` (signal units).
+        ``sqrt(mean_k v_k)`` (signal units).
     spread : (k,) ndarray
-        Relative standard error of that mean (the runs' spread over ``sqrt(runs)``).
+        Relative standard error of ``std`` (as above).
+    plant : str
+        ``"linear"`` (the linearised whole vehicle) or ``"nonlinear"`` (the nonlinear delayed vehicle).
     runs, components : int
     run_time, settle, step : float
-        Averaged window (s) after a settling time (s), collocation step (s).
+        Window (s) after a settling time (s), collocation step (s).
     per_run : (runs, k) ndarray
+        ``v_k`` (squared signal units).
+    wall_time : float
+        Seconds the ensemble took.
     """
 
     names: tuple[str, ...]
     std: np.ndarray
     spread: np.ndarray
+    plant: str
     runs: int
     components: int
     run_time: float
     settle: float
     step: float
     per_run: np.ndarray
+    wall_time: float = float("nan")
 
     def as_mapping(self) -> dict[str, float]:
         return dict(zip(self.names, self.std.tolist()))
 
     def to_dict(self) -> dict[str, Any]:
         return {"names": list(self.names), "std": self.std.tolist(), "relative_standard_error": self.spread.tolist(),
-                "runs": self.runs, "components": self.components, "run_time_s": self.run_time,
-                "settle_s": self.settle, "step_s": self.step, "per_run": self.per_run.tolist(),
-                "plant": "linearised whole vehicle", "law": "feedback only (K_w off)"}
+                "plant": self.plant, "runs": self.runs, "components": self.components, "run_time_s": self.run_time,
+                "settle_s": self.settle, "step_s": self.step, "variance_per_run": self.per_run.tolist(),
+                "wall_time_s": self.wall_time, "law": "feedback only (K_w off)",
+                "standard_error": "sd(v_k) / (2 sqrt(runs) mean(v_k)) of sqrt(mean(v_k)), v_k each run's "
+                                  "variance over the window (independent runs: CLT and the delta method)"}
 
 
-def simulate_statistics(case: Case, names: Sequence[str], runs: int = 8, components: int = 100,
-                        run_time: float = 600.0, settle: float = 100.0, progress: bool = False) -> SimulatedStatistics:
-    """Run the linearised whole vehicle ``runs`` times in the case's sea, each a fresh draw of
-    ``components`` wave harmonics (seeds 1000, 1001, ...), under :func:`feedback_only` of the law.
+def ensemble_statistics(case: Case, names: Sequence[str], *, plant: str = "linear", runs: int = 100,
+                        components: int = 100, run_time: float = 600.0, settle: float = 100.0,
+                        chunk: int = 25, first_seed: int = 1000) -> SimulatedStatistics:
+    """Simulate ``runs`` closed loops in the case's sea with :func:`~auv_symbolic.simulate.simulate_ensemble`,
+    each a fresh draw of ``components`` wave harmonics (seeds ``first_seed``, ``first_seed + 1``, ...), under
+    :func:`feedback_only` of the law, and measure each signal's standard deviation.
+
+    Parameters
+    ----------
+    case : Case
+    names : sequence of str
+        States or inputs of the plant.
+    plant : {"linear", "nonlinear"}
+        The linearised whole vehicle or the nonlinear delayed vehicle (``case.nonlinear_plant()``).
+    runs : int
+        At least 2 (the standard error needs two).
+    components, run_time, settle
+        Harmonics per run; the averaging window (s) after ``settle`` (s).
+    chunk : int
+        Runs per :func:`simulate_ensemble` call (only the variances are kept, so memory stays that
+        of ``chunk`` trajectories).
+
+    Returns
+    -------
+    SimulatedStatistics
+
+    Raises
+    ------
+    SimulationError
+        If a run fails (its message says which run and why).
 
     Examples
     --------
-    >>> sim = simulate_statistics(build_case(CaseConfig()), ["z_d", "delta_s"], runs=2)   # doctest: +SKIP
+    >>> sim = ensemble_statistics(build_case(CaseConfig()), ["z_d", "theta"], runs=2)   # doctest: +SKIP
     """
-    from tqdm.auto import tqdm
+    import time
 
     runs = whole_number(runs, "runs", 2)
     components = whole_number(components, "components", 1)
+    chunk = whole_number(chunk, "chunk", 1)
     run_time = positive_number(run_time, "run_time (s)")
     settle = positive_number(settle, "settle (s)")
-    cfg, law = case.config, case.law
-    plant = LinearPlant(case.linear_full)
-    fb = feedback_only(law)
+    if plant not in ("linear", "nonlinear"):
+        raise ArgumentValueError(f"plant must be 'linear' or 'nonlinear', got {plant!r}")
+    cfg = case.config
+    sim_plant = LinearPlant(case.linear_full) if plant == "linear" else case.nonlinear_plant()
+    signals = tuple(sim_plant.state_names) + tuple(sim_plant.input_names)
+    for name in names:
+        if name not in signals:
+            raise ArgumentValueError(f"no signal {name!r} in the {plant} plant: states {list(sim_plant.state_names)}, "
+                                     f"inputs {list(sim_plant.input_names)}")
+    fb = feedback_only(case.law)
     h = collocation_step(cfg.tau, RUN_STEP)
-    per_run = []
-    for k in tqdm(range(runs), desc="sea-state runs", unit="run", disable=not progress, leave=False):
-        exo = wave_exosystem(Jonswap(hs=cfg.hs, tp=cfg.tp), n_components=components, seed=1000 + k,
-                             depth=cfg.depth, speed=cfg.speed, body=wave_body(case.vehicle))
-        traj = simulate(plant, fb, exo, t_end=settle + run_time, h=h)
-        keep = traj.t >= settle
-        row = []
-        for name in names:
-            if name in traj.state_names:
-                row.append(float(np.std(traj.x_dev[list(traj.state_names).index(name), keep])))
-            elif name in traj.input_names:
-                row.append(float(np.std(traj.u_dev[list(traj.input_names).index(name), keep])))
-            else:
-                raise ArgumentValueError(f"no signal {name!r} in the run: states {list(traj.state_names)}, "
-                                         f"inputs {list(traj.input_names)}")
-        per_run.append(row)
-    per = np.array(per_run)
-    mean = per.mean(axis=0)
-    spread = per.std(axis=0, ddof=1) / math.sqrt(runs) / np.where(mean > 0, mean, 1.0)
-    return SimulatedStatistics(tuple(names), mean, spread, runs, components, run_time, settle, h, per)
+    sea = Jonswap(hs=cfg.hs, tp=cfg.tp)
+    t0 = time.perf_counter()
+    variances = []
+    for start in range(0, runs, chunk):
+        exos = [wave_exosystem(sea, n_components=components, seed=first_seed + k, depth=cfg.depth, speed=cfg.speed,
+                               body=wave_body(case.vehicle)) for k in range(start, min(runs, start + chunk))]
+        ens = simulate_ensemble(sim_plant, fb, [EnsembleRun(exosystem=e, label=f"seed {first_seed + start + i}")
+                                                for i, e in enumerate(exos)], exosystem=exos[0],
+                                t_end=settle + run_time, h=h)
+        if ens.failures:
+            k, message = next(iter(ens.failures.items()))
+            raise SimulationError(f"{plant}-plant sea-state run {start + k} (seed {first_seed + start + k}) failed: "
+                                  f"{message}")
+        for tr in ens.trajectories:
+            keep = tr.t >= settle
+            stack = np.vstack([tr.x_dev, tr.u_dev])
+            variances.append([float(np.var(stack[signals.index(n), keep])) for n in names])
+        del ens
+    v = np.array(variances)
+    mean = v.mean(axis=0)
+    std = np.sqrt(mean)
+    spread = v.std(axis=0, ddof=1) / (2.0 * math.sqrt(runs) * np.where(mean > 0, mean, 1.0))
+    return SimulatedStatistics(tuple(names), std, spread, plant, runs, components, run_time, settle, h, v,
+                               time.perf_counter() - t0)
 
 
 @dataclass(frozen=True, eq=False)
@@ -314,7 +373,10 @@ class AnalyseResult:
         Pade approximants of the plant delay drawn against the exact response.
     chart : StabilityChart
     simulated : SimulatedStatistics or None
-        None when no runs were asked for.
+        The linear-plant ensemble (None when no runs were asked for).
+    simulated_nonlinear : SimulatedStatistics or None
+        The nonlinear-plant ensemble beside it (None when no runs were asked for): its difference
+        from the prediction is the measured effect of the nonlinearity.
     timings : mapping of str to float
     """
 
@@ -325,12 +387,14 @@ class AnalyseResult:
     pade_orders: tuple[int, ...]
     chart: StabilityChart
     simulated: SimulatedStatistics | None
+    simulated_nonlinear: SimulatedStatistics | None
     timings: Mapping[str, float]
 
 
 def run_analyse(config: CaseConfig = CaseConfig(), *, pade_orders: Sequence[int] = (2, 4),
-                speeds: Sequence[float] | None = None, chart_points: int = 25, runs: int = 8,
-                components: int = 100, run_time: float = 600.0, progress: bool = True) -> AnalyseResult:
+                speeds: Sequence[float] | None = None, chart_points: int = 25, runs: int = 100,
+                nonlinear_runs: int = 4, components: int = 100, run_time: float = 600.0,
+                progress: bool = True) -> AnalyseResult:
     """Analyse one design case's loop exactly.
 
     Parameters
@@ -343,9 +407,10 @@ def run_analyse(config: CaseConfig = CaseConfig(), *, pade_orders: Sequence[int]
         Speeds (m/s) of the stability chart; default ``speed x SPEED_FACTORS`` (0.5, 0.75, 1, 1.2).
     chart_points : int
         Plant delays of the chart (equally spaced from 0; points at each interval's ends added).
-    runs, components, run_time : int, int, float
-        Linear-plant runs (0: none) of ``components`` harmonics, each averaged over ``run_time``
-        seconds after 100 s.
+    runs, nonlinear_runs, components, run_time : int, int, int, float
+        Linear-plant and nonlinear-plant runs (0: none, else at least 2) of ``components`` harmonics
+        each, averaged over ``run_time`` seconds after 100 s (:func:`ensemble_statistics`; 100 linear
+        runs take about 25 s, a nonlinear run about 20 s).
     progress : bool
 
     Returns
@@ -368,10 +433,12 @@ def run_analyse(config: CaseConfig = CaseConfig(), *, pade_orders: Sequence[int]
                                 "Fix: run_analyse(CaseConfig(...)) or CaseConfig.for_vehicle(name)")
     orders = tuple(whole_number(N, "pade order", 1) for N in pade_orders)
     runs = whole_number(runs, "runs", 0)
-    if runs == 1:
-        raise ArgumentValueError("runs must be 0 (no simulations) or at least 2 (the spread needs two)")
+    nonlinear_runs = whole_number(nonlinear_runs, "nonlinear_runs", 0)
+    if 1 in (runs, nonlinear_runs):
+        raise ArgumentValueError("runs and nonlinear_runs must be 0 (no simulations) or at least 2 (the standard "
+                                 "error needs two)")
     speeds = [config.speed * f for f in SPEED_FACTORS] if speeds is None else list(speeds)
-    steps = tqdm(total=5, desc="analyse", unit="step", disable=not progress)
+    steps = tqdm(total=6, desc="analyse", unit="step", disable=not progress)
     timings: dict[str, float] = {}
 
     def step(label):
@@ -394,11 +461,17 @@ def run_analyse(config: CaseConfig = CaseConfig(), *, pade_orders: Sequence[int]
     with step("stability chart"):
         chart = stability_chart(config, speeds, chart_points)
     steps.update()
-    simulated = None
+    simulated = simulated_nl = None
+    kw = dict(components=components, run_time=run_time)
     if runs:
-        with step("sea-state runs"):
-            simulated = simulate_statistics(case, loop.statistics.names, runs, components, run_time,
-                                            progress=progress)
+        with step("sea-state runs, linear plant"):
+            simulated = ensemble_statistics(case, loop.statistics.names, plant="linear", runs=runs, **kw)
+    steps.update()
+    if nonlinear_runs:
+        with step("sea-state runs, nonlinear plant"):
+            simulated_nl = ensemble_statistics(case, loop.statistics.names, plant="nonlinear", runs=nonlinear_runs,
+                                               **kw)
     steps.update()
     steps.close()
-    return AnalyseResult(case, loop, sub, np.logspace(-2.0, 2.0, 600), orders, chart, simulated, timings)
+    return AnalyseResult(case, loop, sub, np.logspace(-2.0, 2.0, 600), orders, chart, simulated, simulated_nl,
+                         timings)

@@ -141,11 +141,14 @@ def analyse_figures(result: "AnalyseResult") -> dict[str, Any]:
     for name in loop.margins.input_names:
         figs[f"nyquist_{name}.png"] = nyquist_figure(lin, law, loop.margins, name)
     figs["stability_chart.png"] = stability_figure(result.chart, cfg.tau, cfg.vehicle)
-    sim = result.simulated
+    sim, nl = result.simulated, result.simulated_nonlinear
     fig = plot_rms(loop.statistics, None if sim is None else sim.as_mapping(),
-                   spread=None if sim is None else dict(zip(sim.names, sim.spread.tolist())))
-    what = ("" if sim is None else f" against {sim.runs} linear-plant runs of {sim.run_time:g} s, "
-                                   f"{sim.components} harmonics each")
+                   spread=None if sim is None else dict(zip(sim.names, sim.spread.tolist())),
+                   nonlinear=None if nl is None else nl.as_mapping(),
+                   nonlinear_spread=None if nl is None else dict(zip(nl.names, nl.spread.tolist())))
+    what = "".join(f", {e.runs} {e.plant}-plant runs" for e in (sim, nl) if e is not None)
+    if what:
+        what += f" of {(sim or nl).run_time:g} s, {(sim or nl).components} harmonics each"
     fig.axes[0].set_title(f"std in JONSWAP Hs = {cfg.hs:g} m, Tp = {cfg.tp:g} s, head seas, {cfg.speed:g} m/s: "
                           f"predicted (feedback only){what}", fontsize=9)
     figs["rms.png"] = fig
@@ -227,7 +230,46 @@ def analyse_summary(result: "AnalyseResult") -> dict[str, Any]:
            "wall_times_s": dict(result.timings)}
     if result.simulated is not None:
         out["sea_state"]["simulated"] = result.simulated.to_dict()
+    if result.simulated_nonlinear is not None:
+        out["sea_state"]["simulated_nonlinear"] = result.simulated_nonlinear.to_dict()
     return out
+
+
+def simulated_lines(st, sim, nl) -> list[str]:
+    """Markdown lines: the predicted standard deviations against the linear-plant ensemble (within its
+    Monte Carlo standard error) and the nonlinear-plant ensemble beside it."""
+    sets = [e for e in (sim, nl) if e is not None]
+    if not sets:
+        return []
+    ref = sets[0]
+    lines = ["## Predicted against simulated", "",
+             "Ensembles of the closed loop under the feedback-only law, each run in its own draw of the sea "
+             f"({ref.components} harmonics, its own seed: frequencies in their bins and phases), averaged over "
+             f"{ref.run_time:g} s after {ref.settle:g} s, step {ref.step:g} s: "
+             + ", ".join(f"{e.runs} runs of the {e.plant} plant ({e.wall_time:.0f} s)" for e in sets) + ". "
+             "Simulated std = sqrt(mean_k v_k), v_k the variance of run k over its window. Standard error (se): "
+             "the runs are independent, so the mean of v_k has the standard error sd(v_k)/sqrt(N) (central limit "
+             "theorem, sd measured from the runs); the square root halves it relatively (delta method): "
+             "se/std = sd(v_k) / (2 sqrt(N) mean(v_k)). It holds every source of run-to-run scatter (the finite "
+             "window, the sea's discretisation). The linear plant must agree within 3 se; the nonlinear "
+             "plant's difference is the measured effect of the nonlinearity (and of the actuator limits).", ""]
+    head = "| signal | unit | predicted std |"
+    rule = "| --- | --- | ---: |"
+    for e in sets:
+        head += f" {e.plant} plant std | se | difference | in se |"
+        rule += " ---: | ---: | ---: | ---: |"
+    lines += [head, rule]
+    from ..plotting.analysis import signal_unit
+
+    for k, name in enumerate(ref.names):
+        p = float(st[name])
+        row = f"| {name} | {signal_unit(name)} | {p:.4g} |"
+        for e in sets:
+            d = float(e.std[k]) / p - 1.0
+            row += f" {float(e.std[k]):.4g} | {100 * float(e.spread[k]):.2f} % | {100 * d:+.2f} % | " \
+                   f"{d / float(e.spread[k]):+.1f} |"
+        lines.append(row)
+    return lines + ["", "![rms](rms.png)", ""]
 
 
 def analyse_report(result: "AnalyseResult", figures: Sequence[str]) -> str:
@@ -245,19 +287,7 @@ def analyse_report(result: "AnalyseResult", figures: Sequence[str]) -> str:
               + (f" (crossing at {sub.omega_max:.4g} rad/s)" if math.isfinite(sub.omega_max) else "")
               + ("; the rest of the vehicle limits the delay first." if sub.tau_max > loop.interval.tau_max
                  else "."), ""]
-    sim = result.simulated
-    if sim is not None:
-        st = loop.statistics
-        lines += ["## Predicted against simulated", "",
-                  f"{sim.runs} runs of the linearised whole vehicle under the feedback-only law, each in a fresh draw "
-                  f"of {sim.components} wave harmonics (equal-energy bins), averaged over {sim.run_time:g} s after "
-                  f"{sim.settle:g} s, step {sim.step:g} s. Spread: the relative standard error of the runs' mean.", "",
-                  "| signal | predicted std | simulated std | spread | difference |", "| --- | ---: | ---: | ---: | ---: |"]
-        for k, name in enumerate(sim.names):
-            p = float(st[name])
-            lines.append(f"| {name} | {p:.4g} | {sim.std[k]:.4g} | {100 * sim.spread[k]:.1f} % | "
-                         f"{100 * (sim.std[k] / p - 1):+.1f} % |")
-        lines += ["", "![rms](rms.png)", ""]
+    lines += simulated_lines(loop.statistics, result.simulated, result.simulated_nonlinear)
     lines += ["## Frequency responses: the exact delay against Pade approximants", "",
               "Over 0.01-100 rad/s: the largest error relative to the response's peak (as in the plots' legends), "
               "and the largest relative to the response at the same frequency (where the response is small, "

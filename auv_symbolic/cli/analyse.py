@@ -31,8 +31,11 @@ def register(subparsers) -> None:
                         help="speeds (m/s) of the stability chart (default: the speed times 0.5, 0.75, 1 and 1.2)")
     parser.add_argument("--chart-points", type=positive_int, default=25,
                         help="plant delays of the stability chart, from 0 s")
-    parser.add_argument("--runs", type=int, default=8,
-                        help="linear-plant simulations the predicted statistics are checked against (0: none)")
+    parser.add_argument("--runs", type=int, default=100,
+                        help="linear-plant simulations (one ensemble, each run its own sea) the predicted statistics "
+                             "are checked against (0: none; 100 take about 25 s)")
+    parser.add_argument("--nonlinear-runs", type=int, default=4,
+                        help="nonlinear-plant simulations reported beside them (0: none; about 20 s each)")
     parser.add_argument("--components", type=positive_int, default=100, help="wave harmonics of each run")
     parser.add_argument("--run-time", type=float, default=600.0,
                         help="seconds each run is averaged over (after 100 s of settling)")
@@ -57,8 +60,10 @@ def run(args) -> int:
     terms = name_list(args.delay_terms)
     config = CaseConfig.for_vehicle(args.vehicle, speed=args.speed, depth=args.depth, tau=args.tau,
                                     delay_terms=tuple(terms) if terms else None, hs=args.hs, tp=args.tp)
-    if args.runs < 0 or args.runs == 1:
-        raise ArgumentValueError(f"--runs must be 0 (no simulations) or at least 2 (their spread), got {args.runs}")
+    for flag, value in (("--runs", args.runs), ("--nonlinear-runs", args.nonlinear_runs)):
+        if value < 0 or value == 1:
+            raise ArgumentValueError(f"{flag} must be 0 (no simulations) or at least 2 (their standard error), "
+                                     f"got {value}")
     if not (math.isfinite(args.run_time) and args.run_time > 0):
         raise ArgumentValueError(f"--run-time must be > 0 s, got {args.run_time}")
     # fail on a bad vehicle, delay or --out before the work, and before any file exists
@@ -68,7 +73,8 @@ def run(args) -> int:
     start = time.perf_counter()
     with messages_beside_progress_bars():
         result = run_analyse(config, pade_orders=args.pade_orders, speeds=args.speeds,
-                             chart_points=args.chart_points, runs=args.runs, components=args.components,
+                             chart_points=args.chart_points, runs=args.runs, nonlinear_runs=args.nonlinear_runs,
+                             components=args.components,
                              run_time=args.run_time, progress=show_progress(args))
     written = write_analyse_outputs(result, args.out)
     m, iv, st = result.loop.margins, result.loop.interval, result.loop.statistics
@@ -80,12 +86,13 @@ def run(args) -> int:
               f"delay margin {m.delay_margin[j]:.3g} s, disk margin {m.disk_margin[j]:.3g}")
     print(f"  plant delays the law tolerates: {iv.tau_min:.4g} s < tau_p < {iv.tau_max:.4g} s (whole vehicle), "
           f"{result.interval_subsystem.tau_max:.4g} s for the law's subsystem alone")
-    sim = result.simulated
-    rows = []
+    sims = [e for e in (result.simulated, result.simulated_nonlinear) if e is not None]
+    what = "" if not sims else "; simulated (+- one standard error): " + ", ".join(
+        f"{e.runs} {e.plant}-plant runs" for e in sims)
+    print(f"  std in the sea, feedback only (predicted{what}):")
     for k, name in enumerate(st.names):
-        extra = "" if sim is None else f" (simulated {sim.std[k]:.4g} +- {100 * sim.spread[k]:.1f} %)"
-        rows.append(f"{name} {st.std[k]:.4g}{extra}")
-    print(f"  predicted std in the sea (feedback only): {', '.join(rows)}")
+        extra = "".join(f", {e.plant} {e.std[k]:.4g} +- {100 * e.spread[k]:.2f} %" for e in sims)
+        print(f"    {name}: predicted {st.std[k]:.4g}{extra}")
     print(f"  wrote {len(written)} files to {args.out} in {time.perf_counter() - start:.1f} s:")
     for path in written:
         print(f"    {path}")

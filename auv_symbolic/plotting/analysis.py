@@ -315,19 +315,24 @@ def plot_stability_chart(plant_taus, abscissa, *, speeds=None, intervals=None, t
 
 
 def plot_rms(predicted, simulated: Mapping[str, float] | None = None, *, names: Sequence[str] | None = None,
-             spread: Mapping[str, float] | None = None, ax=None):
+             spread: Mapping[str, float] | None = None, nonlinear: Mapping[str, float] | None = None,
+             nonlinear_spread: Mapping[str, float] | None = None, ax=None):
     """Predicted standard deviations (a ResponseStatistics) against simulated ones, per signal.
 
-    Bars on a log scale (the signals have different units, given under each name).
+    Bars on a log scale (the signals have different units, given under each name); each
+    simulated bar is labelled with its difference from the prediction.
 
     Parameters
     ----------
     predicted : ResponseStatistics
     simulated : mapping of name -> std, optional
+        E.g. a linear-plant ensemble.
     names : sequence of str, optional
         Signals to show (all of ``predicted`` by default).
     spread : mapping of name -> relative error, optional
-        Error bars on the simulated values (e.g. the Monte Carlo spread).
+        Error bars on the simulated values (e.g. the Monte Carlo standard error).
+    nonlinear, nonlinear_spread : mappings, optional
+        A second simulated set (e.g. the nonlinear plant) drawn beside the first.
     ax : matplotlib Axes, optional
 
     Examples
@@ -336,27 +341,36 @@ def plot_rms(predicted, simulated: Mapping[str, float] | None = None, *, names: 
     """
     names = list(predicted.names if names is None else names)
     pred = np.array([predicted[n] for n in names])
+    sets = [(label, values, err, colour) for label, values, err, colour in (
+        ("simulated, linear plant", simulated, spread, "C1"), ("simulated, nonlinear plant", nonlinear,
+                                                               nonlinear_spread, "C2")) if values]
     if ax is None:
-        fig, ax = new_figure(figsize=(max(5.0, 1.1 * len(names) + 2.0), 4.5))
+        fig, ax = new_figure(figsize=(max(5.0, (0.8 + 0.4 * len(sets)) * len(names) + 2.0), 4.5))
     else:
         fig = ax.figure
     x = np.arange(len(names))
-    width = 0.38 if simulated else 0.6
-    ax.bar(x - (width / 2 if simulated else 0.0), pred, width, color="C0", label="predicted (exact loop)")
-    if simulated:
-        sim = np.array([simulated.get(n, np.nan) for n in names], dtype=float)
-        err = None if spread is None else np.array([spread.get(n, 0.0) for n in names]) * sim
-        ax.bar(x + width / 2, sim, width, color="C1", yerr=err, capsize=3,
-               label="simulated" + (" (error bar: spread)" if spread is not None else ""))
-        for k in range(len(names)):
-            if np.isfinite(sim[k]):
-                ax.annotate(f"{100 * (sim[k] / pred[k] - 1):+.1f} %", (x[k] + width / 2, sim[k]),
-                            textcoords="offset points", xytext=(0, 3), ha="center", fontsize=7)
+    width = 0.8 / (1 + len(sets))
+    offset = -0.4 + width / 2
+    ax.bar(x + offset, pred, width, color="C0", label="predicted (exact loop)")
+    shown = [pred]
+    for k, (label, values, err_map, colour) in enumerate(sets, start=1):
+        sim = np.array([values.get(n, np.nan) for n in names], dtype=float)
+        err = None if err_map is None else np.array([err_map.get(n, 0.0) for n in names]) * sim
+        xs = x + offset + k * width
+        ax.bar(xs, sim, width, color=colour, yerr=err, capsize=3,
+               label=label + (" (error bar: standard error)" if err_map is not None else ""))
+        top = sim if err is None else sim + err   # the label above the error bar, not on it
+        for j in range(len(names)):
+            if np.isfinite(sim[j]):
+                ax.annotate(f"{100 * (sim[j] / pred[j] - 1):+.1f} %", (xs[j], top[j]), textcoords="offset points",
+                            xytext=(0, 3), ha="center", fontsize=7, rotation=90 if len(sets) > 1 else 0,
+                            va="bottom")
+        shown.append(sim[np.isfinite(sim)])
     ax.set_yscale("log")
-    values = np.concatenate([pred, sim[np.isfinite(sim)]]) if simulated else pred
+    values = np.concatenate(shown)
     values = values[values > 0]
     if values.size:
-        ax.set_ylim(values.min() / 10.0, values.max() * 2.0)   # bars a decade tall at least: no truncated base
+        ax.set_ylim(values.min() / 10.0, values.max() * 3.0)   # bars a decade tall at least: no truncated base
     ax.set_xticks(x)
     ax.set_xticklabels([f"{n}\n({signal_unit(n)})" for n in names])
     ax.set_ylabel("standard deviation (signal's unit, log scale)")
