@@ -184,7 +184,7 @@ assert 0.5 < float(margins.crossover_frequency[0]) < 2.0 and float(margins.delay
 # end (a Chebyshev collocation of the closed loop, not the frequency sweep that found it), and by
 # simulating the linear closed loop from an offset, with no sea, at plant delays either side of it
 # (0.78 s and 0.80 s: multiples of the 0.02 s step, like the design delay): it decays inside and
-# grows outside.
+# grows outside, at the rate of the rightmost root.
 
 # %%
 t_max = interval.tau_max
@@ -194,21 +194,26 @@ print(f"rightmost root at 0.99 tau_max: {inside:.4g} 1/s, at 1.01 tau_max: {outs
 assert inside < 0 < outside and 0.78 < t_max < 0.80
 
 
-def envelope_ratio(tau_p, t_end=400.0):
-    """Largest deviation of the states the delay can move (positions and heading integrate) over the last
-    100 s against the first 100 s."""
+def growth_rate(tau_p, t_end=1200.0, start=400.0, window=20.0):
+    """Slope (1/s) of the log of the largest deviation over 20 s windows from 400 s on (least squares), of
+    the states the delay can move (positions and heading integrate)."""
     plant = auv.LinearPlant(lin.with_matrices(tau=tau_p))
     x0 = np.zeros(lin.n_states)
     x0[lin.state_names.index("z_d")], x0[lin.state_names.index("phi")] = 0.5, 0.03
     run = auv.simulate(plant, feedback_only(law), None, t_end=t_end, history=x0, h=0.02)
     rows = [k for k, n in enumerate(run.state_names) if n not in ("x_n", "y_e", "psi")]
-    x = np.abs(run.x_dev[rows])
-    return x[:, run.t > t_end - 100].max() / x[:, run.t < 100].max()
+    x = np.abs(run.x_dev[rows]).max(axis=0)
+    starts = np.arange(start, t_end - window + 1e-9, window)
+    envelope = [x[(run.t >= a) & (run.t < a + window)].max() for a in starts]
+    return float(np.polyfit(starts, np.log(envelope), 1)[0])
 
 
-ratios = {tau_p: envelope_ratio(tau_p) for tau_p in (0.78, 0.80)}
-print("envelope, last 100 s over first 100 s:", ratios)
-assert ratios[0.78] < 0.5 and ratios[0.80] > 2.0
+rates = {tau_p: growth_rate(tau_p) for tau_p in (0.78, 0.80)}
+roots = {tau_p: closed_loop_roots(lin, law, plant_tau=tau_p).spectral_abscissa for tau_p in rates}
+print("simulated growth rate (1/s):", rates, "rightmost root:", roots)
+assert rates[0.78] < 0.0 < rates[0.80]
+assert all(abs(rates[t] / roots[t] - 1.0) < 0.05 for t in rates)
+
 
 # %% [markdown]
 # The predicted standard deviations against the linear ensemble: within three standard errors

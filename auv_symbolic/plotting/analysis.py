@@ -370,14 +370,17 @@ def plot_rms(predicted, simulated: Mapping[str, float] | None = None, *, names: 
     values = np.concatenate(shown)
     values = values[values > 0]
     if values.size:
-        ax.set_ylim(values.min() / 10.0, values.max() * 3.0)   # bars a decade tall at least: no truncated base
+        ax.set_ylim(values.min() / 10.0, values.max() * 5.0)   # bars a decade tall at least: no truncated base
     ax.set_xticks(x)
     ax.set_xticklabels([f"{n}\n({signal_unit(n)})" for n in names])
+    ax.set_xlim(-0.5, len(names) - 0.5)   # every signal's slot, drawn or not
     ax.set_ylabel("standard deviation (signal's unit, log scale)")
     cond = getattr(predicted, "conditions", {}) or {}
     spec = cond.get("spectrum_parameters", {})
-    ax.set_title(f"{cond.get('spectrum', 'sea')} {', '.join(f'{k}={v:g}' for k, v in spec.items())}; "
-                 f"speed {cond.get('speed', float('nan')):g} m/s, depth {cond.get('depth', float('nan')):g} m")
+    unit = {"hs": " m", "tp": " s"}
+    params = ", ".join(f"{k} = {v:g}{unit.get(k, '')}" for k, v in spec.items())
+    ax.set_title(f"{cond.get('spectrum', 'sea')} {params}; speed {cond.get('speed', float('nan')):g} m/s, "
+                 f"depth {cond.get('depth', float('nan')):g} m")
     ax.grid(True, axis="y", which="both", alpha=0.3)
     ax.legend(fontsize=8, loc="best")
     return fig
