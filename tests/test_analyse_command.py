@@ -21,17 +21,48 @@ import math
 import numpy as np
 import pytest
 
-from auv_symbolic.analysis import response_statistics
+from auv_symbolic.analysis import frequency_response, response_statistics
 from auv_symbolic.app.analyse import analyse_loop, ensemble_statistics, feedback_only
 from auv_symbolic.app.case import CaseConfig, build_case, wave_body
 from auv_symbolic.cli import main
-from auv_symbolic.disturbance import Jonswap
+from auv_symbolic.disturbance import Jonswap, wave_exosystem
 from auv_symbolic.errors import ArgumentValueError
 
 
 @pytest.fixture(scope="module")
 def case():
     return build_case(CaseConfig())
+
+
+def window_variance_scatter(case, names, runs, components, run_time, first_seed=1000):
+    """The standard deviation over runs of ``v_k`` (a run's variance over a window of ``run_time`` s) that the
+    sums of random-phase harmonics give, with no simulation: in the steady state each signal is
+    ``x(t) = sum_j A_j cos(w_j t + p_j)`` (``A_j`` from the exact frequency response at run k's
+    encounter frequencies w_j), so ``x^2`` averages to ``s_k = sum_j A_j^2 / 2`` plus terms
+    ``A_i A_j cos((w_i -+ w_j) t + ...)`` whose window averages, ``c(d) = |sin(d T / 2) / (d T / 2)|`` times a
+    cosine of a uniform phase, have variance ``c^2 / 2``. Var(v_k) = E[Var(v_k | frequencies)] + Var(s_k)."""
+    cfg = case.config
+    sea = Jonswap(hs=cfg.hs, tp=cfg.tp)
+
+    def c2(d):
+        x = 0.5 * d * run_time
+        return np.where(np.abs(x) < 1e-12, 1.0, (np.sin(x) / np.where(x == 0, 1.0, x)) ** 2)
+
+    s, within = [], []
+    for k in range(runs):
+        exo = wave_exosystem(sea, n_components=components, seed=first_seed + k, depth=cfg.depth, speed=cfg.speed,
+                             body=wave_body(case.vehicle))
+        we = np.array(exo.info["omega_encounter"])
+        fr = frequency_response(case.linear_full, we, law=case.law, inputs=list(exo.disturbance_names),
+                                outputs=list(names))
+        phasor = np.stack([exo.H[:, 2 * j:2 * j + 2] @ np.array([1.0, 1j]) for j in range(we.size)])   # (M, 6)
+        P = np.abs(np.einsum("ocj,jc->oj", fr.H, phasor)) ** 2 * (exo.w0[0::2] ** 2 + exo.w0[1::2] ** 2)  # A_j^2
+        C = c2(we[:, None] - we[None, :]) + c2(we[:, None] + we[None, :])
+        np.fill_diagonal(C, 0.0)
+        s.append(0.5 * P.sum(axis=1))
+        within.append(0.25 * np.einsum("oi,ij,oj->o", P, C, P) + np.sum(P**2 * c2(2 * we), axis=1) / 8.0)
+    s, within = np.array(s), np.array(within)
+    return np.sqrt(within.mean(axis=0) + s.var(axis=0, ddof=1))
 
 
 @pytest.mark.slow
@@ -48,10 +79,13 @@ def test_prediction_agrees_with_100_linear_runs_within_the_monte_carlo_error(cas
     # the test has power: a 2 % error in the prediction would fail it
     assert np.all(sim.spread < 0.008) and np.all(sim.spread > 0.003)
     assert np.all(np.abs(rel) < 3.0 * sim.spread + 1e-3), (rel, sim.spread)
-    # the standard error is what the spread of independent runs gives: the per-run variances scatter
-    # by sqrt(N) times it (nothing here pools the runs but the mean)
-    v = sim.per_run
-    np.testing.assert_allclose(v.std(axis=0, ddof=1) / v.mean(axis=0) / (2 * math.sqrt(100)), sim.spread)
+    # the scatter the standard error is made of, against the random-phase theory of each run's sea
+    # (no simulation in it): the runs' sd(v_k) within 25 % of the theory's (an sd from 100 samples
+    # scatters by about 7 %; the theory drops the window's mean and the transient)
+    measured = sim.per_run[:, :2].std(axis=0, ddof=1)
+    theory = window_variance_scatter(case, names[:2], runs=100, components=100, run_time=600.0)
+    print("sd(v_k): measured", measured, "random-phase theory", theory)
+    np.testing.assert_allclose(measured, theory, rtol=0.25)
 
 
 @pytest.mark.slow

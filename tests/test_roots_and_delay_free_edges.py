@@ -265,3 +265,23 @@ def test_a_failing_solve_leaks_no_warning_and_names_the_cause():
                                    tau=3.0)
         with pytest.raises(auv.DesignError):
             auv.delay_free(big)
+
+
+def test_no_warning_is_even_recorded_on_the_way_to_the_error():
+    """The same failures with every warning recorded (not raised, so a warning caught and swallowed as an
+    exception inside would not hide one): the list stays empty, and the scalar's message names the cause,
+    b tau e^{-a tau} below -1/e."""
+    cases = [auv.LinearDelayModel(A0=[[a]], A1=[[b]], B=[[1.0]], tau=1.0) for a, b in ((0.0, -1.0), (1.6, -6.0))]
+    cases.append(auv.LinearDelayModel(A0=[[-2.4, 0.0], [0.0, -2.4]], A1=[[-3.0, 0.2], [0.0, -3.0]],
+                                      B=[[1.0], [1.0]], tau=3.0))
+    for lin in cases:
+        assert lin.n_states > 1 or float(lin.A1[0, 0]) * lin.tau * math.exp(-float(lin.A0[0, 0]) * lin.tau) < -1 / math.e
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            with pytest.raises(auv.DesignError) as info:
+                auv.delay_free(lin)
+        assert caught == [], [str(w.message) for w in caught]
+        if lin.n_states == 1:
+            assert isinstance(info.value, NoRealSolutionError) and "no real solution" in str(info.value)
+            assert "< -1/e" in str(info.value) and "every characteristic root" in str(info.value)
+            assert "did not converge" not in str(info.value)
