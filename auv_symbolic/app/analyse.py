@@ -23,6 +23,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from .._arrays import positive_number, whole_number
+from .._blas import one_blas_thread
 from ..analysis import (DelayInterval, LoopMargins, ResponseStatistics, abscissa_over_delay, delay_interval,
                         loop_margins, response_statistics)
 from ..disturbance import Jonswap, wave_exosystem
@@ -111,6 +112,7 @@ class LoopAnalysis:
                 "failures": dict(self.failures)}
 
 
+@one_blas_thread  # small matrices: threads cost more than they give (0.5 s against 1.5-4 s on 2 busy cores)
 def analyse_loop(case: Case) -> LoopAnalysis:
     """Margins, the delay interval and the sea-state statistics of ``case.law`` on ``case.linear_full``.
 
@@ -179,6 +181,7 @@ class StabilityChart:
                 "units": "speeds in m/s, taus in s, abscissa in 1/s (law designed at each speed for the case's tau)"}
 
 
+@one_blas_thread
 def stability_chart(config: CaseConfig, speeds: Sequence[float], points: int = 25,
                     tau_limit: float | None = None) -> StabilityChart:
     """The data of the stability chart: one design case per speed, its interval and its abscissa over delays.
@@ -455,7 +458,7 @@ def run_analyse(config: CaseConfig = CaseConfig(), *, pade_orders: Sequence[int]
         steps.close()
         raise DesignError("the loop analysis of the design case failed: " + "; ".join(
             f"{part}: {message}" for part, message in loop.failures.items()))
-    with step("subsystem interval"):
+    with step("subsystem interval"), one_blas_thread:
         sub = delay_interval(case.linear, case.law)
     steps.update()
     with step("stability chart"):
