@@ -14,6 +14,8 @@ import weakref
 from collections import OrderedDict
 from typing import Any, Callable, Hashable
 
+from ._casadi_lock import defer_destruction
+
 _BY_OBJECT: dict[int, tuple[weakref.ref, dict]] = {}
 _BY_ID: "OrderedDict[str, dict]" = OrderedDict()
 _BY_ID_MAX = 8
@@ -25,7 +27,8 @@ def _store_for(model: Any) -> dict | None:
     if entry is not None and entry[0]() is model:
         return entry[1]
     try:
-        ref = weakref.ref(model, lambda _r, k=key: _BY_OBJECT.pop(k, None))
+        # the store's CasADi Functions die under the lock, not in whichever thread dropped the model
+        ref = weakref.ref(model, lambda _r, k=key: defer_destruction(_BY_OBJECT.pop(k, None)))
     except TypeError:
         model_id = getattr(model, "model_id", None)
         if not model_id:

@@ -17,6 +17,7 @@ from typing import Any, Callable, Iterable, Sequence
 import numpy as np
 
 from ._callable_module import make_module_callable
+from ._casadi_lock import casadi_entry
 from ._names import indices_of
 from .errors import ArgumentValueError, ShapeError, SimulationError
 
@@ -264,6 +265,7 @@ def amplitude_sweep(run: Callable[[float], tuple[Any, Any]], amplitudes: Sequenc
                           {"failures": failures})
 
 
+@casadi_entry
 def nonlinear_remainder_by_term(model, op, traj) -> dict[str, float]:
     """Which model terms make a nonlinear response differ from the linear one.
 

@@ -26,7 +26,8 @@ from typing import Any
 import casadi as ca
 import numpy as np
 from ._arrays import whole_number
-from ._casadi_lock import CASADI_LOCK, collect_garbage_under_lock, one_thread_in_casadi, results_in_order
+from ._casadi_lock import (CASADI_LOCK, casadi_entry, collect_garbage_under_lock, one_thread_in_casadi,
+                           results_in_order)
 from .compiled import c_compiler, compile_function
 from ._model_cache import cached, sx_function
 from .errors import LinearisationError, ShapeError
@@ -157,6 +158,7 @@ def _build_kernel(model) -> JacobianKernel:
     return JacobianKernel(fn=fn, rows=rows, cols=cols, n_x=nx, n_u=nu, n_w=nw, serialized=fn.serialize())
 
 
+@casadi_entry
 def jacobian_kernel(model) -> JacobianKernel:
     """The model's :class:`JacobianKernel`, built on first use and cached with the model.
 
@@ -168,6 +170,7 @@ def jacobian_kernel(model) -> JacobianKernel:
     return cached(model, "jacobian_kernel", lambda: _build_kernel(model))
 
 
+@casadi_entry
 def jacobian_sparsity(model) -> dict[str, np.ndarray]:
     """Structural nonzeros of A0, A1, B and D (``casadi.jacobian_sparsity``).
 
@@ -311,6 +314,7 @@ def require_finite_jacobians(kernel: JacobianKernel, flat: np.ndarray) -> None:
                              "differentiable there, e.g. at zero speed); choose another point.")
 
 
+@casadi_entry
 def linearise_arrays(model, x, u, w=None, x_tau=None, *, executor: Executor | None = None,
                      chunk_size: int | None = None, progress: bool | None = None,
                      jit: bool | None = None) -> JacobianBatch:

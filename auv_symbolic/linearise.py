@@ -49,6 +49,7 @@ from operator import attrgetter
 from typing import Sequence
 import numpy as np
 from ._callable_module import make_module_callable
+from ._casadi_lock import casadi_entry
 from ._names import indices_of
 from .errors import ArgumentTypeError, LinearisationError
 from .linear.model import LinearDelayModel, check_position_frame
@@ -134,6 +135,7 @@ def _psi_rates(model, XD: np.ndarray, position_frame: str) -> np.ndarray | None:
     return np.array(XD[:, model.state_names.index("psi")])
 
 
+@casadi_entry
 def linearise(model, op: OperatingPoint, outputs: Sequence[str] | None = None, *,
               position_frame: str = "ned") -> LinearDelayModel:
     """Exact linear delay model of ``model`` about the trim trajectory ``op``.
@@ -191,6 +193,7 @@ def linearise(model, op: OperatingPoint, outputs: Sequence[str] | None = None, *
     return _to_models(model, batch, [op], outputs, position_frame, _psi_rates(model, xdot[None], position_frame))[0]
 
 
+@casadi_entry
 def linearise_many(model, ops: Sequence[OperatingPoint], executor: Executor | None = None, *,
                    outputs: Sequence[str] | None = None, position_frame: str = "ned",
                    chunk_size: int | None = None, progress: bool | None = None,

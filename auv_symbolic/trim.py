@@ -68,6 +68,7 @@ import numpy as np
 
 from ._callable_module import make_module_callable
 from ._arrays import as_vector, positive_number
+from ._casadi_lock import casadi_entry
 from ._model_cache import cached, sx_function
 from ._names import indices_of
 from .errors import ShapeError, TrimError
@@ -466,6 +467,7 @@ def _as_disturbance(model, w) -> np.ndarray:
     return as_vector(w, f"trim: w (one value per disturbance channel: {', '.join(names)})", len(names))
 
 
+@casadi_entry
 def trim(model, condition: TrimCondition, *, w=None, tol: float = DEFAULT_TOL) -> OperatingPoint:
     """Trim ``model`` at ``condition``: the inputs and states of a steady motion.
 

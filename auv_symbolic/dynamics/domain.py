@@ -69,6 +69,7 @@ import casadi as ca
 import numpy as np
 
 from ..errors import ModelDomainError, ShapeError
+from .._casadi_lock import casadi_entry
 from ..vehicle import Vehicle
 from . import kinematics as kin
 
@@ -160,6 +161,7 @@ class ModelDomain:
     def closed(self) -> tuple[bool, ...]:
         return tuple(b.closed for b in self.bounds)
 
+    @casadi_entry
     def inside(self, x, u, w, *, validity: bool = False):
         """1 where ``(x, u, w)`` is inside every enforced bound (and every bound with
         ``validity=True``), else 0: a CasADi expression of SX/MX symbols or numbers.
@@ -174,6 +176,7 @@ class ModelDomain:
                 ok = ca.logic_and(ok, margin[i] >= 0 if b.closed else margin[i] > 0)
         return ok
 
+    @casadi_entry
     def evaluate(self, x, u, w=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(margin, value, limit)``, each (k, N) for N points (columns of x, u, w)."""
         x, u, w = _columns(x, u, w, self.n_inputs)
@@ -315,6 +318,7 @@ def model_domain(vehicle: Vehicle, input_names: tuple[str, ...]) -> ModelDomain:
     return ModelDomain(model_name=vehicle.name, bounds=bounds, function=fn, n_inputs=len(input_names))
 
 
+@casadi_entry
 def check_domain(model, x, u, w=None, x_tau=None, *, validity: bool = False, what: str = "") -> None:
     """Raise :class:`~auv_symbolic.errors.ModelDomainError` if a point leaves ``model.domain``.
 

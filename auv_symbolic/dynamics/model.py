@@ -30,6 +30,7 @@ import casadi as ca
 import numpy as np
 
 from .._arrays import readonly
+from .._casadi_lock import casadi_builder, casadi_entry
 from .._names import DISTURBANCE_NAMES_6DOF, STATE_NAMES_6DOF
 from ..errors import DelaySpecError, ModelDomainError, ShapeError
 from ..vehicle import Vehicle, load_vehicle
@@ -192,6 +193,7 @@ class VehicleModel:
         """M_A, (6, 6)."""
         return self._added_mass.copy()
 
+    @casadi_entry
     def xdot(self, x, u, w=None, x_tau=None) -> np.ndarray:
         """Numeric right-hand side.
 
@@ -337,6 +339,7 @@ class _Physics:
         raise KeyError(name)  # pragma: no cover
 
 
+@casadi_builder
 def build_model(vehicle: "Vehicle | str", delay: StateDelay | None = None) -> VehicleModel:
     """Build the symbolic model of a vehicle.
 

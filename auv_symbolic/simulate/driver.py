@@ -18,6 +18,7 @@ from typing import Sequence
 import numpy as np
 
 from .._arrays import as_vector, delay_seconds, finite_number, positive_number, whole_number
+from .._casadi_lock import casadi_builder, casadi_entry
 from ..errors import ArgumentTypeError, SimulationError
 from .base import (ExosystemProtocol, LawProtocol, LinearModelProtocol, PlantProtocol, SimulationSetupError,
                    missing_members)
@@ -176,6 +177,7 @@ class Simulator:
     >>> traj = sim.run(w0=[1.0, 0.0])                                # doctest: +SKIP
     """
 
+    @casadi_builder
     def __init__(self, plant: PlantProtocol, law: LawProtocol | None = None,
                  exosystem: ExosystemProtocol | None = None, *, t_end: float, h: float | None = None,
                  stages: int = 3, newton_iterations: int | None = None, jit: bool = False,
@@ -231,6 +233,7 @@ class Simulator:
         return run
 
     # -- running -------------------------------------------------------------
+    @casadi_entry
     def run(self, w0=None, history=None, x0=None) -> Trajectory:
         """Run from the given exosystem state and history; see :func:`simulate`."""
         plant = self.plant
@@ -356,6 +359,7 @@ class Simulator:
         )
 
 
+@casadi_entry
 def simulate(plant: PlantProtocol, law: LawProtocol | None = None, exosystem: ExosystemProtocol | None = None,
              w0=None, t_end: float = 10.0, history=None, x0=None, h: float | None = None, stages: int = 3,
              **options) -> Trajectory:
