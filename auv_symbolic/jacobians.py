@@ -30,6 +30,7 @@ from ._casadi_lock import (CASADI_LOCK, casadi_entry, collect_garbage_under_lock
                            results_in_order)
 from .compiled import c_compiler, compile_function
 from ._model_cache import cached, sx_function
+from .dynamics.domain import check_domain
 from .errors import LinearisationError, ShapeError
 
 __all__ = ["linearise_arrays", "jacobian_sparsity", "JacobianBatch", "JacobianKernel", "jacobian_kernel",
@@ -360,6 +361,9 @@ def linearise_arrays(model, x, u, w=None, x_tau=None, *, executor: Executor | No
     LinearisationError
         NaN or inf in a point, or a Jacobian that is not finite there (the
         point is named).
+    ModelDomainError
+        A point (or its delayed state) outside ``model.domain``: the bound and
+        the point are named.
 
     Examples
     --------
@@ -378,6 +382,9 @@ def linearise_arrays(model, x, u, w=None, x_tau=None, *, executor: Executor | No
     U = _as_points(u, "u", N, kernel.n_u)
     W = _as_points(np.zeros(kernel.n_w) if w is None else w, "w", N, kernel.n_w)
     XT = X if x_tau is None else _as_points(x_tau, "x_tau", N, kernel.n_x)
+    if getattr(model, "domain", None) is not None:  # outside it the Jacobians are NaN or meaningless
+        delayed = None if XT is X or np.array_equal(XT, X) else XT.T
+        check_domain(model, X.T, U.T, W.T, delayed, what="linearise")
     use_jit = (N >= JIT_MIN_POINTS and c_compiler() is not None) if jit is None else bool(jit)
     show = (N >= 20000) if progress is None else bool(progress)
     bar = None

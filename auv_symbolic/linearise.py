@@ -51,6 +51,7 @@ import numpy as np
 from ._callable_module import make_module_callable
 from ._casadi_lock import casadi_entry
 from ._names import indices_of
+from .dynamics.domain import check_domain
 from .errors import ArgumentTypeError, LinearisationError
 from .linear.model import LinearDelayModel, check_position_frame
 from .operating_point import OperatingPoint
@@ -168,6 +169,9 @@ def linearise(model, op: OperatingPoint, outputs: Sequence[str] | None = None, *
         A ``position_frame`` other than "ned" and "path".
     LinearisationError
         An operating point of another model, or NaN/inf in it.
+    ModelDomainError
+        A point (or its delayed state) outside ``model.domain``, naming the bound
+        (e.g. the NPS AUV II with the shaft turning and u below 1e-4 m/s).
     NameSelectionError
         An unknown output name.
 
@@ -184,6 +188,8 @@ def linearise(model, op: OperatingPoint, outputs: Sequence[str] | None = None, *
     kernel = jacobian_kernel(model)
     tau = model.tau
     x_tau = x - tau * xdot if tau > 0.0 else x
+    if getattr(model, "domain", None) is not None:  # outside it the Jacobians are NaN or meaningless
+        check_domain(model, x, u, w, x_tau if tau > 0.0 else None, what="linearise")
     flat = kernel.single(x, x_tau, u, w)[None]
     require_finite_jacobians(kernel, flat)
     flat.setflags(write=False)

@@ -180,8 +180,19 @@ class ModelDomain:
     def evaluate(self, x, u, w=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(margin, value, limit)``, each (k, N) for N points (columns of x, u, w)."""
         x, u, w = _columns(x, u, w, self.n_inputs)
-        f = self.function if x.shape[1] == 1 else self.function.map(x.shape[1])
-        return tuple(np.asarray(out, dtype=float).reshape(len(self.bounds), -1) for out in f(x, u, w))
+        count = x.shape[1]
+        fn = self.function if count == 1 else self.function.map(count)
+        # a FunctionBuffer on numpy memory: no DM conversion (35 us for one point instead of 170 us);
+        # an (N, size) C-ordered array is the (size, N) column-major matrix CasADi reads and writes
+        buf, trigger = fn.buffer()
+        args = [np.ascontiguousarray(a.T, dtype=float) for a in (x, u, w)]
+        outs = [np.empty((count, len(self.bounds))) for _ in range(3)]
+        for i, arr in enumerate(args):
+            buf.set_arg(i, memoryview(arr))
+        for i, arr in enumerate(outs):
+            buf.set_res(i, memoryview(arr))
+        trigger()
+        return tuple(arr.T for arr in outs)
 
     def _failures(self, margin: np.ndarray, validity: bool) -> np.ndarray:
         closed = np.array(self.closed)[:, None]
