@@ -157,3 +157,64 @@ class FrozenArrays:
             if isinstance(value, np.ndarray) and value.flags.writeable:
                 value = readonly(value, value.dtype)
             object.__setattr__(self, key, value)
+
+
+#: what the model-consuming calls read of a vehicle model (trim, linearise, the Jacobians)
+MODEL_MEMBERS = ("f", "state_names", "input_names", "disturbance_names", "tau", "model_id")
+
+
+def require_members(obj, members, name: str, needs: str, fix: str) -> None:
+    """:class:`ArgumentTypeError` unless ``obj`` has every attribute in ``members``.
+
+    ``name`` is the argument (``"trim: model"``), ``needs`` what it must be
+    (``"a VehicleModel"``), ``fix`` how to make one. A string gets its own hint:
+    it is a name that was meant to be built first.
+
+    Examples
+    --------
+    >>> require_members("nps_auv2", MODEL_MEMBERS, "trim: model", "a VehicleModel",
+    ...                 "auv.build_model('nps_auv2')")
+    Traceback (most recent call last):
+    ...
+    auv_symbolic.errors.ArgumentTypeError: trim: model must be a VehicleModel, got the string 'nps_auv2'. Fix: auv.build_model('nps_auv2')
+    """
+    missing = [m for m in members if not hasattr(obj, m)]
+    if not missing:
+        return
+    got = f"the string {obj!r:.60}" if isinstance(obj, str) else (
+        f"{type(obj).__name__} (it has no {', '.join(repr(m) for m in missing[:4])})")
+    raise ArgumentTypeError(f"{name} must be {needs}, got {got}. Fix: {fix}")
+
+
+def available_memory() -> int | None:
+    """Bytes of memory available to a new allocation (Linux ``MemAvailable``), None where unknown."""
+    try:
+        with open("/proc/meminfo", encoding="ascii") as info:
+            for line in info:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    return None
+
+
+def require_memory(nbytes: float, what: str, fix: str, error: type[Exception] = ArgumentValueError) -> None:
+    """An error before the work when ``what`` needs more than the memory available now.
+
+    The limit is the memory the system reports available (``MemAvailable``) when the
+    call starts; where that is unknown, nothing is checked.
+
+    Examples
+    --------
+    >>> require_memory(1e3, "a small array", "ask for less")   # fits: nothing happens
+    """
+    free = available_memory()
+    if free is not None and nbytes > free:
+        raise error(f"{what} would need {_bytes(nbytes)} of memory, and {_bytes(free)} is available. Fix: {fix}")
+
+
+def _bytes(n: float) -> str:
+    for unit, size in (("TB", 1e12), ("GB", 1e9), ("MB", 1e6), ("kB", 1e3)):
+        if n >= size:
+            return f"{n / size:.3g} {unit}"
+    return f"{n:.0f} bytes"

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Sequence
 
-from .errors import NameSelectionError, ShapeError
+from .errors import ArgumentTypeError, NameSelectionError, ShapeError
 
 #: State order of every 6-DOF model (README, "Conventions"): NED position, ZYX Euler
 #: angles, body linear velocity, body angular velocity.
@@ -31,7 +31,13 @@ def checked_names(given: Sequence[str] | str | None, prefix: str, count: int, ki
     """
     if given is None:
         return default_names(prefix, count)
-    names = (given,) if isinstance(given, str) else tuple(str(n) for n in given)
+    if isinstance(given, str):
+        names: tuple[str, ...] = (given,)
+    elif isinstance(given, Iterable) and not isinstance(given, (bytes, dict)):
+        names = tuple(str(n) for n in given)
+    else:
+        raise ArgumentTypeError(f"the {kind} names must be a sequence of strings, got {type(given).__name__} "
+                                f"{given!r:.60}")
     if len(names) != count:
         raise ShapeError(f"{len(names)} {kind} names given for {count} {kind}s: {names}")
     if len(set(names)) != len(names):

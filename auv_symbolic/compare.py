@@ -17,6 +17,7 @@ from typing import Any, Callable, Iterable, Sequence
 import numpy as np
 
 from ._callable_module import make_module_callable
+from ._arrays import require_members
 from ._casadi_lock import casadi_entry
 from ._names import indices_of
 from .errors import ArgumentValueError, ShapeError, SimulationError
@@ -116,6 +117,10 @@ def _difference(name, kind, ref, test, t) -> SignalDifference:
     return SignalDifference(name, kind, amplitude, max_abs, rms_abs, rel, 0.0 if rms_abs == 0.0 else float("inf"))
 
 
+#: what compare() and nonlinear_remainder_by_term read of a trajectory
+_TRAJECTORY_MEMBERS = ("t", "x", "u", "x_dev", "u_dev", "state_names", "input_names")
+
+
 def compare(linear_traj, nonlinear_traj, states: Sequence[str] | None = None,
             inputs: Sequence[str] | None = None) -> Comparison:
     """Differences between the linear and the nonlinear response, per signal.
@@ -147,6 +152,9 @@ def compare(linear_traj, nonlinear_traj, states: Sequence[str] | None = None,
     >>> cmp = auv.compare(lin_traj, nl_traj)          # doctest: +SKIP
     >>> print(cmp.table())                            # doctest: +SKIP
     """
+    for name, traj in (("linear_traj", linear_traj), ("nonlinear_traj", nonlinear_traj)):
+        require_members(traj, _TRAJECTORY_MEMBERS, f"compare: {name}", "a Trajectory",
+                        "traj = auv.simulate(plant, law, ...), then auv.compare(linear_traj, nonlinear_traj)")
     t = np.asarray(linear_traj.t, dtype=float)
     t_nl = np.asarray(nonlinear_traj.t, dtype=float)
     if t.size == 0 or t_nl.size == 0:
@@ -298,6 +306,12 @@ def nonlinear_remainder_by_term(model, op, traj) -> dict[str, float]:
     """
     import casadi as ca
 
+    require_members(model, ("forces", "mass_matrix"), "nonlinear_remainder_by_term: model", "a VehicleModel",
+                    "model = auv.build_model('nps_auv2')")
+    require_members(op, ("x", "u", "w", "reference_state"), "nonlinear_remainder_by_term: op", "an OperatingPoint",
+                    "op = auv.trim(model, ...)")
+    require_members(traj, _TRAJECTORY_MEMBERS, "nonlinear_remainder_by_term: traj", "a Trajectory",
+                    "traj = auv.simulate(auv.NonlinearPlant(model, op), law, ...)")
     forces = model.forces
     nx, nu, nw = (forces.size1_in(k) for k in range(3))
     x, u, w = ca.SX.sym("x", nx), ca.SX.sym("u", nu), ca.SX.sym("w", nw)

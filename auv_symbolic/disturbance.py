@@ -22,7 +22,8 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from ._arrays import FrozenArrays, as_matrix, as_vector, finite_number, positive_number, whole_number
+from ._arrays import (FrozenArrays, as_matrix, as_vector, finite_number, positive_number, require_members,
+                      whole_number)
 from ._names import DISTURBANCE_NAMES_6DOF, checked_names, indices_of
 from .errors import ArgumentValueError, ShapeError
 
@@ -438,7 +439,9 @@ def wave_components(spectrum, n_components: int, seed: int | None = None,
     """
     from scipy.integrate import cumulative_trapezoid
 
-    n = whole_number(n_components, "n_components", 1)
+    n = _component_count(whole_number(n_components, "n_components", 1))
+    require_members(spectrum, ("peak_frequency",), "the wave spectrum", "a PiersonMoskowitz or Jonswap spectrum",
+                    "auv.Jonswap(hs=2.0, tp=8.0)")
     grid = np.linspace(0.02, 8.0 * spectrum.peak_frequency, 20001)
     dens = spectrum(grid)
     cum = np.concatenate([[0.0], cumulative_trapezoid(dens, grid)])
@@ -463,6 +466,22 @@ def wave_components(spectrum, n_components: int, seed: int | None = None,
     return {"omega": omega, "amplitude": amplitude, "phase": phase, "bin_edges": edges}
 
 
+#: most wave components of an exosystem: 2 n states, a dense G of 32 n^2 bytes (100000 components
+#: asked for 320 GB), and a design and a simulation step that grow like n^3 and n^2
+MAX_WAVE_COMPONENTS = 500
+
+
+def _component_count(n: int) -> int:
+    if n > MAX_WAVE_COMPONENTS:
+        raise ArgumentValueError(
+            f"n_components = {n} is above the limit of {MAX_WAVE_COMPONENTS} wave components (the exosystem "
+            f"would have {2 * n} states and its G alone {32.0 * n * n / 1e9:.3g} GB; the design's Sylvester "
+            "equation and every simulation step grow like n^3 and n^2). Fix: ask for fewer (a few dozen "
+            "resolve a sea state; --components at the command line), or raise "
+            "auv_symbolic.disturbance.MAX_WAVE_COMPONENTS.")
+    return n
+
+
 def harmonic_exosystem_matrix(omegas) -> np.ndarray:
     """Block-diagonal ``G`` with a block ``[[0, w], [-w, 0]]`` per frequency (rad/s).
 
@@ -477,6 +496,7 @@ def harmonic_exosystem_matrix(omegas) -> np.ndarray:
            [-2.,  0.]])
     """
     omegas = np.atleast_1d(np.asarray(omegas, dtype=float))
+    _component_count(omegas.size)
     G = np.zeros((2 * omegas.size, 2 * omegas.size))
     for j, w in enumerate(omegas):
         G[2 * j, 2 * j + 1] = w

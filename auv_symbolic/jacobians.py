@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 from typing import Any
 import casadi as ca
 import numpy as np
-from ._arrays import whole_number
+from ._arrays import MODEL_MEMBERS, require_memory, require_members, whole_number
 from ._casadi_lock import (CASADI_LOCK, casadi_entry, collect_garbage_under_lock, one_thread_in_casadi,
                            results_in_order)
 from .compiled import c_compiler, compile_function
@@ -181,6 +181,9 @@ def jacobian_sparsity(model) -> dict[str, np.ndarray]:
     True where the entry can be nonzero at some point, False where it is an
     exact zero for every state, input and disturbance.
     """
+    require_members(model, MODEL_MEMBERS, "jacobian_sparsity: model", "a VehicleModel",
+                    "model = auv.build_model('nps_auv2'), then jacobian_sparsity(model)")
+
     def build():
         f = sx_function(model)
         args = [ca.SX.sym(f.name_in(i), f.size1_in(i)) for i in range(4)]
@@ -373,11 +376,15 @@ def linearise_arrays(model, x, u, w=None, x_tau=None, *, executor: Executor | No
     """
     if chunk_size is not None:
         chunk_size = whole_number(chunk_size, "chunk_size (points per executor task)", 1)
+    require_members(model, MODEL_MEMBERS, "linearise_arrays: model", "a VehicleModel",
+                    "model = auv.build_model('nps_auv2'), then linearise_arrays(model, x, u)")
     kernel = jacobian_kernel(model)
     X = np.asarray(x, dtype=float)
     if X.ndim != 2 or X.shape[1] != kernel.n_x:
         raise ShapeError(f"x must have shape (N, {kernel.n_x}), got {X.shape}")
     N = X.shape[0]
+    require_memory(8.0 * N * kernel.size, f"the Jacobians of {N} points ({kernel.size} entries each)",
+                   "linearise fewer points per call (in chunks of, say, 10^5)")
     X = _as_points(X, "x", N, kernel.n_x)
     U = _as_points(u, "u", N, kernel.n_u)
     W = _as_points(np.zeros(kernel.n_w) if w is None else w, "w", N, kernel.n_w)

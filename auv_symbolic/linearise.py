@@ -48,6 +48,7 @@ from concurrent.futures import Executor
 from operator import attrgetter
 from typing import Sequence
 import numpy as np
+from ._arrays import MODEL_MEMBERS, require_members
 from ._callable_module import make_module_callable
 from ._casadi_lock import casadi_entry
 from ._names import indices_of
@@ -184,6 +185,8 @@ def linearise(model, op: OperatingPoint, outputs: Sequence[str] | None = None, *
     >>> heave_pitch = lin.select(states=["w", "q", "z_d", "theta"], inputs=["delta_s"])  # doctest: +SKIP
     """
     check_position_frame(position_frame)
+    require_members(model, MODEL_MEMBERS, "linearise: model", "a VehicleModel",
+                    "model = auv.build_model('nps_auv2'), op = auv.trim(model, ...), then auv.linearise(model, op)")
     x, u, w, xdot = _check_op(model, op)
     kernel = jacobian_kernel(model)
     tau = model.tau
@@ -241,6 +244,8 @@ def linearise_many(model, ops: Sequence[OperatingPoint], executor: Executor | No
     >>> lins = auv.linearise_many(model, ops)                                       # doctest: +SKIP
     """
     check_position_frame(position_frame)
+    require_members(model, MODEL_MEMBERS, "linearise_many: model", "a VehicleModel",
+                    "model = auv.build_model('nps_auv2'), then auv.linearise_many(model, ops)")
     ops = list(ops)
     if not ops:
         return []

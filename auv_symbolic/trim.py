@@ -67,7 +67,7 @@ import casadi as ca
 import numpy as np
 
 from ._callable_module import make_module_callable
-from ._arrays import as_vector, positive_number
+from ._arrays import MODEL_MEMBERS, as_vector, positive_number, require_members
 from ._casadi_lock import casadi_entry
 from ._model_cache import cached, sx_function
 from ._names import indices_of
@@ -306,8 +306,12 @@ def _ipopt_solver(prob: _Problem, fin_mask: np.ndarray, scale: np.ndarray, with_
         objective = ca.sumsqr(fins)
     g = prob.F(z, P, w)
     nlp = {"x": zeta, "p": par, "f": objective, "g": g}
+    # show_eval_warnings: trial points outside the model's domain evaluate to NaN, which ipopt
+    # handles (it backs off); CasADi would print one warning per evaluation (6348 lines for an
+    # unreachable turn rate)
     opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes", "ipopt.tol": 1e-12,
-            "ipopt.constr_viol_tol": 1e-12, "ipopt.max_iter": 300, "error_on_fail": False}
+            "ipopt.constr_viol_tol": 1e-12, "ipopt.max_iter": 300, "error_on_fail": False,
+            "show_eval_warnings": False}
     solver = ca.nlpsol(f"trim_ipopt_{prob.kind}", "ipopt", nlp, opts)
     prob.solvers[key] = solver
     return solver
@@ -502,6 +506,8 @@ def trim(model, condition: TrimCondition, *, w=None, tol: float = DEFAULT_TOL) -
     >>> op = auv.trim(model, auv.StraightLevel(speed=1.5))             # doctest: +SKIP
     >>> op.u                                                       # doctest: +SKIP
     """
+    require_members(model, MODEL_MEMBERS, "trim: model", "a VehicleModel",
+                    "model = auv.build_model('nps_auv2'), then auv.trim(model, condition)")
     if not isinstance(condition, TrimCondition):
         raise TrimError(f"trim: condition must be StraightLevel, SteadyTurn or Dive, got {condition!r}")
     w = _as_disturbance(model, w)

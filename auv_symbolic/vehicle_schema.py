@@ -33,6 +33,8 @@ EQUATION_LETTERS = "XYZKMN"
 ACCELERATION_LETTERS = "uvwpqr"
 #: the factors of a polynomial row that make it a fin row (owned by the control-surfaces delay group)
 FIN_FACTORS = ("delta_r", "delta_s", "delta_b")
+#: most strip stations of the cross-flow integral (200000 took minutes to build; 21 have converged)
+MAX_STRIP_STATIONS = 1000
 
 
 def term_factors(term: str) -> tuple[str, ...]:
@@ -327,6 +329,12 @@ def validate(data: Mapping[str, Any], where: str) -> None:
                        "add `diameter = ...` in m")
     if data["crossflow"]["form"] != "none" and data["crossflow"]["n_stations"] < 2:
         raise chk.fail("crossflow.n_stations", "must be at least 2", "use e.g. 11 or 21")
+    if data["crossflow"]["form"] != "none" and data["crossflow"]["n_stations"] > MAX_STRIP_STATIONS:
+        raise chk.fail("crossflow.n_stations",
+                       f"{data['crossflow']['n_stations']} stations is above the limit of {MAX_STRIP_STATIONS} "
+                       "(each adds about 1 ms to building the model and 3 ms to its first linearisation, and "
+                       "strip theory has converged long before)",
+                       "use e.g. 21, or raise auv_symbolic.vehicle_schema.MAX_STRIP_STATIONS")
     if hyd["form"] == "fossen_mcd" and phys["hull"] != "prolate_spheroid":
         raise chk.fail("physical.hull", "fossen_mcd computes its added mass and lift from a spheroid hull",
                        "set physical.hull = 'prolate_spheroid' (with its diameter)")

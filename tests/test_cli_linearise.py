@@ -34,7 +34,7 @@ def test_linearise_writes_everything(tmp_path, capsys):
     out = tmp_path / "lin"
     assert main(["linearise", "nps_auv2", "--speed", "1.5", "--delay-terms", "restoring", "hydrodynamics",
                  "--tau", "0.1", "--out", str(out)]) == 0
-    names = sorted(p.name for p in out.iterdir())
+    names = sorted(p.name for p in out.iterdir() if p.name != ".auv-symbolic-output.json")
     assert names == ["eigenvalues.png", "linear.json", "linear.mat", "linear.npz", "operating_point.json",
                      "sparsity_A0.png"]
     models = [load_linear_model(out / f"linear{s}") for s in (".npz", ".json", ".mat")]

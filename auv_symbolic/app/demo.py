@@ -13,13 +13,14 @@ linearisation) checked on the linearised and on the nonlinear delayed plant::
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass
 from typing import Any, Mapping, Sequence
 
 import numpy as np
 
 from ..compare import AmplitudeSweep, Comparison, amplitude_sweep, compare, nonlinear_remainder_by_term
-from ..linear.roots import CharacteristicRoots, characteristic_roots
+from ..linear.roots import CharacteristicRoots, IncompleteRootsWarning, characteristic_roots
 from ..errors import ArgumentTypeError
 from ..gains import average_cost
 from ..simulate import LinearPlant, NonlinearPlant, simulate
@@ -112,7 +113,9 @@ def run_demo(config: CaseConfig = CaseConfig(), progress: bool = True) -> DemoRe
         return timed_stage(timings, label)
 
     model, op, law = case.model, case.op, case.law
-    with step("characteristic roots"):
+    with step("characteristic roots"), warnings.catch_warnings():
+        # the report lists the roots found; a low-rank A1 leaves fewer than 12 certified (all right of a line)
+        warnings.simplefilter("ignore", IncompleteRootsWarning)
         roots = characteristic_roots(case.linear, count=12)
         # the whole vehicle's delay system (positions and heading left out: they only integrate);
         # the law acts on the subsystem only, so a root out here is one it cannot remove

@@ -1,7 +1,10 @@
-"""The files the demo and the sweep write: ``results.json``, ``matrices.npz`` and
-``report.md`` of a demo; ``sweep.json``, ``sweep.npz`` and ``sweep.png`` of a
-sweep. Every file is written atomically (a temporary file, then a rename), so
-an interrupted run leaves no half-written file.
+"""The files the demo and the sweep write: the figures, ``results.json``,
+``matrices.npz`` and ``report.md`` of a demo; ``sweep.json``, ``sweep.npz`` and
+``sweep.png`` of a sweep. Each command's files are one output set
+(:func:`auv_symbolic.io.output_set`): written into a temporary sibling of the
+output directory and moved into its place whole at the end, so the directory
+holds either the previous set or the new one, never a mix, whatever
+interrupts the run.
 """
 
 from __future__ import annotations
@@ -11,7 +14,7 @@ from typing import TYPE_CHECKING, Any, Sequence
 
 import numpy as np
 
-from ..io import atomic_save_npz, atomic_savefig, atomic_write_json, atomic_write_text, ensure_output_dir
+from ..io import atomic_save_npz, atomic_savefig, atomic_write_json, atomic_write_text, output_set
 from .case import closed_loop_margin
 from .figures import demo_figures, plot_sweep
 
@@ -21,6 +24,12 @@ if TYPE_CHECKING:
 
 #: the files a demo writes besides its figures
 DEMO_FILES = ("results.json", "matrices.npz", "report.md")
+
+#: the figures a demo writes (decay.png only when the disturbance-off run was made)
+DEMO_FIGURES = ("responses.png", "roots.png", "amplitude_sweep.png", "waves.png", "decay.png")
+
+#: every file of a demo's output set
+DEMO_OUTPUTS = DEMO_FIGURES + DEMO_FILES
 
 #: the files a sweep writes
 SWEEP_FILES = ("sweep.json", "sweep.npz", "sweep.png")
@@ -181,56 +190,61 @@ def demo_report(result: "DemoResult", figures: Sequence[str]) -> str:
 
 
 def write_demo_outputs(result: "DemoResult", out_dir) -> list[Path]:
-    """Write the demo's figures, ``results.json``, ``matrices.npz`` and ``report.md`` into ``out_dir``.
+    """Write the demo's figures, ``results.json``, ``matrices.npz`` and ``report.md`` as one
+    output set that replaces ``out_dir`` whole (:func:`auv_symbolic.io.output_set`).
 
     Returns
     -------
     list of Path
-        The files written, figures first.
+        The files at their place in ``out_dir``, figures first.
 
     Raises
     ------
     OutputError
-        If ``out_dir`` cannot be created or written.
+        If ``out_dir`` cannot be created or written, or is a directory that holds
+        other files than an output set.
 
     Examples
     --------
     >>> write_demo_outputs(run_demo(CaseConfig(t_end=10.0)), "out")   # doctest: +SKIP
-    [PosixPath('out/responses.png'), ..., PosixPath('out/report.md')]
+    [PosixPath('/abs/out/responses.png'), ..., PosixPath('/abs/out/report.md')]
     """
-    out = ensure_output_dir(out_dir)
     figures = demo_figures(result)
-    written = [atomic_savefig(fig, out / name) for name, fig in figures.items()]
-    written.append(atomic_write_json(out / "results.json", demo_results(result)))
     case = result.case
     lin, law, op = case.linear, case.law, case.op
-    written.append(atomic_save_npz(
-        out / "matrices.npz", A0=lin.A0, A1=lin.A1, B=lin.B, D=lin.D, C=lin.C, tau=lin.tau,
-        A=case.delay_free_model.A, P=law.P, P1=law.P1, K=law.K, K_w=law.K_w,
-        G=case.waves.G, H=case.waves.H, x_trim=op.x, u_trim=op.u,
-        state_names=np.array(lin.state_names), input_names=np.array(lin.input_names),
-        disturbance_names=np.array(lin.disturbance_names)))
-    written.append(atomic_write_text(out / "report.md", demo_report(result, list(figures))))
-    return written
+    with output_set(out_dir, "demo", DEMO_OUTPUTS) as out:
+        for name, fig in figures.items():
+            atomic_savefig(fig, out.path(name))
+        atomic_write_json(out.path("results.json"), demo_results(result))
+        atomic_save_npz(
+            out.path("matrices.npz"), A0=lin.A0, A1=lin.A1, B=lin.B, D=lin.D, C=lin.C, tau=lin.tau,
+            A=case.delay_free_model.A, P=law.P, P1=law.P1, K=law.K, K_w=law.K_w,
+            G=case.waves.G, H=case.waves.H, x_trim=op.x, u_trim=op.u,
+            state_names=np.array(lin.state_names), input_names=np.array(lin.input_names),
+            disturbance_names=np.array(lin.disturbance_names))
+        atomic_write_text(out.path("report.md"), demo_report(result, list(figures)))
+    return out.written
 
 
 def write_sweep_outputs(result: "SweepResult", out_dir) -> list[Path]:
-    """Write ``sweep.json`` (the base case and the grid), ``sweep.npz`` and ``sweep.png`` into ``out_dir``.
+    """Write ``sweep.json`` (the base case and the grid), ``sweep.npz`` and ``sweep.png`` as one
+    output set that replaces ``out_dir`` whole.
 
     Returns
     -------
     list of Path
-        The files written.
+        The files at their place in ``out_dir``.
 
     Raises
     ------
     OutputError
-        If ``out_dir`` cannot be created or written.
+        If ``out_dir`` cannot be created or written, or is a directory that holds
+        other files than an output set.
     """
-    out = ensure_output_dir(out_dir)
-    return [
-        atomic_write_json(out / "sweep.json", result.to_dict()),
-        atomic_save_npz(out / "sweep.npz", speeds=result.speeds, taus=result.taus, amplitudes=result.amplitudes,
-                        margin=result.margin, error=result.error),
-        atomic_savefig(plot_sweep(result), out / "sweep.png"),
-    ]
+    figure = plot_sweep(result)
+    with output_set(out_dir, "sweep", SWEEP_FILES) as out:
+        atomic_write_json(out.path("sweep.json"), result.to_dict())
+        atomic_save_npz(out.path("sweep.npz"), speeds=result.speeds, taus=result.taus,
+                        amplitudes=result.amplitudes, margin=result.margin, error=result.error)
+        atomic_savefig(figure, out.path("sweep.png"))
+    return out.written

@@ -28,9 +28,9 @@ def register(subparsers) -> None:
 def run(args) -> int:
     from ..app.case import CaseConfig
     from ..app.demo import run_demo
-    from ..app.report import write_demo_outputs
+    from ..app.report import DEMO_OUTPUTS, write_demo_outputs
     from ..dynamics.model import StateDelay
-    from ..io import check_output_dir
+    from ..io import check_output_set
     from ..vehicle import load_vehicle
 
     config = CaseConfig.for_vehicle(args.vehicle, speed=args.speed, tau=args.tau,
@@ -39,7 +39,7 @@ def run(args) -> int:
     # fail on a bad vehicle, delay or --out before the work, and before any file exists
     load_vehicle(config.vehicle)
     StateDelay(tau=config.tau, terms=tuple(config.delay_terms))
-    check_output_dir(args.out)
+    check_output_set(args.out, DEMO_OUTPUTS)
     start = time.perf_counter()
     result = run_demo(config, progress=not args.quiet)
     written = write_demo_outputs(result, args.out)

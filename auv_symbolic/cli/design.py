@@ -101,27 +101,33 @@ def build(args):
     return lin, Q, R, exo
 
 
+#: the files of ``design``'s output set
+DESIGN_FILES = ("design.json", "design.npz", "roots.png")
+
+
 def run(args) -> int:
     from .. import io
     from ..linear.delay_free import delay_free
     from ..gains import design_law
     from ..plotting.spectra import plot_law_spectrum
 
-    io.check_output_dir(args.out)  # a bad --out fails before the work; nothing is created on failure
+    io.check_output_set(args.out, DESIGN_FILES)  # a bad --out fails before the work, creating nothing
     lin, Q, R, exo = build(args)
     dfree = delay_free(lin)
     count = args.roots if args.roots is not None else 2 * lin.n_states + 6
     law = design_law(dfree, Q=Q, R=R, exosystem=exo, root_count=count)
-    out = io.ensure_output_dir(args.out)
     summary = law.to_dict()
     summary["model"] = lin.to_dict()
-    io.atomic_write_json(out / "design.json", summary)
-    io.atomic_save_npz(out / "design.npz", P=law.P, P1=law.P1, K=law.K, K_w=law.K_w, A=law.A, A1=law.A1,
-                       tau=np.array(law.tau), closed_loop_eigenvalues=law.closed_loop_eigenvalues,
-                       uncontrolled_roots=law.uncontrolled_roots, open_loop_roots=law.open_loop_roots.roots,
-                       state_names=np.array(law.state_names), input_names=np.array(law.input_names))
     fig = plot_law_spectrum(law)
-    io.atomic_savefig(fig, out / "roots.png")
+    with io.output_set(args.out, "design", DESIGN_FILES) as files:
+        io.atomic_write_json(files.path("design.json"), summary)
+        io.atomic_save_npz(files.path("design.npz"), P=law.P, P1=law.P1, K=law.K, K_w=law.K_w, A=law.A,
+                           A1=law.A1,
+                           tau=np.array(law.tau), closed_loop_eigenvalues=law.closed_loop_eigenvalues,
+                           uncontrolled_roots=law.uncontrolled_roots, open_loop_roots=law.open_loop_roots.roots,
+                           state_names=np.array(law.state_names), input_names=np.array(law.input_names))
+        io.atomic_savefig(fig, files.path("roots.png"))
+    out = files.target
     print(f"delay-free A: Newton {dfree.iterations} iterations ({dfree.method}), relative residual "
           f"{dfree.residual:.2e}")
     print(f"CARE residual {law.care_residual:.2e}, Sylvester residual {law.sylvester_residual:.2e}")

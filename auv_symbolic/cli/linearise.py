@@ -90,14 +90,19 @@ def run_trim(args) -> int:
     return 0
 
 
+#: the files of ``linearise``'s output set
+LINEARISE_FILES = ("linear.npz", "linear.json", "linear.mat", "operating_point.json", "eigenvalues.png",
+                   "sparsity_A0.png")
+
+
 def run_linearise(args) -> int:
-    from ..io import atomic_savefig, atomic_write_json, check_output_dir, ensure_output_dir
+    from ..io import atomic_savefig, atomic_write_json, check_output_set, output_set
     from ..linear.files import save_linear_model
     from ..jacobians import jacobian_sparsity
     from ..linearise import linearise
     from ..plotting.linear import open_loop_eigenvalues, plot_eigenvalues, plot_sparsity
     from ..trim import trim
-    check_output_dir(args.out)
+    check_output_set(args.out, LINEARISE_FILES)
     model = _model(args)
     op = trim(model, _condition(args))
     lin = linearise(model, op, position_frame=args.position_frame)
@@ -110,15 +115,15 @@ def run_linearise(args) -> int:
             keep = indices_of(states, lin.state_names, "state")
             structure = structure[keep][:, keep]
         lin = lin.select(states=states, inputs=inputs, disturbances=disturbances)
-    out = ensure_output_dir(args.out)  # only once there is something to write
-    written = []
-    for suffix in (".npz", ".json", ".mat"):
-        written.append(save_linear_model(lin, out / f"linear{suffix}"))
-    written.append(atomic_write_json(out / "operating_point.json", _op_summary(op)))
-    fig = plot_eigenvalues(lin)
-    written.append(atomic_savefig(fig, out / "eigenvalues.png"))
-    fig = plot_sparsity(lin, "A0", structure=structure)
-    written.append(atomic_savefig(fig, out / "sparsity_A0.png"))
+    figures = {"eigenvalues.png": plot_eigenvalues(lin),
+               "sparsity_A0.png": plot_sparsity(lin, "A0", structure=structure)}
+    with output_set(args.out, "linearise", LINEARISE_FILES) as out:
+        for suffix in (".npz", ".json", ".mat"):
+            save_linear_model(lin, out.path(f"linear{suffix}"))
+        atomic_write_json(out.path("operating_point.json"), _op_summary(op))
+        for name, fig in figures.items():
+            atomic_savefig(fig, out.path(name))
+    written = out.written
     print(f"{model.name}: {op.condition!r}, residual {op.residual:.3g}; "
           f"{lin.n_states} states, {lin.n_inputs} inputs, {lin.n_disturbances} disturbances, tau = {lin.tau:g} s")
     ev = open_loop_eigenvalues(lin)

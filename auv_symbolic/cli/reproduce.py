@@ -17,21 +17,25 @@ def register(subparsers) -> None:
     parser.set_defaults(func=run)
 
 
+#: the files of the command's output set
+PAPER_FILES = ("figs3-6_closed_loop.png", "roots.png", "runs.npz", "paper.json", "discrepancy.md")
+
+
 def run(args) -> int:
     import numpy as np
     from tqdm.auto import tqdm
 
     from ..errors import ArgumentValueError
     from ..examples import liu2022
-    from ..io import atomic_save_npz, atomic_savefig, atomic_write_json, atomic_write_text, check_output_dir
-    from ..io import ensure_output_dir
+    from ..io import atomic_save_npz, atomic_savefig, atomic_write_json, atomic_write_text, check_output_set
+    from ..io import output_set
     from ..plotting.spectra import plot_law_spectrum
     from ..plotting.trajectory import plot_trajectory
     from ..simulate import LinearPlant, simulate
 
     if not (args.t_end > 0 and np.isfinite(args.t_end)):
         raise ArgumentValueError(f"--t-end must be a positive number of seconds, got {args.t_end}")
-    check_output_dir(args.out)
+    check_output_set(args.out, PAPER_FILES)
     out = liu2022.reproduce()
     law = liu2022.design()
     plant = LinearPlant(liu2022.model())
@@ -39,31 +43,32 @@ def run(args) -> int:
             for c in tqdm(liu2022.W0_VALUES, desc="paper runs", unit="run", disable=args.quiet)]
     labels = [f"w(0) = {c:g}·[1, 1]" for c in liu2022.W0_VALUES]
 
-    directory = ensure_output_dir(args.out)
     figures = {"figs3-6_closed_loop.png": plot_trajectory(
         runs, labels=labels, title="Liu et al. (2022) example: x1, x2 (Figs 3-4), y (Fig 5), u (Fig 6)"),
         "roots.png": plot_law_spectrum(law, title="paper example: roots, eig(A), eig(A - BK)")}
-    for name, fig in figures.items():
-        atomic_savefig(fig, directory / name)
-    atomic_save_npz(directory / "runs.npz", t=runs[0].t, initial_values=np.array(liu2022.W0_VALUES),
-                    x=np.stack([r.x for r in runs]), u=np.stack([r.u for r in runs]),
-                    y=np.stack([r.y for r in runs]), w=np.stack([r.w for r in runs]))
     summary = {k: v for k, v in out.items() if k not in ("best_consistent_A",)}
     summary["best_consistent_A"] = {k: v for k, v in out["best_consistent_A"].items()}
     summary["printed"] = {"P": liu2022.P_PRINTED, "P1": liu2022.P1_PRINTED}
     summary["peak_abs_u"] = {label: float(np.max(np.abs(r.u))) for label, r in zip(labels, runs)}
     summary["final_abs_x"] = {label: np.abs(r.x[:, -1]).tolist() for label, r in zip(labels, runs)}
-    atomic_write_json(directory / "paper.json", summary)
     table = liu2022.readings_table()
-    atomic_write_text(directory / "discrepancy.md", "\n".join([
-        "# Liu et al. (2022), §V: printed P and P1 against eqs (24)-(25)", "",
-        f"Delay-free A (Newton, {out['newton_iterations']} iterations, residual {out['A_residual']:.2e}):", "",
-        "```", np.array2string(np.asarray(out["A"]), precision=6), "```", "",
-        f"CARE residual of the computed P: {out['care_residual']:.2e}; of the printed P: "
-        f"{out['printed_P_care_residual']:.4f} (max entry).",
-        f"Sylvester residual of the computed P1: {out['sylvester_residual']:.2e}; of the printed P, P1: "
-        f"{out['printed_P1_sylvester_residual']:.4f} (max entry).", "",
-        "Plausible readings of the paper (none reproduces the printed values):", "", table, ""]))
+    with output_set(args.out, "reproduce-paper", PAPER_FILES) as files:
+        for name, fig in figures.items():
+            atomic_savefig(fig, files.path(name))
+        atomic_save_npz(files.path("runs.npz"), t=runs[0].t, initial_values=np.array(liu2022.W0_VALUES),
+                        x=np.stack([r.x for r in runs]), u=np.stack([r.u for r in runs]),
+                        y=np.stack([r.y for r in runs]), w=np.stack([r.w for r in runs]))
+        atomic_write_json(files.path("paper.json"), summary)
+        atomic_write_text(files.path("discrepancy.md"), "\n".join([
+            "# Liu et al. (2022), §V: printed P and P1 against eqs (24)-(25)", "",
+            f"Delay-free A (Newton, {out['newton_iterations']} iterations, residual {out['A_residual']:.2e}):", "",
+            "```", np.array2string(np.asarray(out["A"]), precision=6), "```", "",
+            f"CARE residual of the computed P: {out['care_residual']:.2e}; of the printed P: "
+            f"{out['printed_P_care_residual']:.4f} (max entry).",
+            f"Sylvester residual of the computed P1: {out['sylvester_residual']:.2e}; of the printed P, P1: "
+            f"{out['printed_P1_sylvester_residual']:.4f} (max entry).", "",
+            "Plausible readings of the paper (none reproduces the printed values):", "", table, ""]))
+    directory = files.target
     print(f"A = {np.asarray(out['A']).round(4).tolist()} ({out['newton_iterations']} Newton iterations, "
           f"residual {out['A_residual']:.1e})")
     print(f"P = {np.asarray(out['P']).round(4).tolist()}   (printed {liu2022.P_PRINTED.tolist()})")

@@ -68,7 +68,7 @@ def run(args) -> int:
     from ..app.report import SWEEP_FILES, write_sweep_outputs
     from ..app.sweep import run_sweep
     from ..dynamics.model import StateDelay
-    from ..io import check_output_dir
+    from ..io import check_output_set
     from ..vehicle import load_vehicle
 
     base = CaseConfig.for_vehicle(args.vehicle, t_end=args.t_end,
@@ -76,7 +76,7 @@ def run(args) -> int:
     load_vehicle(base.vehicle)
     for tau in args.taus:
         StateDelay(tau=tau, terms=tuple(base.delay_terms))
-    check_output_dir(args.out)
+    check_output_set(args.out, SWEEP_FILES)
     with open_executor(args.executor, args.workers, args.scheduler) as executor:
         result = run_sweep(base, args.speeds, args.taus, args.amplitudes, executor=executor,
                            progress=not args.quiet)

@@ -108,7 +108,10 @@ def fixed_point_contraction(A0, A1, tau: float, ord: Any = 2) -> dict[str, float
     """
     a0 = float(np.linalg.norm(np.asarray(A0, dtype=float), ord))
     a1 = float(np.linalg.norm(np.asarray(A1, dtype=float), ord))
-    x = tau * a1 * math.exp(tau * a0)
+    try:
+        x = tau * a1 * math.exp(tau * a0)
+    except OverflowError:  # tau a0 > 709: far from contracting (a 1000 s delay)
+        x = math.inf
     if tau == 0.0 or a1 == 0.0:
         return {"contracts": True, "q": 0.0, "rho": a0 + a1, "x": x}
     if x > 1.0 / math.e:
@@ -317,6 +320,19 @@ def _integral_expm(M: np.ndarray, T: float) -> np.ndarray:
 
 
 
+#: most iterations delay_free runs per start (10^4 fixed-point steps take about 10 s; Newton needs < 20)
+MAX_ITERATIONS = 10000
+
+
+def _iteration_count(value, name: str) -> int:
+    count = whole_number(value, name, 0)
+    if count > MAX_ITERATIONS:
+        raise ArgumentValueError(f"{name} = {count} is above the limit of {MAX_ITERATIONS} iterations (each costs "
+                                 "a matrix exponential; Newton converges in a few). Fix: ask for fewer, or raise "
+                                 "auv_symbolic.linear.delay_free.MAX_ITERATIONS.")
+    return count
+
+
 def delay_free(
     lin: LinearDelayModel,
     *,
@@ -395,8 +411,8 @@ def delay_free(
     if tau is not None:
         lin = lin.with_matrices(tau=delay_seconds(tau, "tau", positive=True, error=DelaySpecError))
     tau = lin.tau
-    fixed_point_iterations = whole_number(fixed_point_iterations, "fixed_point_iterations", 0)
-    max_iterations = whole_number(max_iterations, "max_iterations", 0)
+    fixed_point_iterations = _iteration_count(fixed_point_iterations, "fixed_point_iterations")
+    max_iterations = _iteration_count(max_iterations, "max_iterations")
     rtol = positive_number(rtol, "rtol (relative residual)")
     A0, A1 = lin.A0, lin.A1
     n = lin.n_states
@@ -426,37 +442,41 @@ def delay_free(
         prefix = ""
         if label == "fixed-point":
             for _ in range(int(fixed_point_iterations)):
-                X = A0 + sla.expm(-tau * X) @ A1
-                history.append(delay_free_residual(X, A0, A1, tau)[1])
+                with np.errstate(over="ignore", invalid="ignore"):  # a diverging iteration is reported below
+                    X = A0 + sla.expm(-tau * X) @ A1
+                    history.append(delay_free_residual(X, A0, A1, tau)[1])
+                if not np.isfinite(history[-1]):
+                    break  # diverged: further steps only repeat NaN
             prefix = f" from fixed-point({int(fixed_point_iterations)})"
         else:
             prefix = f" from {label}"
         kinds = set()
         iterations = 0
-        E = sla.expm(-tau * X)
-        F = X - A0 - E @ A1
-        scale = np.linalg.norm(A0) + np.linalg.norm(E @ A1)
-        rel = float(np.linalg.norm(F) / scale)
-        if not history or history[-1] != rel:
-            history.append(rel)
-        while rel > 0.1 * rtol and iterations < max_iterations and np.isfinite(rel):
-            try:
-                step, kind = _newton_step(X, F, A1, tau)
-            except np.linalg.LinAlgError:
-                break
-            kinds.add(kind)
-            X_new = X + step
-            E_new = sla.expm(-tau * X_new)
-            F_new = X_new - A0 - E_new @ A1
-            rel_new = float(np.linalg.norm(F_new) / (np.linalg.norm(A0) + np.linalg.norm(E_new @ A1)))
-            iterations += 1
-            history.append(rel_new)
-            if not np.isfinite(rel_new):
-                break
-            stagnated = rel_new >= rel and rel_new <= rtol
-            X, E, F, rel = X_new, E_new, F_new, rel_new
-            if stagnated:
-                break
+        with np.errstate(over="ignore", invalid="ignore"):  # a diverging start is reported below
+            E = sla.expm(-tau * X)
+            F = X - A0 - E @ A1
+            scale = np.linalg.norm(A0) + np.linalg.norm(E @ A1)
+            rel = float(np.linalg.norm(F) / scale)
+            if not history or history[-1] != rel:
+                history.append(rel)
+            while rel > 0.1 * rtol and iterations < max_iterations and np.isfinite(rel):
+                try:
+                    step, kind = _newton_step(X, F, A1, tau)
+                except np.linalg.LinAlgError:
+                    break
+                kinds.add(kind)
+                X_new = X + step
+                E_new = sla.expm(-tau * X_new)
+                F_new = X_new - A0 - E_new @ A1
+                rel_new = float(np.linalg.norm(F_new) / (np.linalg.norm(A0) + np.linalg.norm(E_new @ A1)))
+                iterations += 1
+                history.append(rel_new)
+                if not np.isfinite(rel_new):
+                    break
+                stagnated = rel_new >= rel and rel_new <= rtol
+                X, E, F, rel = X_new, E_new, F_new, rel_new
+                if stagnated:
+                    break
         attempts[label] = history
         if np.isfinite(rel) and rel <= rtol:
             absr, rel = delay_free_residual(X, A0, A1, tau)

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import json
 import os
+import zipfile
 from pathlib import Path
 from typing import Any
 
@@ -116,10 +117,15 @@ def load_linear_model(path: str | os.PathLike) -> LinearDelayModel:
             data = _mat_fields(path)
         else:
             raise ModelFileError(f"{str(path)!r}: unknown suffix {suffix!r}; expected .npz, .json or .mat")
-    except (KeyError, ValueError, OSError) as exc:
+    except RecursionError:
+        raise ModelFileError(f"cannot read linear model from {str(path)!r}: nested too deeply to be a linear "
+                             "model (JSON arrays inside arrays, thousands deep)") from None
+    except (KeyError, ValueError, OSError, IndexError, TypeError, EOFError, zipfile.BadZipFile) as exc:
         if isinstance(exc, (ModelFileError, ShapeError, NameSelectionError)):
             raise
-        raise ModelFileError(f"cannot read linear model from {str(path)!r}: {exc}") from None
+        what = f"no entry {exc}" if isinstance(exc, KeyError) else (str(exc) or type(exc).__name__)
+        raise ModelFileError(f"cannot read linear model from {str(path)!r}: {what}. Write one with "
+                             "save_linear_model or `auv-symbolic linearise --out DIR`.") from None
     for wrapper in ("linear_model", "model", "lin"):
         if isinstance(data, dict) and "A0" not in data and isinstance(data.get(wrapper), dict):
             data = data[wrapper]
@@ -138,9 +144,23 @@ def _json_text(value: np.ndarray) -> Any:
 def _npz_fields(path: Path) -> dict[str, Any]:
     """An ``.npz`` as ``to_dict()`` fields: string arrays become names, JSON text the mappings."""
     data: dict[str, Any] = {}
+    with open(path, "rb") as handle:
+        magic = handle.read(6)
+    if magic.startswith(b"\x93NUMPY"):
+        raise ModelFileError(f"{str(path)!r} is a single numpy array (.npy), not an .npz archive of the "
+                             "matrices and names; write the model with save_linear_model or "
+                             "`auv-symbolic linearise --out DIR`.")
+    if not magic.startswith(b"PK\x03\x04"):  # numpy would guess a pickle and advise unpickling it
+        raise ModelFileError(f"{str(path)!r} is not an .npz archive (no zip header; it starts with "
+                             f"{magic[:4]!r}); write the model with save_linear_model or "
+                             "`auv-symbolic linearise --out DIR`.")
     with np.load(path, allow_pickle=False) as z:
         for key in z.files:
-            value = z[key]
+            try:
+                value = z[key]
+            except ValueError:  # an object array: numpy's message advises pickling
+                raise ModelFileError(f"{str(path)!r}: entry {key!r} holds Python objects, not numbers or "
+                                     "names; a linear model's .npz holds numeric arrays and strings only.") from None
             data[key] = [str(v) for v in value.tolist()] if value.dtype.kind in "US" and value.ndim else value
     # save_linear_model writes info_json and operating_point_json; a plain to_dict() dump, the
     # mappings as JSON text under their own keys
