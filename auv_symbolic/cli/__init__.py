@@ -118,13 +118,16 @@ def describe_failure(exc: BaseException) -> tuple[int, str]:
 
 def _external_failure(exc: BaseException) -> str | None:
     """The message for a failure of the environment or of a numerical library; None for a bug."""
-    from concurrent.futures import BrokenExecutor
+    from concurrent.futures import BrokenExecutor, CancelledError
 
-    text = _one_line(exc)
+    text = _one_line(exc).rstrip(".")
     kind = type(exc)
     if isinstance(exc, MemoryError):
         return ("out of memory" + (f" ({text})" if text else "") + ". Fix: ask for less work (a shorter --t-end, "
                 "fewer points or components) or run where more memory is free.")
+    if isinstance(exc, CancelledError):
+        return ("a task was cancelled by its executor (its workers went away?). Fix: run again, or use "
+                "--executor serial.")
     if isinstance(exc, BrokenExecutor):
         return (f"a worker process died while running a task (killed, or out of memory): {text}. Fix: run "
                 "again, with fewer --workers, or with --executor serial.")

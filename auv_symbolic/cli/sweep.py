@@ -53,8 +53,14 @@ def open_executor(kind: str, workers: int = 2, scheduler: str | None = None):
             cluster = LocalCluster(n_workers=workers, threads_per_worker=1, dashboard_address=None)
             client = Client(cluster)
     except (OSError, TimeoutError, ValueError) as exc:
+        if not scheduler:
+            raise ExecutorError(f"cannot start a local Dask cluster of {workers} workers: {exc}. "
+                                "Fix: fewer --workers, or --executor process.") from None
         raise ExecutorError(f"cannot reach the Dask scheduler {scheduler!r}: {exc}. "
                             "Check --scheduler (tcp://host:port) or omit it for a local cluster.") from None
+    except RuntimeError as exc:  # distributed's "Nanny failed to start" (a worker killed while starting, ...)
+        raise ExecutorError(f"the local Dask cluster did not start: {exc}. Fix: run again, or use "
+                            "--executor process.") from None
     try:
         yield client.get_executor()
     finally:

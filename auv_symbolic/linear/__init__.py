@@ -31,6 +31,7 @@ _NAMES = {
     "fixed_point_contraction": "delay_free",
     "CharacteristicRoots": "roots",
     "characteristic_roots": "roots",
+    "IncompleteRootsWarning": "roots",
     "generator_matrix": "roots",
     "sort_roots": "roots",
     "match_roots": "roots",

@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import ArgumentValueError, ModelFileError, NameSelectionError, ShapeError
+from ..errors import ArgumentValueError, AuvSymbolicError, ModelFileError, NameSelectionError, ShapeError
 from ..io import atomic_save_npz, atomic_write_bytes, atomic_write_json, to_jsonable
 from .model import LinearDelayModel
 
@@ -133,7 +133,13 @@ def load_linear_model(path: str | os.PathLike) -> LinearDelayModel:
         raise ModelFileError(f"{str(path)!r} holds no linear model (keys A0, B, ... of LinearDelayModel.to_dict)")
     if not isinstance(data.get("info", {}), dict):
         data = {**data, "info": {}}
-    return LinearDelayModel.from_dict(data)
+    try:
+        return LinearDelayModel.from_dict(data)
+    except AuvSymbolicError as exc:  # a bad entry: the same error, naming the file
+        raise type(exc)(f"{str(path)!r}: {exc}") from None
+    except (TypeError, ValueError, KeyError, IndexError, AttributeError) as exc:
+        raise ModelFileError(f"{str(path)!r} holds a malformed linear model ({type(exc).__name__}: {exc}); "
+                             "write one with save_linear_model or `auv-symbolic linearise --out DIR`.") from None
 
 
 def _json_text(value: np.ndarray) -> Any:

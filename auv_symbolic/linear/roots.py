@@ -23,6 +23,7 @@ from scipy.special import lambertw
 from .._arrays import FrozenArrays, delay_seconds, readonly, whole_number
 from ..errors import ArgumentTypeError, ArgumentValueError, DelaySpecError
 from .model import LinearDelayModel, require_linear_model
+from .root_limits import SIZE_CAP, IncompleteRootsWarning, check_root_work, incomplete_roots
 
 __all__ = ["CharacteristicRoots", "characteristic_roots", "generator_matrix", "sort_roots", "match_roots",
            "root_residuals", "scalar_roots_lambertw"]
@@ -270,43 +271,6 @@ def _real_line(value: Any) -> float:
     return out
 
 
-#: the default discretisation keeps the generator's eigenproblem below this size (n (N + 1))
-_SIZE_CAP = 1200
-#: the largest eigenproblem an explicit ``n_nodes`` may ask for (dense eig: ~size^3 flops, 16 size^2 bytes)
-MAX_GENERATOR_SIZE = 4000
-
-
-class IncompleteRootsWarning(UserWarning):
-    """characteristic_roots returned fewer roots than asked for (all those right of its certified line)."""
-
-
-def _bound_work(lin, count: int, n_nodes, tau: float) -> None:
-    """Refuse, before the work, a count no discretisation can certify and an eigenproblem too large."""
-    n = lin.n_states
-    if tau == 0.0 or not np.any(lin.A1 != 0.0):
-        return
-    # the refinement grows N by half while n (N + 1) <= _SIZE_CAP: the last N is at most 3/2 of the cap's
-    N_max = 3 * max(8, _SIZE_CAP // n - 1) // 2
-    if n_nodes is not None:
-        N = whole_number(n_nodes, "n_nodes (Chebyshev degree)", 2)
-        if n * (N + 1) > MAX_GENERATOR_SIZE:
-            size = n * (N + 1)
-            raise ArgumentValueError(
-                f"characteristic_roots: n_nodes = {N} makes the generator's eigenproblem {size} x {size} "
-                f"(dense eig: about {size ** 3 / 1e9:.3g} Gflop, {16.0 * size * size / 1e9:.3g} GB); the limit is "
-                f"size {MAX_GENERATOR_SIZE}. Fix: n_nodes <= {MAX_GENERATOR_SIZE // n - 1}, or raise "
-                "auv_symbolic.linear.roots.MAX_GENERATOR_SIZE.")
-        N_max = max(N_max, N)
-    most = n * (N_max + 1)
-    if count > most:
-        raise ArgumentValueError(
-            f"characteristic_roots: count = {count} roots can never be certified: the largest "
-            f"discretisation within the size limit (N = {N_max}, {n} states) has {most} eigenvalues, and only "
-            f"those right of its certified line are roots it resolves. Fix: ask for count <= {most} (for this "
-            "model fewer may be certified: a warning says how many), or for the roots right of a line "
-            "(right_of=...).")
-
-
 def characteristic_roots(lin, count: int = 10, *, n_nodes: int | None = None,
                          tau: float | None = None, right_of: float | None = None) -> CharacteristicRoots:
     """Rightmost roots of the delay system's characteristic equation.
@@ -359,7 +323,14 @@ def characteristic_roots(lin, count: int = 10, *, n_nodes: int | None = None,
     DelaySpecError
         For a given ``tau`` that is not finite and > 0.
     ArgumentValueError
-        ``count < 1``, ``n_nodes < 2`` or a ``right_of`` that is nan.
+        ``count < 1``, ``n_nodes < 2`` or a ``right_of`` that is nan; before the
+        work, a ``count`` no discretisation within the size limit can certify,
+        or an ``n_nodes`` beyond ``MAX_GENERATOR_SIZE`` (:mod:`.root_limits`).
+
+    Warns
+    -----
+    IncompleteRootsWarning
+        When fewer than ``count`` roots are returned without ``right_of``.
 
     Notes
     -----
@@ -383,7 +354,7 @@ def characteristic_roots(lin, count: int = 10, *, n_nodes: int | None = None,
     count = whole_number(count, "count (roots)", 1)
     A0, A1 = lin.A0, lin.A1
     n = lin.n_states
-    _bound_work(lin, count, n_nodes, tau)
+    check_root_work(lin, count, n_nodes, tau)
     if tau == 0.0 or not np.any(A1 != 0.0):
         r = sort_roots(np.linalg.eigvals(A0 + A1))[:count]
         return CharacteristicRoots(readonly(r, complex), readonly(root_residuals(r, A0, A1, tau)),
@@ -392,7 +363,7 @@ def characteristic_roots(lin, count: int = 10, *, n_nodes: int | None = None,
         right_of = _real_line(right_of)
     norms = (float(np.linalg.norm(A0, 2)), float(np.linalg.norm(A1, 2)))
     if n_nodes is None:
-        cap = max(8, _SIZE_CAP // n - 1)
+        cap = max(8, SIZE_CAP // n - 1)
         # about n roots per "layer" of the retarded spectrum; each layer
         # needs a few more collocation nodes (too few: the loop below doubles N)
         n_nodes = min(max(12, 4 * math.ceil(count / n) + 8), cap)
@@ -412,7 +383,7 @@ def characteristic_roots(lin, count: int = 10, *, n_nodes: int | None = None,
         # nothing (a low-rank A1 puts the deeper roots so far left,
         # Re s ~ -(d / tau) ln|s|, that no practical N reaches them), or
         # when the caller needs nothing left of the certified line
-        if (len(roots) >= count or len(roots) <= found or n * (N + 1) > _SIZE_CAP
+        if (len(roots) >= count or len(roots) <= found or n * (N + 1) > SIZE_CAP
                 or (right_of is not None and line <= right_of)):
             break
         found = len(roots)
@@ -427,16 +398,7 @@ def characteristic_roots(lin, count: int = 10, *, n_nodes: int | None = None,
     if len(roots) >= count:
         line = float(roots[-1].real)  # complete up to the last root returned
     elif right_of is None:  # a caller who asked for count roots is told, not just handed fewer
-        how = (f"the discretisation grew to N = {N} (it grows while that certifies more roots, up to "
-               f"n (N + 1) = {_SIZE_CAP})")
-        if len(roots):
-            text = (f"found {len(roots)} of the {count} roots asked for. Every root right of Re s = {line:.4g} "
-                    f"1/s is among them; {how} and resolves no deeper one. For a complete answer ask for "
-                    f"count <= {len(roots)}, or for the roots right of a line (right_of=...)")
-        else:
-            text = (f"found none of the {count} roots asked for: {how} and certifies no root of this model. "
-                    f"Try a finer discretisation (n_nodes, up to {MAX_GENERATOR_SIZE // n - 1})")
-        warnings.warn(IncompleteRootsWarning(f"characteristic_roots: {text}."), stacklevel=2)
+        warnings.warn(incomplete_roots(len(roots), count, line, N, n), stacklevel=2)
     return CharacteristicRoots(readonly(roots, complex), readonly(root_residuals(roots, A0, A1, tau)),
                                readonly(ok, bool), tau, N, "chebyshev-generator+newton", count, line)
 
