@@ -21,7 +21,8 @@ the lock as well:
   ``Simulator``: :func:`casadi_builder`), and the per-model caches, are not
   destroyed when the last reference goes (in whichever thread that is) but
   handed to :func:`defer_destruction`, and freed the next time a thread lets go
-  of the lock, still holding it;
+  of the lock, still holding it; so are the locals of a call that failed (its
+  frames live on in the traceback the caller handles), after the next call;
 * automatic garbage collection is off while a thread holds the lock (so no
   collection in another thread frees a CasADi object in a reference cycle
   meanwhile), and every collection that does run, automatic or
@@ -66,6 +67,9 @@ __all__ = ["CASADI_LOCK", "CasadiLock", "casadi_entry", "casadi_builder", "one_t
 
 #: objects whose destruction waits for a thread that holds the lock (see defer_destruction)
 _GRAVEYARD: list = []
+#: the locals of a failed call's frames: the caller still holds them (in the traceback), so they join
+#: _GRAVEYARD only when the next call takes the lock, and die when that one lets go of it
+_AFTER_FAILURE: list = []
 
 
 class CasadiLock:
@@ -100,6 +104,9 @@ class CasadiLock:
         if self._depth == 0:
             self._gc_was_enabled = gc.isenabled()
             gc.disable()  # no automatic collection in any thread while this one is inside CasADi
+            if _AFTER_FAILURE:
+                _GRAVEYARD.extend(_AFTER_FAILURE)
+                _AFTER_FAILURE.clear()
         self._depth += 1
         return True
 
@@ -213,6 +220,17 @@ if hasattr(os, "register_at_fork"):
 
 
 # -- decorators -------------------------------------------------------------------
+def _keep_failure_locals(exc: BaseException) -> None:
+    """A call that fails leaves its frames, and the CasADi objects in them, in the traceback the caller
+    handles (outside the lock): their locals wait in _AFTER_FAILURE for the next call's lock."""
+    if CASADI_LOCK.depth() != 1:  # the outermost call does it, once
+        return
+    tb = exc.__traceback__.tb_next if exc.__traceback__ is not None else None  # the wrapper's own frame aside
+    while tb is not None:
+        _AFTER_FAILURE.append(tb.tb_frame.f_locals)
+        tb = tb.tb_next
+
+
 def casadi_entry(fn: F) -> F:
     """A public call that builds or evaluates CasADi objects: it runs holding :data:`CASADI_LOCK`.
 
@@ -225,7 +243,11 @@ def casadi_entry(fn: F) -> F:
     @functools.wraps(fn)
     def locked(*args, **kwargs):
         with CASADI_LOCK:
-            return fn(*args, **kwargs)
+            try:
+                return fn(*args, **kwargs)
+            except BaseException as exc:
+                _keep_failure_locals(exc)
+                raise
     return locked  # type: ignore[return-value]
 
 
@@ -237,7 +259,11 @@ def casadi_builder(fn: F) -> F:
     @functools.wraps(fn)
     def locked(*args, **kwargs):
         with CASADI_LOCK:
-            result = fn(*args, **kwargs)
+            try:
+                result = fn(*args, **kwargs)
+            except BaseException as exc:
+                _keep_failure_locals(exc)
+                raise
             _keep_members_until_locked(args[0] if constructs else result)
             return result
     return locked  # type: ignore[return-value]

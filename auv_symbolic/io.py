@@ -241,6 +241,8 @@ class OutputSet:
 
 
 def _pid_alive(pid: int) -> bool:
+    if os.name == "nt":  # os.kill(pid, 0) would send CTRL_C_EVENT there: leave the directory alone
+        return True
     try:
         os.kill(pid, 0)
     except ProcessLookupError:

@@ -1,8 +1,10 @@
 """What holding ``CASADI_LOCK`` costs a single-threaded caller (issue 10, item 4).
 
 Times each locked public call against the same function without its lock
-(``fn.__wrapped__``, what ``functools.wraps`` keeps), in one process, one
-after the other, and prints the median of each and the difference::
+(``fn.__wrapped__``, what ``functools.wraps`` keeps), in one process,
+alternating the two, in CPU time of this process (``time.process_time``: the
+machine may be shared), and prints the best of each and the difference; first
+the lock alone, around a function that does nothing::
 
     PYTHONPATH=. python tests/casadi_lock_cost.py
 
@@ -23,14 +25,12 @@ from auv_symbolic.jacobians import linearise_arrays
 from auv_symbolic.simulate.driver import simulate
 
 
-def median_time(fn, repeat: int) -> float:
-    fn()
-    times = []
-    for _ in range(repeat):
-        t = time.perf_counter()
+def cpu_time(fn, number: int) -> float:
+    """CPU seconds per call, over ``number`` calls."""
+    t = time.process_time()
+    for _ in range(number):
         fn()
-        times.append(time.perf_counter() - t)
-    return float(np.median(times))
+    return (time.process_time() - t) / number
 
 
 def main() -> None:
@@ -40,9 +40,15 @@ def main() -> None:
     plant = auv.LinearPlant(liu2022.model())
     x, u = op.x, op.u
     X, U = np.tile(x, (100, 1)), np.tile(u, (100, 1))
-    trim_fn = auv.trim.__call__.__func__ if False else __import__("auv_symbolic.trim", fromlist=["trim"]).trim
-    lin_fn = __import__("auv_symbolic.linearise", fromlist=["linearise"]).linearise
+    from auv_symbolic._casadi_lock import casadi_entry
+    from auv_symbolic.linearise import linearise as lin_fn
+    from auv_symbolic.trim import trim as trim_fn
+
+    def nothing():
+        return None
+
     cases = [
+        ("the lock alone (a function doing nothing)", casadi_entry(nothing), nothing, 200000),
         ("model.xdot, 1 point", lambda: model.xdot(x, u),
          lambda: VehicleModel.xdot.__wrapped__(model, x, u), 2000),
         ("linearise, 1 point", lambda: lin_fn(model, op), lambda: lin_fn.__wrapped__(model, op), 500),
@@ -55,17 +61,18 @@ def main() -> None:
         ("build_model nps_auv2", lambda: auv.build_model("nps_auv2"),
          lambda: auv.build_model.__wrapped__("nps_auv2"), 10),
     ]
-    print(f"{'call':38s} {'locked':>12s} {'unlocked':>12s} {'lock cost':>12s}")
-    for name, locked, unlocked, repeat in cases:
+    print(f"{'call':42s} {'locked':>13s} {'unlocked':>13s} {'lock cost':>12s}")
+    for name, locked, unlocked, number in cases:
         gc.collect()
-        # alternate, so that drift of a shared machine hits both alike
+        locked(), unlocked()  # warm-up
+        # alternate, so that drift of a shared machine hits both alike; best of 5 rounds
         a, b = [], []
-        for _ in range(3):
-            a.append(median_time(locked, repeat // 3 or 1))
-            b.append(median_time(unlocked, repeat // 3 or 1))
+        for _ in range(5):
+            a.append(cpu_time(locked, max(1, number // 5)))
+            b.append(cpu_time(unlocked, max(1, number // 5)))
         ta, tb = min(a), min(b)
-        print(f"{name:38s} {ta * 1e6:10.1f} us {tb * 1e6:10.1f} us {(ta - tb) * 1e6:+9.1f} us "
-              f"({(ta / tb - 1) * 100:+.1f} %)")
+        print(f"{name:42s} {ta * 1e6:10.2f} us {tb * 1e6:10.2f} us {(ta - tb) * 1e6:+9.2f} us "
+              f"({(ta / tb - 1) * 100 if tb > 0 else float('nan'):+.1f} %)")
 
 
 if __name__ == "__main__":

@@ -5,9 +5,9 @@ sweep cells and ``linearise_many`` chunks held ``_casadi_lock.CASADI_LOCK``,
 two threads of one Dask worker building collocation steps at once corrupted
 the heap and aborted CI; by hand the stress below crashed about one run in
 two. Before the public calls held it (issue 10, item 4), four threads calling
-``simulate``, ``trim``, ``linearise`` and ``build_model`` at once aborted the
-interpreter ("malloc(): unaligned fastbin chunk detected", segmentation
-fault) in 2 of 12 runs of :data:`FOUR_THREADS`. The stresses run in a
+``build_model``, ``trim``, ``linearise`` and ``simulate`` at once, in lockstep,
+aborted the interpreter ("malloc(): unaligned tcache chunk detected",
+segmentation fault) in 2 of 10 runs of :data:`FOUR_THREADS`. The stresses run in a
 subprocess, so a crash is the test's failure instead of the end of the
 session; the first also checks that the threaded results equal the serial
 ones bit for bit.
@@ -98,7 +98,7 @@ def test_a_failing_task_is_reported_only_after_the_running_ones_finish():
 # the public calls from four threads at once (issue 10, item 4)
 # --------------------------------------------------------------------------------------
 FOUR_THREADS = """
-import sys, threading, warnings
+import threading, warnings
 import numpy as np
 import auv_symbolic as auv
 from auv_symbolic.examples import liu2022
@@ -107,35 +107,33 @@ warnings.simplefilter("ignore")
 law = liu2022.design()
 paper = auv.LinearPlant(liu2022.model())
 errors = []
+barrier = threading.Barrier(4)
 
-def do_simulate(k):
-    m = auv.build_model("nps_auv2")
-    op = auv.trim(m, auv.StraightLevel(speed=1.5))
-    auv.simulate(auv.NonlinearPlant(m, op), None, t_end=0.05)
-    auv.simulate(paper, law, law.exosystem, w0=np.ones(2), t_end=0.2)
-
-def do_trim(k):
-    m = auv.build_model("remus100" if k % 2 else "nps_auv2")
-    auv.trim(m, auv.StraightLevel(speed=1.0 + 0.1 * k))
-
-def do_linearise(k):
-    m = auv.build_model("nps_auv2")
-    op = auv.trim(m, auv.StraightLevel(speed=1.2))
-    auv.linearise(m, op)
-    auv.linearise_many(m, [op] * 20)
-
-def do_build(k):
-    auv.build_model("nps_auv2", delay=auv.StateDelay(0.1 + 0.01 * k, ("restoring",)))
-    auv.build_model("remus100")
-
-KINDS = (do_simulate, do_trim, do_linearise, do_build)
+def together():  # every thread makes the same call at the same moment
+    try:
+        barrier.wait(timeout=600)
+    except threading.BrokenBarrierError:
+        pass
 
 def worker(i):
     try:
-        for k in range(8):  # every thread runs every kind, each beside the three others
-            KINDS[(i + k) % 4](k)
+        for k in range(6):
+            together()
+            model = auv.build_model("nps_auv2" if (i + k) % 2 else "remus100",
+                                    delay=auv.StateDelay(0.1 + 0.01 * i, ("restoring",)))
+            together()
+            op = auv.trim(model, auv.StraightLevel(speed=1.2 + 0.05 * k))
+            together()
+            auv.linearise(model, op)
+            auv.linearise_many(model, [op] * 10)
+            together()
+            auv.simulate(auv.NonlinearPlant(model, op), None, t_end=0.05)
+            together()
+            auv.simulate(paper, law, law.exosystem, w0=np.ones(2), t_end=0.2)
+            del model, op  # dropped in this thread, outside any call
     except BaseException as exc:
         errors.append(f"{type(exc).__name__}: {exc}")
+        barrier.abort()
 
 threads = [threading.Thread(target=worker, args=(i,)) for i in range(4)]
 for t in threads:
@@ -226,6 +224,28 @@ def test_a_dropped_result_loses_its_members_only_under_the_lock():
     probe = weakref.ref(result)
     del result  # the last reference goes outside the lock: the member waits
     assert probe() is None and depth_at_death == []
+    with CASADI_LOCK:
+        pass
+    assert depth_at_death == [1]
+
+
+def test_what_a_failed_call_leaves_in_its_traceback_dies_under_the_next_lock():
+    depth_at_death = []
+
+    class Member:
+        def __del__(self):
+            depth_at_death.append(CASADI_LOCK.depth())
+
+    @casadi_entry
+    def failing():
+        member = Member()  # noqa: F841 (a CasADi object the call built before it failed)
+        raise RuntimeError("failed")
+
+    try:
+        failing()
+    except RuntimeError:
+        pass  # the traceback, and its frames, go here: outside the lock
+    assert depth_at_death == []
     with CASADI_LOCK:
         pass
     assert depth_at_death == [1]
