@@ -275,6 +275,9 @@ def _edge_cases(tmp):
         ("design --paper --roots 1000000", "cli", ["design", "--paper", "--roots", "1000000", "--out", tmp / "d_roots"]),
         ("model remus100 --set crossflow.n_stations=200000", "cli",
          ["model", "remus100", "--set", "crossflow.n_stations=200000"]),
+        ("sweep --executor process --workers 100000", "cli",
+         ["sweep", "--executor", "process", "--workers", "100000", "--quiet", "--speeds", "1.0", "--taus", "0.1",
+          "--amplitudes", "1.0", "--t-end", "0.1", "--out", tmp / "s_workers"]),
     ]
     return cases
 

@@ -124,3 +124,11 @@ def test_linearise_arrays_checks_the_memory_of_its_jacobians(monkeypatch):
 def test_available_memory_is_read_where_the_system_tells():
     free = _arrays.available_memory()
     assert free is None or free > 0
+
+
+def test_sweep_workers_beyond_the_machine(tmp_path, capsys):
+    # --workers 100000 started 100000 processes (each loads CasADi): all the memory
+    assert main(["sweep", "--executor", "process", "--workers", "100000", "--out", str(tmp_path / "s")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "--workers 100000 would start 100000 processes" in err
+    assert "the limit is 4 per core" in err and not (tmp_path / "s").exists()

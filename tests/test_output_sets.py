@@ -229,7 +229,7 @@ def test_sigint_at_random_moments_during_demo_leaves_the_old_set_or_the_new_one(
     old_manifest, old_t_end = whole_set(base)
     compute, writing = write_start - start, end - write_start
     moments = ["compute" if k % 4 == 0 else "writing" for k in range(SIGINT_TRIES)]
-    delays = [rng.uniform(0.0, compute if m == "compute" else 1.15 * writing) for m in moments]
+    delays = [rng.uniform(0.0, compute if m == "compute" else 1.6 * writing) for m in moments]
 
     def one_try(k: int):
         parent = tmp_path / f"try{k}"

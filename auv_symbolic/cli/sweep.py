@@ -69,6 +69,26 @@ def open_executor(kind: str, workers: int = 2, scheduler: str | None = None):
             cluster.close()
 
 
+#: local worker processes per core at most (each loads CasADi, numpy and scipy: about 250 MB)
+WORKERS_PER_CORE = 4
+
+
+def _check_workers(args) -> None:
+    """Refuse, before starting them, more local worker processes than the machine can hold."""
+    import os
+
+    from ..errors import ArgumentValueError
+
+    local = args.executor == "process" or (args.executor == "dask" and not args.scheduler)
+    limit = WORKERS_PER_CORE * (os.cpu_count() or 1)
+    if local and args.workers > limit:
+        raise ArgumentValueError(
+            f"--workers {args.workers} would start {args.workers} processes on {os.cpu_count()} cores (about "
+            f"{0.25 * args.workers:.3g} GB); the limit is {WORKERS_PER_CORE} per core, {limit} here: more "
+            "processes than cores add memory, not speed. Fix: --workers "
+            f"{os.cpu_count() or 1}, or a Dask cluster elsewhere (--scheduler).")
+
+
 def run(args) -> int:
     from ..app.case import CaseConfig
     from ..app.report import SWEEP_FILES, write_sweep_outputs
@@ -83,6 +103,7 @@ def run(args) -> int:
     for tau in args.taus:
         StateDelay(tau=tau, terms=tuple(base.delay_terms))
     check_output_set(args.out, SWEEP_FILES)
+    _check_workers(args)
     with open_executor(args.executor, args.workers, args.scheduler) as executor:
         result = run_sweep(base, args.speeds, args.taus, args.amplitudes, executor=executor,
                            progress=not args.quiet)
