@@ -67,7 +67,8 @@ import casadi as ca
 import numpy as np
 
 from ._callable_module import make_module_callable
-from ._arrays import as_vector, positive_number
+from ._arrays import MODEL_MEMBERS, as_vector, positive_number, require_members
+from ._casadi_lock import casadi_entry
 from ._model_cache import cached, sx_function
 from ._names import indices_of
 from .errors import ShapeError, TrimError
@@ -329,8 +330,12 @@ def _ipopt_solver(prob: _Problem, fin_mask: np.ndarray, with_parameter: bool):
         objective = ca.sumsqr(fins)
     g = prob.F(z, P, w)
     nlp = {"x": zeta, "p": par, "f": objective, "g": g}
+    # show_eval_warnings: trial points outside the model's domain evaluate to NaN, which ipopt
+    # handles (it backs off); CasADi would print one warning per evaluation (6348 lines for an
+    # unreachable turn rate)
     opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes", "ipopt.tol": 1e-12,
-            "ipopt.constr_viol_tol": 1e-12, "ipopt.max_iter": 300, "error_on_fail": False}
+            "ipopt.constr_viol_tol": 1e-12, "ipopt.max_iter": 300, "error_on_fail": False,
+            "show_eval_warnings": False}
     solver = ca.nlpsol(f"trim_ipopt_{prob.kind}", "ipopt", nlp, opts)
     prob.solvers[key] = solver
     return solver
@@ -406,6 +411,18 @@ def _bound_violations(model, u) -> list[tuple[str, float, float, str]]:
     return out
 
 
+def _level_start(model, prob: _Problem, z_failed, P) -> np.ndarray:
+    """Straight and level at the condition's speed, fins at zero, the propeller of the failed attempt:
+    a start on the reachable side when that attempt ended far outside (an unreachable turn rate
+    leaves roll and pitch at wild values, from which ipopt may not come back)."""
+    z = np.zeros(prob.n_free)
+    z[list(prob.free_states).index(prob.state_names.index("u"))] = P[_P_NAMES.index("speed")]
+    ip = _propeller_index(model)
+    if ip is not None:
+        z[len(prob.free_states) + ip] = z_failed[len(prob.free_states) + ip]
+    return z
+
+
 def _limit_search(model, prob: _Problem, cond: TrimCondition, P, w, z_start, scale, fin_mask,
                   fins_zero: bool = False):
     """Move the condition's parameter as close to the request as the bounds allow.
@@ -427,9 +444,10 @@ def _limit_search(model, prob: _Problem, cond: TrimCondition, P, w, z_start, sca
     s_lo, s_hi = (0.0, req) if req > 0 else (req, 0.0)
     if pname == "speed":
         s_lo = 1e-3
-    zeta0 = np.clip(np.asarray(z_start, dtype=float) / scale, lo, hi)
     best = None
-    for s0 in (0.5 * req, 0.9 * req, 0.2 * req):
+    starts = [(z, f * req) for z in (z_start, _level_start(model, prob, z_start, P)) for f in (0.5, 0.9, 0.2)]
+    for z0, s0 in starts:
+        zeta0 = np.clip(np.asarray(z0, dtype=float) / scale, lo, hi)
         try:
             sol = solver(x0=np.append(zeta0, s0), p=np.concatenate([P, w, [pj, req], scale]),
                          lbx=np.append(lo, s_lo), ubx=np.append(hi, s_hi), lbg=0.0, ubg=0.0)
@@ -490,6 +508,7 @@ def _as_disturbance(model, w) -> np.ndarray:
     return as_vector(w, f"trim: w (one value per disturbance channel: {', '.join(names)})", len(names))
 
 
+@casadi_entry
 def trim(model, condition: TrimCondition, *, w=None, tol: float = DEFAULT_TOL) -> OperatingPoint:
     """Trim ``model`` at ``condition``: the inputs and states of a steady motion.
 
@@ -524,6 +543,8 @@ def trim(model, condition: TrimCondition, *, w=None, tol: float = DEFAULT_TOL) -
     >>> op = auv.trim(model, auv.StraightLevel(speed=1.5))             # doctest: +SKIP
     >>> op.u                                                       # doctest: +SKIP
     """
+    require_members(model, MODEL_MEMBERS, "trim: model", "a VehicleModel",
+                    "model = auv.build_model('nps_auv2'), then auv.trim(model, condition)")
     if not isinstance(condition, TrimCondition):
         raise TrimError(f"trim: condition must be StraightLevel, SteadyTurn or Dive, got {condition!r}")
     w = _as_disturbance(model, w)

@@ -140,6 +140,10 @@ def build(args):
     return lin, Q, R, exo
 
 
+#: the files of ``design``'s output set
+DESIGN_FILES = ("design.json", "design.npz", "design.m", "roots.png")
+
+
 def run(args) -> int:
     from .. import io
     from ..linear.delay_free import delay_free
@@ -147,17 +151,18 @@ def run(args) -> int:
     from ..law_files import save_law, save_law_arrays, write_law_matlab_script
     from ..plotting.spectra import plot_law_spectrum
 
-    io.check_output_dir(args.out)  # a bad --out fails before the work; nothing is created on failure
+    io.check_output_set(args.out, DESIGN_FILES)  # a bad --out fails before the work, creating nothing
     lin, Q, R, exo = build(args)
     dfree = delay_free(lin)
     count = args.roots if args.roots is not None else 2 * lin.n_states + 6
     law = design_law(dfree, Q=Q, R=R, exosystem=exo, root_count=count)
-    out = io.ensure_output_dir(args.out)
-    save_law(law, out / "design.json")  # law.to_dict(), the model included: load_law reads it back
-    save_law_arrays(law, out / "design.npz")
-    write_law_matlab_script(law, out / "design.m")
     fig = plot_law_spectrum(law)
-    io.atomic_savefig(fig, out / "roots.png")
+    with io.output_set(args.out, "design", DESIGN_FILES) as files:
+        save_law(law, files.path("design.json"))  # law.to_dict(), the model included: load_law reads it back
+        save_law_arrays(law, files.path("design.npz"))
+        write_law_matlab_script(law, files.path("design.m"))
+        io.atomic_savefig(fig, files.path("roots.png"))
+    out = files.target
     print(f"delay-free A: Newton {dfree.iterations} iterations ({dfree.method}), relative residual "
           f"{dfree.residual:.2e}")
     print(f"CARE residual {law.care_residual:.2e}, Sylvester residual {law.sylvester_residual:.2e}")

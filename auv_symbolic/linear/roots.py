@@ -12,6 +12,7 @@ the delay-free transformation and the law design use them.
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass
 from typing import Any, Mapping
 
@@ -23,6 +24,7 @@ from .._arrays import FrozenArrays, delay_seconds, readonly, whole_number
 from .._blas import one_blas_thread
 from ..errors import ArgumentTypeError, ArgumentValueError, DelaySpecError
 from .model import LinearDelayModel, require_linear_model
+from .root_limits import SIZE_CAP, IncompleteRootsWarning, check_root_work, incomplete_roots
 
 __all__ = ["CharacteristicRoots", "characteristic_roots", "generator_matrix", "sort_roots", "match_roots", "complex_array",
            "root_residuals", "scalar_roots_lambertw"]
@@ -351,7 +353,14 @@ def characteristic_roots(lin, count: int = 10, *, n_nodes: int | None = None,
     DelaySpecError
         For a given ``tau`` that is not finite and > 0.
     ArgumentValueError
-        ``count < 1``, ``n_nodes < 2`` or a ``right_of`` that is nan.
+        ``count < 1``, ``n_nodes < 2`` or a ``right_of`` that is nan; before the
+        work, a ``count`` no discretisation within the size limit can certify,
+        or an ``n_nodes`` beyond ``MAX_GENERATOR_SIZE`` (:mod:`.root_limits`).
+
+    Warns
+    -----
+    IncompleteRootsWarning
+        When fewer than ``count`` roots are returned without ``right_of``.
 
     Notes
     -----
@@ -375,6 +384,7 @@ def characteristic_roots(lin, count: int = 10, *, n_nodes: int | None = None,
     count = whole_number(count, "count (roots)", 1)
     A0, A1 = lin.A0, lin.A1
     n = lin.n_states
+    check_root_work(lin, count, n_nodes, tau)
     if tau == 0.0 or not np.any(A1 != 0.0):
         r = sort_roots(np.linalg.eigvals(A0 + A1))[:count]
         return CharacteristicRoots(readonly(r, complex), readonly(root_residuals(r, A0, A1, tau)),
@@ -383,7 +393,7 @@ def characteristic_roots(lin, count: int = 10, *, n_nodes: int | None = None,
         right_of = _real_line(right_of)
     norms = (float(np.linalg.norm(A0, 2)), float(np.linalg.norm(A1, 2)))
     if n_nodes is None:
-        cap = max(8, 1200 // n - 1)
+        cap = max(8, SIZE_CAP // n - 1)
         # about n roots per "layer" of the retarded spectrum; each layer
         # needs a few more collocation nodes (too few: the loop below doubles N)
         n_nodes = min(max(12, 4 * math.ceil(count / n) + 8), cap)
@@ -403,7 +413,7 @@ def characteristic_roots(lin, count: int = 10, *, n_nodes: int | None = None,
         # nothing (a low-rank A1 puts the deeper roots so far left,
         # Re s ~ -(d / tau) ln|s|, that no practical N reaches them), or
         # when the caller needs nothing left of the certified line
-        if (len(roots) >= count or len(roots) <= found or n * (N + 1) > 1200
+        if (len(roots) >= count or len(roots) <= found or n * (N + 1) > SIZE_CAP
                 or (right_of is not None and line <= right_of)):
             break
         found = len(roots)
@@ -417,6 +427,8 @@ def characteristic_roots(lin, count: int = 10, *, n_nodes: int | None = None,
     ok = np.ones(len(roots), dtype=bool)
     if len(roots) >= count:
         line = float(roots[-1].real)  # complete up to the last root returned
+    elif right_of is None:  # a caller who asked for count roots is told, not just handed fewer
+        warnings.warn(incomplete_roots(len(roots), count, line, N, n), stacklevel=2)
     return CharacteristicRoots(readonly(roots, complex), readonly(root_residuals(roots, A0, A1, tau)),
                                readonly(ok, bool), tau, N, "chebyshev-generator+newton", count, line)
 
