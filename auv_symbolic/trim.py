@@ -71,7 +71,7 @@ from ._arrays import MODEL_MEMBERS, as_vector, positive_number, require_members
 from ._casadi_lock import casadi_entry
 from ._model_cache import cached, sx_function
 from ._names import indices_of
-from .errors import ShapeError, TrimError
+from .errors import TrimError
 from .operating_point import Dive, OperatingPoint, SteadyTurn, StraightLevel, TrimCondition
 
 __all__ = ["StraightLevel", "SteadyTurn", "Dive", "trim", "reference_trajectory", "TrimCondition"]

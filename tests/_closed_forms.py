@@ -68,7 +68,7 @@ def method_of_steps(law, A0, A1, B, D, G, w0, tau, t_end, rtol=1e-13, atol=1e-15
     zero history, by the method of steps (solve_ivp DOP853, dense output chained).
 
     Returns a callable t -> x(t) (n, M)."""
-    n, m = A0.shape[0], G.shape[0]
+    n = A0.shape[0]
     Acl = law.A - B @ law.K
     Fw = D - B @ law.K_w
     pieces = []

@@ -58,7 +58,7 @@ def run():
         try:
             with contextlib.redirect_stderr(io.StringIO()), contextlib.redirect_stdout(io.StringIO()):
                 r = fn()
-        except AuvSymbolicError as e:
+        except AuvSymbolicError:
             counts["clear"] += 1; detail.append(("clear", name)); return
         except Exception as e:
             counts["raw"] += 1; detail.append(("raw", name, type(e).__name__)); return

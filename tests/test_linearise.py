@@ -14,7 +14,7 @@ import pytest
 import auv_symbolic as auv
 from auv_symbolic._complex_step import complex_step_jacobians
 from auv_symbolic._model_cache import sx_function
-from auv_symbolic.errors import LinearisationError, NameSelectionError, ShapeError
+from auv_symbolic.errors import LinearisationError, NameSelectionError
 from auv_symbolic.linear.files import load_linear_model, save_linear_model
 from auv_symbolic.jacobians import jacobian_kernel, jacobian_sparsity, linearise_arrays
 from auv_symbolic.linearise import COORDINATES, linearise, linearise_many
@@ -383,7 +383,7 @@ def test_export_bad_suffix(nps, nps_op, tmp_path):
 
 
 def test_to_statespace_names_and_delay_free_limit(nps_delayed):
-    control = pytest.importorskip("control")
+    pytest.importorskip("control")
     lin = linearise(nps_delayed, trim(nps_delayed, StraightLevel(1.5)))
     ss = lin.to_statespace("limit")
     assert np.array_equal(ss.A, lin.A0 + lin.A1)

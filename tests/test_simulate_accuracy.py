@@ -9,7 +9,7 @@ from scipy.integrate import solve_ivp
 
 import auv_symbolic as auv
 from auv_symbolic.examples import liu2022
-from auv_symbolic.simulate import LinearPlant, Simulator, radau_iia, simulate
+from auv_symbolic.simulate import LinearPlant, radau_iia, simulate
 
 from _closed_forms import closed_form_xtilde, make_law, method_of_steps
 

@@ -24,7 +24,7 @@ from auv_symbolic.cli import main
 from auv_symbolic.examples import liu2022
 from auv_symbolic.law_files import load_law, save_law
 from auv_symbolic.linear.files import ROLES
-from auv_symbolic.linear.matlab import matlab_script, write_matlab_script
+from auv_symbolic.linear.matlab import write_matlab_script
 
 HEAVE_PITCH = ["w", "q", "z_d", "theta"]
 

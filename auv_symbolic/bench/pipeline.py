@@ -141,7 +141,6 @@ def run_bench(repeat: int = 3, rtols=PEER_RTOLS, cache_dir: str | None = None, w
     err_ours = float(np.max(np.abs(warm_runs[0][1]["x_dev"] - ref)))
     results["error_simulate_tuned"] = float(np.max(np.abs(warm_runs[0][1]["x_dev_tuned"] - ref)))
     compiles = cold["compiles"]
-    built = [c for c in compiles if c["how"].startswith("built")]
     warm_built = [c for r in warm_runs for c in r[0]["compiles"] if c["how"].startswith("built")]
     results.update({"ours_cold": cold["stages"], "ours_cold_wall_s": cold_wall, "ours_warm": warm,
                     "ours_warm_wall_s": warm_wall, "cold_compiles": compiles, "warm_builds": warm_built,
@@ -199,7 +198,7 @@ def _print(results, warm, peer, cache, echo) -> None:
     built = [c for c in results["cold_compiles"] if c["how"].startswith("built")]
     if built:
         total = sum(c["seconds"] for c in built if c["stage"] in STAGES)
-        echo(f"compile, cold cache (inside the stages above): " + "; ".join(
+        echo("compile, cold cache (inside the stages above): " + "; ".join(
             f"{c['stage']}: {c['name']} {' '.join(c['flags'])} {c['seconds']:.2f} s" for c in built))
         echo(f"  the cold run's sum without its compiles: {tot_c - total:.3f} s")
     else:

@@ -33,8 +33,6 @@ is imported only when this benchmark runs.
 
 from __future__ import annotations
 
-import json
-import math
 import statistics
 import time
 from dataclasses import dataclass, field
@@ -438,7 +436,7 @@ def verdicts(rows) -> list[str]:
     out = []
     a = _fastest([r for r in rows if r["problem"] == "a"], "collocation", 1e-9)
     if any(r["problem"] == "a" for r in rows):
-        out.append(f"(a) target error <= 1e-9 in < 2 ms per run: "
+        out.append("(a) target error <= 1e-9 in < 2 ms per run: "
                    + (f"{'MET' if a['run_ms'] < 2.0 else 'MISSED'} ({a['setting']}: {a['error']:.1e} in "
                       f"{a['run_ms']:.3g} ms)" if a else "MISSED (no run reached 1e-9)"))
     if any(r["problem"] == "b" for r in rows):
