@@ -60,7 +60,6 @@ trajectory, which makes the model exactly time-invariant (see
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
 from typing import Any, Mapping
 
 import casadi as ca
@@ -69,10 +68,10 @@ import numpy as np
 from ._callable_module import make_module_callable
 from ._arrays import MODEL_MEMBERS, as_vector, positive_number, require_members
 from ._casadi_lock import casadi_entry
-from ._model_cache import cached, sx_function
 from ._names import indices_of
 from .errors import TrimError
 from .operating_point import Dive, OperatingPoint, SteadyTurn, StraightLevel, TrimCondition
+from .trim_equations import TrimProblem, current_indices, trim_problem, trim_residual
 
 __all__ = ["StraightLevel", "SteadyTurn", "Dive", "trim", "reference_trajectory", "TrimCondition"]
 
@@ -91,128 +90,9 @@ _IPOPT_DONE = ("Solve_Succeeded", "Solved_To_Acceptable_Level", "Search_Directio
 
 
 # --------------------------------------------------------------------------
-# symbolic problem, built once per (model, condition kind)
-# --------------------------------------------------------------------------
-@dataclass
-class _Problem:
-    kind: str
-    free_states: list[int]
-    n_inputs: int
-    fixed: dict[int, int]            # state index -> parameter index
-    equations: list[str]
-    F: ca.Function                   # (z, P, w) -> residual
-    J: ca.Function                   # (z, P, w) -> dF/dz
-    assemble: ca.Function            # (z, P, w) -> (x, x_tau, u, xdot)
-    state_names: tuple[str, ...] = ()
-    solvers: dict = field(default_factory=dict)
-
-    @property
-    def n_free(self) -> int:
-        return len(self.free_states) + self.n_inputs
-
-    @property
-    def n_eq(self) -> int:
-        return len(self.equations)
-
-
-def _current_indices(model) -> list[int] | None:
-    names = tuple(model.disturbance_names)
-    try:
-        return [names.index(n) for n in ("current_n", "current_e", "current_d")]
-    except ValueError:
-        return None
-
-
-def _rzyx_T_times(phi, theta, psi, v):
-    """R_zyx(phi, theta, psi)^T v (NED -> BODY)."""
-    cphi, sphi, cth, sth, cpsi, spsi = ca.cos(phi), ca.sin(phi), ca.cos(theta), ca.sin(theta), ca.cos(psi), ca.sin(psi)
-    R = ca.vertcat(
-        ca.horzcat(cpsi * cth, -spsi * cphi + cpsi * sth * sphi, spsi * sphi + cpsi * cphi * sth),
-        ca.horzcat(spsi * cth, cpsi * cphi + sphi * sth * spsi, -cpsi * sphi + sth * spsi * cphi),
-        ca.horzcat(-sth, cth * sphi, cth * cphi),
-    )
-    return R.T @ v
-
-
-def _build_problem(model, cond: TrimCondition) -> _Problem:
-    f = sx_function(model)
-    names = tuple(model.state_names)
-    idx = {n: k for k, n in enumerate(names)}
-    nx, nu, nw = len(names), int(model.n_inputs), int(model.n_disturbances)
-    fixed = {idx["x_n"]: -1, idx["y_e"]: -1}
-    fixed.update({idx[n]: p for n, p in cond.fixed_states().items()})
-    free_states = [k for k in range(nx) if k not in fixed]
-    growing = [idx[n] for n in cond.growing]
-    rated = [k for k in range(nx) if k not in growing or names[k] in cond.rate_targets()]
-    targets = {idx[n]: p for n, p in cond.rate_targets().items()}
-
-    z = ca.SX.sym("z", len(free_states) + nu)
-    P = ca.SX.sym("P", len(_P_NAMES))
-    w = ca.SX.sym("w", nw)
-    xs = []
-    for k in range(nx):
-        if k in fixed:
-            xs.append(P[fixed[k]] if fixed[k] >= 0 else ca.SX(0.0))
-        else:
-            xs.append(z[free_states.index(k)])
-    x = ca.vertcat(*xs)
-    u = z[len(free_states):]
-    # x_tau = x*(-tau) on the trajectory. Growing-state rates: psi by the condition; the
-    # positions by f itself, evaluated with the lagged heading (f never reads positions, so
-    # the positions of x_tau used in that first evaluation do not matter)
-    tau = model.tau
-    x_tau = x
-    if tau > 0.0:
-        lag = ca.SX.zeros(nx)
-        for k in growing:
-            if k in targets:
-                lag[k] = P[targets[k]]
-        x_tau1 = x - tau * lag
-        xdot1 = f(x, x_tau1, u, w)
-        for k in growing:
-            if k not in targets:
-                lag[k] = xdot1[k]
-        x_tau = x - tau * lag
-    xdot = f(x, x_tau, u, w)
-    grow_rate = ca.SX.zeros(nx)
-    for k in growing:
-        grow_rate[k] = P[targets[k]] if k in targets else xdot[k]
-    res, eqs = [], []
-    for k in rated:
-        res.append(xdot[k] - (P[targets[k]] if k in targets else 0.0))
-        eqs.append(f"d{names[k]}/dt" + (" - target" if k in targets else ""))
-    cur = _current_indices(model)
-    vel = x[idx["u"]:idx["u"] + 3] if "u" in idx else x[6:9]
-    if cur is not None:
-        vc = ca.vertcat(*[w[i] for i in cur])
-        vel = vel - _rzyx_T_times(x[idx["phi"]], x[idx["theta"]], x[idx["psi"]], vc)
-    res.append(ca.sqrt(ca.sumsqr(vel)) - P[0])
-    eqs.append("speed")
-    F = ca.vertcat(*res)
-    xdot_traj = ca.SX.zeros(nx)
-    for k in growing:
-        xdot_traj[k] = grow_rate[k]
-    return _Problem(
-        kind=cond.kind, free_states=free_states, n_inputs=nu, fixed=fixed, equations=eqs,
-        F=ca.Function("trim_residual", [z, P, w], [F]),
-        J=ca.Function("trim_residual_jacobian", [z, P, w], [ca.jacobian(F, z)]),
-        assemble=ca.Function("trim_assemble", [z, P, w], [x, x_tau, u, xdot, xdot_traj]),
-        state_names=names,
-    )
-
-
-def _problem(model, cond: TrimCondition) -> _Problem:
-    return cached(model, ("trim_problem", cond.kind), lambda: _build_problem(model, cond))
-
-
-# --------------------------------------------------------------------------
 # numerics
 # --------------------------------------------------------------------------
-def _residual(prob: _Problem, z, P, w) -> np.ndarray:
-    return np.asarray(prob.F(z, P, w), dtype=float).reshape(-1)
-
-
-def _scales(model, prob: _Problem, speed: float) -> np.ndarray:
+def _scales(model, prob: TrimProblem, speed: float) -> np.ndarray:
     lo = np.asarray(model.input_lower, dtype=float)
     hi = np.asarray(model.input_upper, dtype=float)
     s_in = np.maximum(np.maximum(np.abs(lo), np.abs(hi)), 1e-3)
@@ -251,7 +131,7 @@ def _bracketed_root(f, a: float, b: float, fa: float, fb: float, xtol: float) ->
     return c
 
 
-def _initial_guess(model, prob: _Problem, cond: TrimCondition, P, w) -> np.ndarray:
+def _initial_guess(model, prob: TrimProblem, cond: TrimCondition, P, w) -> np.ndarray:
     names = prob.state_names
     x0 = np.zeros(len(names))
     x0[names.index("u")] = cond.speed
@@ -284,7 +164,7 @@ def _initial_guess(model, prob: _Problem, cond: TrimCondition, P, w) -> np.ndarr
     return np.concatenate([x0[prob.free_states], u0])
 
 
-def _newton(prob: _Problem, z0, P, w, max_iter: int = 60):
+def _newton(prob: TrimProblem, z0, P, w, max_iter: int = 60):
     solver = prob.solvers.get("newton")
     if solver is None:
         z = ca.SX.sym("z", prob.F.size1_in(0))
@@ -303,7 +183,7 @@ def _newton(prob: _Problem, z0, P, w, max_iter: int = 60):
     return z, {"success": bool(stats.get("success", False)), "iter_count": stats.get("iter_count")}
 
 
-def _ipopt_solver(prob: _Problem, fin_mask: np.ndarray, with_parameter: bool):
+def _ipopt_solver(prob: TrimProblem, fin_mask: np.ndarray, with_parameter: bool):
     """ipopt in the scaled unknowns ``zeta = z / scale``, parameters ``[P, w, (moved parameter, requested
     value), scale]``: the speed-dependent scale is a parameter, so one solver serves every speed."""
     key = ("ipopt", with_parameter, tuple(fin_mask))
@@ -341,7 +221,7 @@ def _ipopt_solver(prob: _Problem, fin_mask: np.ndarray, with_parameter: bool):
     return solver
 
 
-def _bounds(model, prob: _Problem, scale: np.ndarray):
+def _bounds(model, prob: TrimProblem, scale: np.ndarray):
     lo = np.full(prob.n_free, -np.inf)
     hi = np.full(prob.n_free, np.inf)
     for j, k in enumerate(prob.free_states):
@@ -353,18 +233,18 @@ def _bounds(model, prob: _Problem, scale: np.ndarray):
     return lo / scale, hi / scale
 
 
-def _polish(prob: _Problem, z, P, w, scale, iterations: int = 8) -> np.ndarray:
+def _polish(prob: TrimProblem, z, P, w, scale, iterations: int = 8) -> np.ndarray:
     """Minimum-norm Newton steps (in scaled variables) onto the solution manifold."""
     z = np.array(z, dtype=float)
-    best, best_r = z.copy(), np.max(np.abs(_residual(prob, z, P, w)))
+    best, best_r = z.copy(), np.max(np.abs(trim_residual(prob, z, P, w)))
     for _ in range(iterations):
-        F = _residual(prob, z, P, w)
+        F = trim_residual(prob, z, P, w)
         if np.max(np.abs(F)) < 1e-15:
             break
         J = np.asarray(prob.J(z, P, w), dtype=float) * scale[None, :]
         step, *_ = np.linalg.lstsq(J, F, rcond=None)
         z = z - step * scale
-        r = np.max(np.abs(_residual(prob, z, P, w)))
+        r = np.max(np.abs(trim_residual(prob, z, P, w)))
         if r < best_r:
             best, best_r = z.copy(), r
         elif r > 10 * best_r:
@@ -372,7 +252,7 @@ def _polish(prob: _Problem, z, P, w, scale, iterations: int = 8) -> np.ndarray:
     return best
 
 
-def _snap_zeros(prob: _Problem, z, P, w, scale, tol: float) -> np.ndarray:
+def _snap_zeros(prob: TrimProblem, z, P, w, scale, tol: float) -> np.ndarray:
     """Set unknowns below 1e-13 of their scale to exactly zero, if the residual allows.
 
     A symmetric trim (straight and level, no lateral forces) then has exactly
@@ -383,12 +263,12 @@ def _snap_zeros(prob: _Problem, z, P, w, scale, tol: float) -> np.ndarray:
     if not small.any():
         return z
     snapped = np.where(small, 0.0, z)
-    r0 = float(np.max(np.abs(_residual(prob, z, P, w))))
-    r1 = float(np.max(np.abs(_residual(prob, snapped, P, w))))
+    r0 = float(np.max(np.abs(trim_residual(prob, z, P, w))))
+    r1 = float(np.max(np.abs(trim_residual(prob, snapped, P, w))))
     return snapped if r1 <= min(tol, max(10.0 * r0, 1e-14)) else z
 
 
-def _fin_mask(model, prob: _Problem) -> np.ndarray:
+def _fin_mask(model, prob: TrimProblem) -> np.ndarray:
     ip = _propeller_index(model)
     mask = np.zeros(prob.n_free, dtype=bool)
     nfs = len(prob.free_states)
@@ -411,7 +291,7 @@ def _bound_violations(model, u) -> list[tuple[str, float, float, str]]:
     return out
 
 
-def _level_start(model, prob: _Problem, z_failed, P) -> np.ndarray:
+def _level_start(model, prob: TrimProblem, z_failed, P) -> np.ndarray:
     """Straight and level at the condition's speed, fins at zero, the propeller of the failed attempt:
     a start on the reachable side when that attempt ended far outside (an unreachable turn rate
     leaves roll and pitch at wild values, from which ipopt may not come back)."""
@@ -423,7 +303,7 @@ def _level_start(model, prob: _Problem, z_failed, P) -> np.ndarray:
     return z
 
 
-def _limit_search(model, prob: _Problem, cond: TrimCondition, P, w, z_start, scale, fin_mask,
+def _limit_search(model, prob: TrimProblem, cond: TrimCondition, P, w, z_start, scale, fin_mask,
                   fins_zero: bool = False):
     """Move the condition's parameter as close to the request as the bounds allow.
 
@@ -456,7 +336,7 @@ def _limit_search(model, prob: _Problem, cond: TrimCondition, P, w, z_start, sca
         zeta = np.asarray(sol["x"], dtype=float).reshape(-1)
         Ps = np.array(P, dtype=float)
         Ps[pj] = zeta[-1]
-        r = np.max(np.abs(_residual(prob, zeta[:-1] * scale, Ps, w)))
+        r = np.max(np.abs(trim_residual(prob, zeta[:-1] * scale, Ps, w)))
         if r < 1e-6 and (best is None or abs(zeta[-1] - req) < abs(best[0] - req)):
             best = (float(zeta[-1]), zeta[:-1] * scale)
     if best is None:
@@ -549,12 +429,12 @@ def trim(model, condition: TrimCondition, *, w=None, tol: float = DEFAULT_TOL) -
         raise TrimError(f"trim: condition must be StraightLevel, SteadyTurn or Dive, got {condition!r}")
     w = _as_disturbance(model, w)
     tol = positive_number(tol, "trim: tol (residual bound)")
-    cur = _current_indices(model)
+    cur = current_indices(model)
     if isinstance(condition, SteadyTurn) and cur is not None and np.any(w[cur[:2]] != 0.0):
         raise TrimError(f"{condition!r}: a horizontal current makes a turn unsteady (the body-frame "
                         "current rotates with the heading), so there is no trim; set current_n = "
                         "current_e = 0 or trim straight-level.")
-    prob = _problem(model, condition)
+    prob = trim_problem(model, condition)
     P = condition.parameters()
     scale = _scales(model, prob, condition.speed)
     fin_mask = _fin_mask(model, prob)
@@ -567,7 +447,7 @@ def trim(model, condition: TrimCondition, *, w=None, tol: float = DEFAULT_TOL) -
         zn, st = _newton(prob, z0, P, w)
         attempts.append(("newton", st))
         if zn is not None and np.all(np.isfinite(zn)):
-            rn = np.max(np.abs(_residual(prob, zn, P, w)))
+            rn = np.max(np.abs(trim_residual(prob, zn, P, w)))
             if st["success"] or rn <= tol:
                 z, solver_name, iterations = zn, "rootfinder (newton)", st["iter_count"]
     elif prob.n_free < prob.n_eq:
@@ -576,7 +456,7 @@ def trim(model, condition: TrimCondition, *, w=None, tol: float = DEFAULT_TOL) -
     viol = _bound_violations(model, z[len(prob.free_states):]) if z is not None else []
     if viol:
         reason = "; ".join(f"it needs {n} = {v:.6g}, beyond its {side} limit {b:g}" for n, v, b, side in viol)
-        rn = float(np.max(np.abs(_residual(prob, z, P, w))))
+        rn = float(np.max(np.abs(trim_residual(prob, z, P, w))))
         raise _fail(model, prob, condition, P, w, z, scale, fin_mask, reason, rn)
     if z is None:
         solver = _ipopt_solver(prob, fin_mask, with_parameter=False)
@@ -586,7 +466,7 @@ def trim(model, condition: TrimCondition, *, w=None, tol: float = DEFAULT_TOL) -
         attempts.append(("ipopt", {"success": st.get("success"), "return_status": st.get("return_status"),
                                    "iter_count": st.get("iter_count")}))
         zi = np.asarray(sol["x"], dtype=float).reshape(-1) * scale
-        ri = float(np.max(np.abs(_residual(prob, zi, P, w))))
+        ri = float(np.max(np.abs(trim_residual(prob, zi, P, w))))
         ok = st.get("return_status") in _IPOPT_DONE and ri < 1e-6
         if not ok:
             raise _fail(model, prob, condition, P, w, zi, scale, fin_mask,
@@ -598,7 +478,7 @@ def trim(model, condition: TrimCondition, *, w=None, tol: float = DEFAULT_TOL) -
             reason = "; ".join(f"{n} = {v:.6g} beyond its {side} limit {b:g}" for n, v, b, side in viol)
             raise _fail(model, prob, condition, P, w, z, scale, fin_mask, reason, ri)
     z = _snap_zeros(prob, z, P, w, scale, tol)
-    residual_vec = _residual(prob, z, P, w)
+    residual_vec = trim_residual(prob, z, P, w)
     residual = float(np.max(np.abs(residual_vec)))
     if not residual <= tol:
         raise _fail(model, prob, condition, P, w, z, scale, fin_mask,

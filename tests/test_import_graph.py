@@ -15,7 +15,7 @@ layers below it, never from a layer above::
     vehicle      vehicle.py, vehicle_schema.py: the validated parameter file; inertia.py (M_RB, M_A
                  in numbers) and vehicle_checks.py (the physics checks at load), numpy only
     dynamics     dynamics/: the symbolic model
-    trim         operating_point.py (the OperatingPoint type), trim.py (the solver)
+    trim         operating_point.py (the OperatingPoint type), trim_equations.py (the symbolic equations), trim.py (the solver)
     linear       linear/: LinearDelayModel, its files,
                  delay-free transformation, characteristic roots
     linearise    jacobians.py (the Jacobian kernel, JIT, batches) and linearise.py
@@ -55,7 +55,7 @@ LAYERS = (
                 "io")),
     ("vehicle", ("vehicle", "vehicle_schema", "vehicle_checks", "inertia")),
     ("dynamics", ("dynamics",)),
-    ("trim", ("operating_point", "trim")),
+    ("trim", ("operating_point", "trim_equations", "trim")),
     ("linear", ("linear",)),
     ("linearise", ("jacobians", "linearise")),
     ("design", ("disturbance", "gains", "costs", "law_files")),

@@ -156,9 +156,9 @@ def test_straight_level_in_a_current_uses_speed_through_water(remus):
     op = trim(remus, StraightLevel(speed=1.2, heading=0.3), w=w)
     assert op.residual <= 1e-10
     phi, theta, psi = op.x[3:6]
-    from auv_symbolic.trim import _rzyx_T_times
+    from auv_symbolic.trim_equations import rotate_ned_to_body
     import casadi as ca
-    nu_c = np.asarray(ca.DM(_rzyx_T_times(phi, theta, psi, ca.DM([0.3, -0.2, 0.0])))).ravel()
+    nu_c = np.asarray(ca.DM(rotate_ned_to_body(phi, theta, psi, ca.DM([0.3, -0.2, 0.0])))).ravel()
     assert np.linalg.norm(op.x[6:9] - nu_c) == pytest.approx(1.2, abs=1e-12)
 
 
