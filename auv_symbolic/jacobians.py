@@ -34,11 +34,13 @@ from dataclasses import dataclass, field
 from typing import Any
 import casadi as ca
 import numpy as np
-from ._arrays import whole_number
-from ._casadi_lock import CASADI_LOCK, collect_garbage_under_lock, one_thread_in_casadi, results_in_order
+from ._arrays import MODEL_MEMBERS, require_memory, require_members, whole_number
+from ._casadi_lock import (CASADI_LOCK, casadi_entry, collect_garbage_under_lock, one_thread_in_casadi,
+                           results_in_order)
 from ._disk_cache import stored_text
 from .compiled import BIT_EXACT_FLAGS, compile_function, function_key
 from ._model_cache import cached, sx_function
+from .dynamics.domain import check_domain
 from .errors import LinearisationError, ShapeError
 
 __all__ = ["linearise_arrays", "jacobian_sparsity", "JacobianBatch", "JacobianKernel", "jacobian_kernel",
@@ -212,6 +214,7 @@ def _kernel_from_graph(f: ca.Function) -> JacobianKernel:
     return JacobianKernel(fn=fn, rows=rows, cols=cols, n_x=nx, n_u=nu, n_w=nw, serialized=fn.serialize())
 
 
+@casadi_entry
 def jacobian_kernel(model) -> JacobianKernel:
     """The model's :class:`JacobianKernel`, built on first use and cached with the model.
 
@@ -223,6 +226,7 @@ def jacobian_kernel(model) -> JacobianKernel:
     return cached(model, "jacobian_kernel", lambda: _build_kernel(model))
 
 
+@casadi_entry
 def jacobian_sparsity(model) -> dict[str, np.ndarray]:
     """Structural nonzeros of A0, A1, B and D (``casadi.jacobian_sparsity``).
 
@@ -232,6 +236,9 @@ def jacobian_sparsity(model) -> dict[str, np.ndarray]:
     True where the entry can be nonzero at some point, False where it is an
     exact zero for every state, input and disturbance.
     """
+    require_members(model, MODEL_MEMBERS, "jacobian_sparsity: model", "a VehicleModel",
+                    "model = auv.build_model('nps_auv2'), then jacobian_sparsity(model)")
+
     def build():
         f = sx_function(model)
         args = [ca.SX.sym(f.name_in(i), f.size1_in(i)) for i in range(4)]
@@ -375,6 +382,7 @@ def require_finite_jacobians(kernel: JacobianKernel, flat: np.ndarray) -> None:
                              "differentiable there, e.g. at zero speed); choose another point.")
 
 
+@casadi_entry
 def linearise_arrays(model, x, u, w=None, x_tau=None, *, executor: Executor | None = None,
                      chunk_size: int | None = None, progress: bool | None = None,
                      jit: bool | None = None) -> JacobianBatch:
@@ -425,6 +433,9 @@ def linearise_arrays(model, x, u, w=None, x_tau=None, *, executor: Executor | No
     LinearisationError
         NaN or inf in a point, or a Jacobian that is not finite there (the
         point is named).
+    ModelDomainError
+        A point (or its delayed state) outside ``model.domain``: the bound and
+        the point are named.
 
     Examples
     --------
@@ -434,15 +445,22 @@ def linearise_arrays(model, x, u, w=None, x_tau=None, *, executor: Executor | No
     """
     if chunk_size is not None:
         chunk_size = whole_number(chunk_size, "chunk_size (points per executor task)", 1)
+    require_members(model, MODEL_MEMBERS, "linearise_arrays: model", "a VehicleModel",
+                    "model = auv.build_model('nps_auv2'), then linearise_arrays(model, x, u)")
     kernel = jacobian_kernel(model)
     X = np.asarray(x, dtype=float)
     if X.ndim != 2 or X.shape[1] != kernel.n_x:
         raise ShapeError(f"x must have shape (N, {kernel.n_x}), got {X.shape}")
     N = X.shape[0]
+    require_memory(8.0 * N * kernel.size, f"the Jacobians of {N} points ({kernel.size} entries each)",
+                   "linearise fewer points per call (in chunks of, say, 10^5)")
     X = _as_points(X, "x", N, kernel.n_x)
     U = _as_points(u, "u", N, kernel.n_u)
     W = _as_points(np.zeros(kernel.n_w) if w is None else w, "w", N, kernel.n_w)
     XT = X if x_tau is None else _as_points(x_tau, "x_tau", N, kernel.n_x)
+    if getattr(model, "domain", None) is not None:  # outside it the Jacobians are NaN or meaningless
+        delayed = None if XT is X or np.array_equal(XT, X) else XT.T
+        check_domain(model, X.T, U.T, W.T, delayed, what="linearise")
     if jit is None:  # the virtual machine only until the compiled code exists
         use_jit = kernel.compiled(True if N >= JIT_MIN_POINTS else "background") is not None
     else:

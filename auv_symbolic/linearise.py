@@ -50,8 +50,11 @@ from concurrent.futures import Executor
 from operator import attrgetter
 from typing import Sequence
 import numpy as np
+from ._arrays import MODEL_MEMBERS, require_members
 from ._callable_module import make_module_callable
+from ._casadi_lock import casadi_entry
 from ._names import indices_of
+from .dynamics.domain import check_domain
 from .errors import ArgumentTypeError, LinearisationError
 from .linear.model import LinearDelayModel, check_position_frame
 from .operating_point import OperatingPoint
@@ -136,6 +139,7 @@ def _psi_rates(model, XD: np.ndarray, position_frame: str) -> np.ndarray | None:
     return np.array(XD[:, model.state_names.index("psi")])
 
 
+@casadi_entry
 def linearise(model, op: OperatingPoint, outputs: Sequence[str] | None = None, *,
               position_frame: str = "ned") -> LinearDelayModel:
     """Exact linear delay model of ``model`` about the trim trajectory ``op``.
@@ -168,6 +172,9 @@ def linearise(model, op: OperatingPoint, outputs: Sequence[str] | None = None, *
         A ``position_frame`` other than "ned" and "path".
     LinearisationError
         An operating point of another model, or NaN/inf in it.
+    ModelDomainError
+        A point (or its delayed state) outside ``model.domain``, naming the bound
+        (e.g. the NPS AUV II with the shaft turning and u below 1e-4 m/s).
     NameSelectionError
         An unknown output name.
 
@@ -180,10 +187,14 @@ def linearise(model, op: OperatingPoint, outputs: Sequence[str] | None = None, *
     >>> heave_pitch = lin.select(states=["w", "q", "z_d", "theta"], inputs=["delta_s"])  # doctest: +SKIP
     """
     check_position_frame(position_frame)
+    require_members(model, MODEL_MEMBERS, "linearise: model", "a VehicleModel",
+                    "model = auv.build_model('nps_auv2'), op = auv.trim(model, ...), then auv.linearise(model, op)")
     x, u, w, xdot = _check_op(model, op)
     kernel = jacobian_kernel(model)
     tau = model.tau
     x_tau = x - tau * xdot if tau > 0.0 else x
+    if getattr(model, "domain", None) is not None:  # outside it the Jacobians are NaN or meaningless
+        check_domain(model, x, u, w, x_tau if tau > 0.0 else None, what="linearise")
     flat = kernel.single(x, x_tau, u, w)[None]
     require_finite_jacobians(kernel, flat)
     flat.setflags(write=False)
@@ -193,6 +204,7 @@ def linearise(model, op: OperatingPoint, outputs: Sequence[str] | None = None, *
     return _to_models(model, batch, [op], outputs, position_frame, _psi_rates(model, xdot[None], position_frame))[0]
 
 
+@casadi_entry
 def linearise_many(model, ops: Sequence[OperatingPoint], executor: Executor | None = None, *,
                    outputs: Sequence[str] | None = None, position_frame: str = "ned",
                    chunk_size: int | None = None, progress: bool | None = None,
@@ -234,6 +246,8 @@ def linearise_many(model, ops: Sequence[OperatingPoint], executor: Executor | No
     >>> lins = auv.linearise_many(model, ops)                                       # doctest: +SKIP
     """
     check_position_frame(position_frame)
+    require_members(model, MODEL_MEMBERS, "linearise_many: model", "a VehicleModel",
+                    "model = auv.build_model('nps_auv2'), then auv.linearise_many(model, ops)")
     ops = list(ops)
     if not ops:
         return []

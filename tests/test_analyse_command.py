@@ -27,6 +27,7 @@ from auv_symbolic.app.case import CaseConfig, build_case, wave_body
 from auv_symbolic.cli import main
 from auv_symbolic.disturbance import Jonswap, wave_exosystem
 from auv_symbolic.errors import ArgumentValueError
+from auv_symbolic.io import MANIFEST
 
 
 @pytest.fixture(scope="module")
@@ -143,7 +144,8 @@ def test_analyse_command_writes_its_output_set(tmp_path, capsys):
     assert main(argv) == 0
     printed = capsys.readouterr().out
     assert "plant delays the law tolerates" in printed and "z_d: predicted" in printed
-    names = {p.name for p in out.iterdir()}
+    names = {p.name for p in out.iterdir() if p.name != MANIFEST}
+    assert json.loads((out / MANIFEST).read_text())["command"] == "analyse"
     figures = {"bode_open_loop.png", "bode_closed_loop.png", "singular_values.png", "nyquist_delta_s.png",
                "stability_chart.png", "rms.png"}
     assert names == figures | {"margins.json", "report.md"}        # no temporary file left

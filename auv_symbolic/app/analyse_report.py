@@ -13,7 +13,7 @@ import numpy as np
 
 from ..analysis import frequency_response
 from ..analysis.interval import CONFIRM_OFFSET
-from ..io import atomic_savefig, atomic_write_json, atomic_write_text, ensure_output_dir
+from ..io import atomic_savefig, atomic_write_json, atomic_write_text, output_set
 from ..plotting import new_figure
 from ..plotting.analysis import plot_bode, plot_nyquist, plot_rms, plot_singular_values, plot_stability_chart
 
@@ -22,6 +22,15 @@ if TYPE_CHECKING:
 
 #: the files an analysis writes besides its figures
 ANALYSE_FILES = ("margins.json", "report.md")
+
+#: the figures an analysis writes whatever its inputs (and ``nyquist_<input>.png`` per actuator)
+ANALYSE_FIGURES = ("bode_open_loop.png", "bode_closed_loop.png", "singular_values.png", "stability_chart.png",
+                   "rms.png")
+
+
+def analyse_outputs(inputs: Sequence[str]) -> tuple[str, ...]:
+    """Every file of an analysis's output set for a law on ``inputs`` (the actuator names)."""
+    return ANALYSE_FIGURES + tuple(f"nyquist_{name}.png" for name in inputs) + ANALYSE_FILES
 
 #: the Bode channels: (file, closed loop?, input, output)
 BODE_CHANNELS = (("bode_open_loop.png", False, "delta_s", "theta"), ("bode_closed_loop.png", True, "M_ext", "theta"))
@@ -314,16 +323,18 @@ def analyse_report(result: "AnalyseResult", figures: Sequence[str]) -> str:
 
 
 def write_analyse_outputs(result: "AnalyseResult", out_dir) -> list[Path]:
-    """Write the figures, ``margins.json`` and ``report.md`` into ``out_dir``; the files written, figures first.
+    """Write the figures, ``margins.json`` and ``report.md`` as one output set that replaces ``out_dir``
+    whole (:func:`auv_symbolic.io.output_set`); the files written, figures first.
 
     Raises
     ------
     OutputError
-        If ``out_dir`` cannot be created or written.
+        If ``out_dir`` cannot be created or written, or holds files of no output set.
     """
-    out = ensure_output_dir(out_dir)
     figures = analyse_figures(result)
-    written = [atomic_savefig(fig, out / name) for name, fig in figures.items()]
-    written.append(atomic_write_json(out / "margins.json", analyse_summary(result)))
-    written.append(atomic_write_text(out / "report.md", analyse_report(result, list(figures))))
-    return written
+    with output_set(out_dir, "analyse", analyse_outputs(result.case.law.input_names)) as out:
+        for name, fig in figures.items():
+            atomic_savefig(fig, out.path(name))
+        atomic_write_json(out.path("margins.json"), analyse_summary(result))
+        atomic_write_text(out.path("report.md"), analyse_report(result, list(figures)))
+    return out.written

@@ -54,7 +54,8 @@ def run(args) -> int:
     from ..app.case import CaseConfig
     from ..dynamics.model import StateDelay
     from ..errors import ArgumentValueError
-    from ..io import check_output_dir
+    from ..app.analyse_report import analyse_outputs
+    from ..io import check_output_set
     from ..vehicle import load_vehicle
 
     terms = name_list(args.delay_terms)
@@ -69,7 +70,7 @@ def run(args) -> int:
     # fail on a bad vehicle, delay or --out before the work, and before any file exists
     load_vehicle(config.vehicle)
     StateDelay(tau=config.tau, terms=tuple(config.delay_terms))
-    check_output_dir(args.out)
+    check_output_set(args.out, analyse_outputs(config.inputs))
     start = time.perf_counter()
     with messages_beside_progress_bars():
         result = run_analyse(config, pade_orders=args.pade_orders, speeds=args.speeds,

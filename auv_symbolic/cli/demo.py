@@ -33,9 +33,9 @@ def run(args) -> int:
     from ..app.arguments import messages_beside_progress_bars
     from ..app.case import CaseConfig
     from ..app.demo import run_demo
-    from ..app.report import write_demo_outputs
+    from ..app.report import DEMO_OUTPUTS, write_demo_outputs
     from ..dynamics.model import StateDelay
-    from ..io import check_output_dir
+    from ..io import check_output_set
     from ..vehicle import load_vehicle
 
     terms = name_list(args.delay_terms)
@@ -45,7 +45,7 @@ def run(args) -> int:
     # fail on a bad vehicle, delay or --out before the work, and before any file exists
     load_vehicle(config.vehicle)
     StateDelay(tau=config.tau, terms=tuple(config.delay_terms))
-    check_output_dir(args.out)
+    check_output_set(args.out, DEMO_OUTPUTS)
     start = time.perf_counter()
     with messages_beside_progress_bars():
         result = run_demo(config, progress=show_progress(args))

@@ -64,8 +64,14 @@ def open_executor(kind: str, workers: int = 2, scheduler: str | None = None):
             cluster = LocalCluster(n_workers=workers, threads_per_worker=1, dashboard_address=None)
             client = Client(cluster)
     except (OSError, TimeoutError, ValueError) as exc:
+        if not scheduler:
+            raise ExecutorError(f"cannot start a local Dask cluster of {workers} workers: {exc}. "
+                                "Fix: fewer --workers, or --executor process.") from None
         raise ExecutorError(f"cannot reach the Dask scheduler {scheduler!r}: {exc}. "
                             "Check --scheduler (tcp://host:port) or omit it for a local cluster.") from None
+    except RuntimeError as exc:  # distributed's "Nanny failed to start" (a worker killed while starting, ...)
+        raise ExecutorError(f"the local Dask cluster did not start: {exc}. Fix: run again, or use "
+                            "--executor process.") from None
     try:
         yield client.get_executor()
     finally:
@@ -74,13 +80,33 @@ def open_executor(kind: str, workers: int = 2, scheduler: str | None = None):
             cluster.close()
 
 
+#: local worker processes per core at most (each loads CasADi, numpy and scipy: about 250 MB)
+WORKERS_PER_CORE = 4
+
+
+def _check_workers(args) -> None:
+    """Refuse, before starting them, more local worker processes than the machine can hold."""
+    import os
+
+    from ..errors import ArgumentValueError
+
+    local = args.executor == "process" or (args.executor == "dask" and not args.scheduler)
+    limit = WORKERS_PER_CORE * (os.cpu_count() or 1)
+    if local and args.workers > limit:
+        raise ArgumentValueError(
+            f"--workers {args.workers} would start {args.workers} processes on {os.cpu_count()} cores (about "
+            f"{0.25 * args.workers:.3g} GB); the limit is {WORKERS_PER_CORE} per core, {limit} here: more "
+            "processes than cores add memory, not speed. Fix: --workers "
+            f"{os.cpu_count() or 1}, or a Dask cluster elsewhere (--scheduler).")
+
+
 def run(args) -> int:
     from ..app.arguments import messages_beside_progress_bars
     from ..app.case import CaseConfig
     from ..app.report import SWEEP_FILES, write_sweep_outputs
     from ..app.sweep import run_sweep
     from ..dynamics.model import StateDelay
-    from ..io import check_output_dir
+    from ..io import check_output_set
     from ..vehicle import load_vehicle
 
     terms = name_list(args.delay_terms)
@@ -89,7 +115,8 @@ def run(args) -> int:
     load_vehicle(base.vehicle)
     for tau in args.taus:
         StateDelay(tau=tau, terms=tuple(base.delay_terms))
-    check_output_dir(args.out)
+    check_output_set(args.out, SWEEP_FILES)
+    _check_workers(args)
     with open_executor(args.executor, args.workers, args.scheduler) as executor:
         with messages_beside_progress_bars():
             result = run_sweep(base, args.speeds, args.taus, args.amplitudes, executor=executor,

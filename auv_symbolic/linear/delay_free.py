@@ -111,7 +111,10 @@ def fixed_point_contraction(A0, A1, tau: float, ord: Any = 2) -> dict[str, float
     """
     a0 = float(np.linalg.norm(np.asarray(A0, dtype=float), ord))
     a1 = float(np.linalg.norm(np.asarray(A1, dtype=float), ord))
-    x = tau * a1 * math.exp(tau * a0)
+    try:
+        x = tau * a1 * math.exp(tau * a0)
+    except OverflowError:  # tau a0 > 709: far from contracting (a 1000 s delay)
+        x = math.inf
     if tau == 0.0 or a1 == 0.0:
         return {"contracts": True, "q": 0.0, "rho": a0 + a1, "x": x}
     if x > 1.0 / math.e:
@@ -365,6 +368,8 @@ def _iterate(X: np.ndarray, label: str, A0, A1, tau: float, fixed_point_iteratio
         for _ in range(int(fixed_point_iterations)):
             X = keep(A0 + sla.expm(-tau * X) @ A1)
             history.append(delay_free_residual(X, A0, A1, tau)[1])
+            if not np.isfinite(history[-1]):
+                break  # diverged: further steps only repeat NaN
         prefix = f" from fixed-point({int(fixed_point_iterations)})"
     else:
         prefix = f" from {label}"
@@ -403,6 +408,19 @@ def _rightmost(lin: LinearDelayModel, X: np.ndarray) -> tuple[RightmostCheck, Ch
     lowest = float(lam.real.min())
     roots = characteristic_roots(lin, count=lin.n_states + 1, right_of=lowest - 1e-6 * max(1.0, abs(lowest)))
     return rightmost_check(lam, roots), roots
+
+
+#: most iterations delay_free runs per start (10^4 fixed-point steps take about 10 s; Newton needs < 20)
+MAX_ITERATIONS = 10000
+
+
+def _iteration_count(value, name: str) -> int:
+    count = whole_number(value, name, 0)
+    if count > MAX_ITERATIONS:
+        raise ArgumentValueError(f"{name} = {count} is above the limit of {MAX_ITERATIONS} iterations (each costs "
+                                 "a matrix exponential; Newton converges in a few). Fix: ask for fewer, or raise "
+                                 "auv_symbolic.linear.delay_free.MAX_ITERATIONS.")
+    return count
 
 
 @one_blas_thread
@@ -515,8 +533,8 @@ def delay_free(
     if tau is not None:
         lin = lin.with_matrices(tau=delay_seconds(tau, "tau", positive=True, error=DelaySpecError))
     tau = lin.tau
-    fixed_point_iterations = whole_number(fixed_point_iterations, "fixed_point_iterations", 0)
-    max_iterations = whole_number(max_iterations, "max_iterations", 0)
+    fixed_point_iterations = _iteration_count(fixed_point_iterations, "fixed_point_iterations")
+    max_iterations = _iteration_count(max_iterations, "max_iterations")
     rtol = positive_number(rtol, "rtol (relative residual)")
     A0, A1 = lin.A0, lin.A1
     n = lin.n_states

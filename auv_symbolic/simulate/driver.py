@@ -49,6 +49,7 @@ from typing import Sequence
 import numpy as np
 
 from .._arrays import as_vector, delay_seconds, finite_number, positive_number, whole_number
+from .._casadi_lock import casadi_builder, casadi_entry
 from ..compiled import c_compiler
 from ..errors import ArgumentTypeError, SimulationError
 from .base import (ExosystemProtocol, LawProtocol, LinearModelProtocol, PlantProtocol, SimulationSetupError,
@@ -198,6 +199,7 @@ class Simulator:
     >>> traj = sim.run(w0=[1.0, 0.0])                                # doctest: +SKIP
     """
 
+    @casadi_builder
     def __init__(self, plant: PlantProtocol, law: LawProtocol | None = None,
                  exosystem: ExosystemProtocol | None = None, *, t_end: float = 10.0, h: float | None = None,
                  stages: int = 3, rtol: float = DEFAULT_RTOL, atol: float = DEFAULT_ATOL, newton: str = "auto",
@@ -282,6 +284,7 @@ class Simulator:
         return added
 
     # -- running -----------------------------------------------------------------
+    @casadi_entry
     def run(self, w0=None, history=None, x0=None, t_end: float | None = None) -> Trajectory:
         """Run from the given exosystem state and history; see :func:`simulate`."""
         t_end = self.t_end if t_end is None else _positive_seconds(t_end, "t_end")
@@ -346,6 +349,7 @@ def _have_compiler(jit_env: str, cc: str, path: str) -> bool:
 
 
 
+@casadi_entry
 def simulate(plant: PlantProtocol, law: LawProtocol | None = None, exosystem: ExosystemProtocol | None = None,
              w0=None, t_end: float = 10.0, history=None, x0=None, h: float | None = None, stages: int = 3,
              *, rtol: float = DEFAULT_RTOL, **options) -> Trajectory:
