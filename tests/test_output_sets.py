@@ -187,7 +187,7 @@ SIGINT_TRIES = int(os.environ.get("AUV_SYMBOLIC_SIGINT_TRIES", "20"))
 #: seconds the test hook sleeps before each file, so that many moments fall in the writing phase
 FILE_DELAY = 0.25
 DEMO_SET = {"responses.png", "roots.png", "amplitude_sweep.png", "waves.png", "decay.png", "results.json",
-            "matrices.npz", "report.md"}
+            "matrices.npz", "margins.json", "report.md"}
 
 
 def demo(out: Path, t_end: float, delay: float = 0.0) -> subprocess.Popen:

@@ -11,6 +11,7 @@ was built from and reads like it (delegating properties).
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass
 from typing import Any, Mapping
 
@@ -24,6 +25,7 @@ from ..errors import ArgumentValueError, DelaySpecError, DesignError
 from .model import LinearDelayModel, require_linear_model
 from .branch import NoRealSolutionError, RightmostCheck, rightmost_check, rightmost_solution
 from .pattern import project, respects, solution_pattern
+from .root_limits import IncompleteRootsWarning
 from .roots import CharacteristicRoots, characteristic_roots, match_roots, root_residuals, sort_roots
 
 __all__ = ["DelayFreeModel", "delay_free", "delay_free_residual", "fixed_point_contraction"]
@@ -568,7 +570,10 @@ def delay_free(
             label = "given" if not isinstance(st, str) else st
             if label == "rightmost":
                 try:
-                    X0 = rightmost_solution(A0, A1, tau, characteristic_roots(lin, count=n + 1))
+                    with warnings.catch_warnings():   # too few roots: rightmost_solution says so in its error
+                        warnings.simplefilter("ignore", IncompleteRootsWarning)
+                        roots = characteristic_roots(lin, count=n + 1)
+                    X0 = rightmost_solution(A0, A1, tau, roots)
                 except DesignError as exc:
                     rightmost_failure = exc
                     continue
