@@ -64,6 +64,7 @@ def test_remus_derived_quantities_follow_pvs():
     assert lift["CL_alpha"] == pytest.approx(0.265997, abs=1e-6)
 
 
+@pytest.mark.filterwarnings("ignore:.*stays neutrally buoyant:UserWarning")  # told, and tested elsewhere
 def test_remus_mass_follows_rho_and_every_top_level_parameter_is_settable():
     remus = auv.load_vehicle("remus100")
     heavier = remus.with_parameters(rho=1030.0)
@@ -347,6 +348,7 @@ def test_vehicle_and_model_pickle_for_process_pools():
     np.testing.assert_array_equal(clone.xdot(x, [0, 0, 0, 0, 1000]), model.xdot(x, [0, 0, 0, 0, 1000]))
 
 
+@pytest.mark.filterwarnings("ignore:.*stays neutrally buoyant:UserWarning")  # told, and tested elsewhere
 def test_fingerprint_ignores_int_versus_float():
     v = auv.load_vehicle("nps_auv2")
     assert v.with_parameters(rho=1000).fingerprint() == v.fingerprint()

@@ -140,6 +140,7 @@ def _scaled_nps(lam: float):
     return v.with_parameters(**changes)
 
 
+@pytest.mark.filterwarnings("ignore:.*stays neutrally buoyant:UserWarning")  # told, and tested elsewhere
 @pytest.mark.parametrize("length", [0.3, 1.0, 20.0, 100.0])
 def test_geometrically_scaled_vehicles_load(length):
     """The bounds are scale-free: a 0.3 m micro AUV and a 100 m submarine of NPS AUV II's shape pass."""
@@ -150,6 +151,7 @@ def test_geometrically_scaled_vehicles_load(length):
                           **{"propulsion.diameter": 0.14 * lam, "control_surfaces.fin_area": 0.00665 * lam ** 2})
 
 
+@pytest.mark.filterwarnings("ignore:.*stays neutrally buoyant:UserWarning")  # told, and tested elsewhere
 @pytest.mark.parametrize("changes", [
     {"rho": 1240.0}, {"rho": 998.0}, {"rho": 450.0, "g": 1.35}, {"g": 0.113}, {"buoyancy": 53454.0 * 1.05},
     {"z_b": 0.12}, {"Ixy": 0.0, "Iyz": 0.0, "Ixz": 0.0}, {"x_g": 0.12, "y_g": -0.07, "Iz": 14000.0},
