@@ -23,6 +23,9 @@ import auv_symbolic as auv
 from auv_symbolic.analysis import DelayInterval, closed_loop_roots, delay_interval
 from auv_symbolic.examples import liu2022
 
+# these runs put a law on plants of other delays on purpose (the interval's ends)
+pytestmark = pytest.mark.filterwarnings("ignore::auv_symbolic.simulate.LawDelayMismatchWarning")
+
 FORCES = ["X_ext", "Y_ext", "Z_ext", "K_ext", "M_ext", "N_ext"]
 
 

@@ -151,6 +151,7 @@ def test_small_tau_approaches_the_undelayed_loop():
 
 
 # -- the law's memory quadrature, checked by adaptive quadrature of the dense output ---------
+@pytest.mark.filterwarnings("ignore::auv_symbolic.simulate.LawDelayMismatchWarning")  # on purpose
 @pytest.mark.parametrize("plant_tau", [0.1, 0.2])
 def test_x_tilde_equals_the_integral_of_the_dense_output(plant_tau):
     from scipy.integrate import quad_vec

@@ -299,3 +299,21 @@ def test_docstring_examples(module):
     result = doctest.testmod(importlib.import_module(f"auv_symbolic.simulate.{module}"),
                              optionflags=doctest.NORMALIZE_WHITESPACE)
     assert result.failed == 0 and result.attempted > 0
+
+
+def test_a_law_on_a_plant_of_another_delay_says_so():
+    """A law designed for tau = 0.1 s run on a tau = 0.2 s plant: allowed (a robustness study), and said."""
+    import dataclasses
+    import warnings
+
+    from auv_symbolic.examples import liu2022
+    from auv_symbolic.simulate import LawDelayMismatchWarning, LinearPlant, simulate
+
+    model, law = liu2022.model(), liu2022.design()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", LawDelayMismatchWarning)
+        simulate(LinearPlant(model), law, t_end=0.5)              # matched: silent
+    plant = LinearPlant(dataclasses.replace(model, tau=2.0 * model.tau))
+    with pytest.warns(LawDelayMismatchWarning, match=r"designed for tau = 0\.1 s .* plant with tau = 0\.2 s"):
+        traj = simulate(plant, law, t_end=0.5)
+    assert np.all(np.isfinite(traj.x))

@@ -30,6 +30,7 @@ def test_tau_not_a_multiple_of_h(plant, law):
         simulate(plant, law, t_end=1.0, h=0.03)
 
 
+@pytest.mark.filterwarnings("ignore::auv_symbolic.simulate.LawDelayMismatchWarning")  # on purpose
 def test_law_tau_not_a_multiple_of_h(law):
     lin = liu2022.model(tau=0.0)
     with pytest.raises(SimulationSetupError, match="law delay tau = 0.1 s"):

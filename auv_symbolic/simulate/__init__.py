@@ -46,7 +46,8 @@ Layout (after scipy's ``_ivp``; this module only re-exports):
 from __future__ import annotations
 
 from .._callable_module import make_module_callable
-from .base import ActuatorLimitWarning, ExosystemProtocol, LawProtocol, PlantProtocol, SimulationSetupError
+from .base import (ActuatorLimitWarning, ExosystemProtocol, LawDelayMismatchWarning, LawProtocol, PlantProtocol,
+                   SimulationSetupError)
 from .cache import StepCacheInfo, clear_step_cache, step_cache_info
 from .driver import (DEFAULT_ATOL, DEFAULT_MAX_STEP, DEFAULT_MAX_STEP_NONLINEAR, DEFAULT_RTOL, Simulator,
                      collocation_step, simulate)
@@ -56,7 +57,7 @@ from .radau import RadauTableau, radau_iia
 from .trajectory import Trajectory
 
 __all__ = ["simulate", "Simulator", "LinearPlant", "NonlinearPlant", "Trajectory", "SimulationSetupError",
-           "ActuatorLimitWarning", "radau_iia", "RadauTableau", "collocation_step", "DEFAULT_MAX_STEP",
+           "ActuatorLimitWarning", "LawDelayMismatchWarning", "radau_iia", "RadauTableau", "collocation_step", "DEFAULT_MAX_STEP",
            "DEFAULT_MAX_STEP_NONLINEAR", "DEFAULT_RTOL", "DEFAULT_ATOL", "PlantProtocol", "LawProtocol",
            "ExosystemProtocol", "TrimTrajectory", "clear_step_cache", "step_cache_info", "StepCacheInfo",
            "simulate_ensemble", "EnsembleRun", "EnsembleResult"]

@@ -36,6 +36,11 @@ class ActuatorLimitWarning(UserWarning):
     """A plant without saturation was commanded beyond its model's actuator limits (once per run)."""
 
 
+class LawDelayMismatchWarning(UserWarning):
+    """A law designed for one delay runs on a plant with another: right for a robustness study
+    (:func:`auv_symbolic.analysis.delay_interval` gives the plant delays it tolerates), a mistake otherwise."""
+
+
 class ExosystemProtocol(Protocol):
     """An exosystem ``w' = G w`` driving the plant's disturbance channels with ``d = H w``.
 

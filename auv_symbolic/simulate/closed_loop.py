@@ -15,6 +15,7 @@ What the wiring reads of a law and an exosystem is declared in
 from __future__ import annotations
 
 import threading
+import warnings
 from collections import OrderedDict
 from dataclasses import dataclass
 
@@ -23,7 +24,8 @@ import numpy as np
 from .._arrays import _float_array, delay_seconds, readonly
 from .._names import indices_of
 from ..errors import ArgumentValueError, NameSelectionError, ShapeError
-from .base import ExosystemProtocol, LawProtocol, PlantProtocol, SimulationSetupError, require
+from .base import (ExosystemProtocol, LawDelayMismatchWarning, LawProtocol, PlantProtocol, SimulationSetupError,
+                   require)
 from .history import DistributedDelayQuadrature
 from .radau import RadauTableau
 
@@ -149,7 +151,14 @@ def wire_law(plant: PlantProtocol, law: LawProtocol | None) -> LawWiring | None:
             f"that frame), but the plant measures them in {plant.position_frame!r}; design on "
             f"linearise(..., position_frame={plant.position_frame!r}) or leave x_n, y_e out of the law's states")
     u_idx = _indices(inputs, plant.input_names, "input", "law input not in the plant")
-    return LawWiring(state_idx=s_idx, input_idx=u_idx, K=K, K_w=K_w, A=A, A1=A1, tau=delay_seconds(law.tau, "law tau"),
+    tau = delay_seconds(law.tau, "law tau")
+    if tau != plant.tau:
+        warnings.warn(LawDelayMismatchWarning(
+            f"the law was designed for tau = {tau:g} s and runs on a plant with tau = {plant.tau:g} s: its "
+            "memory term integrates over the design delay. Right for a robustness study "
+            "(auv_symbolic.analysis.delay_interval gives the plant delays this law tolerates); otherwise design "
+            "on the plant's linearisation"), stacklevel=3)
+    return LawWiring(state_idx=s_idx, input_idx=u_idx, K=K, K_w=K_w, A=A, A1=A1, tau=tau,
                      state_names=states, input_names=inputs)
 
 
