@@ -76,6 +76,26 @@ def average_cost(t, x_tilde, u, Q, R, method: str = "simpson") -> float:
     For a long window (many periods of the slowest harmonic, after the
     transient) it approaches the limit of eq. (22).
 
+    Parameters
+    ----------
+    t : (M,) array_like
+        Sample times (s), increasing.
+    x_tilde : (n, M) array_like
+        The law's transformed state at those times.
+    u : (p, M) array_like
+        The law's command (deviation from trim) at those times.
+    Q : (n, n) array_like
+        State weight, symmetric positive semidefinite.
+    R : (p, p) array_like
+        Input weight, symmetric positive definite.
+    method : {"simpson", "trapezoid"}
+        Quadrature rule in time.
+
+    Returns
+    -------
+    float
+        ``(1 / T) int_0^T (x_tilde' Q x_tilde + u' R u) dt`` with ``T = t[-1] - t[0]``.
+
     Examples
     --------
     >>> import numpy as np

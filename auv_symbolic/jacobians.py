@@ -230,6 +230,11 @@ def jacobian_kernel(model) -> JacobianKernel:
 def jacobian_sparsity(model) -> dict[str, np.ndarray]:
     """Structural nonzeros of A0, A1, B and D (``casadi.jacobian_sparsity``).
 
+    Parameters
+    ----------
+    model : VehicleModel
+        The symbolic model (:func:`~auv_symbolic.build_model`); no operating point is needed.
+
     Returns
     -------
     dict with boolean arrays ``A0`` (n, n), ``A1`` (n, n), ``B`` (n, p), ``D`` (n, m):

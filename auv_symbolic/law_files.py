@@ -67,6 +67,18 @@ def save_law(law: SuppressionLaw, path: str | os.PathLike) -> Path:
     """Write ``law.to_dict()`` (the model it was designed on included) as JSON, atomically.
 
     Loads back with :func:`load_law`. Examples: see the module docstring.
+
+    Parameters
+    ----------
+    law : SuppressionLaw
+        The law to write.
+    path : str or os.PathLike
+        The ``.json`` file (its folder must exist); replaced whole, never half written.
+
+    Returns
+    -------
+    pathlib.Path
+        The absolute path written.
     """
     data = law.to_dict()
     data["roles"] = {**LAW_ROLES, **ROLES}
@@ -75,6 +87,16 @@ def save_law(law: SuppressionLaw, path: str | os.PathLike) -> Path:
 
 def load_law(path: str | os.PathLike) -> SuppressionLaw:
     """Read a law written by :func:`save_law` or ``auv-symbolic design`` (``design.json``, or the folder holding it).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        A ``.json`` file written by :func:`save_law`, or a folder holding ``design.json``.
+
+    Returns
+    -------
+    SuppressionLaw
+        Gains, matrices and the model it was designed on, equal to what was saved (bit for bit).
 
     Raises
     ------

@@ -521,7 +521,20 @@ def trim(model, condition: TrimCondition, *, w=None, tol: float = DEFAULT_TOL) -
 
 def reference_trajectory(op: OperatingPoint, t) -> np.ndarray:
     """The exact trim trajectory ``x*(t)``, the circle of a turn included
-    (:meth:`OperatingPoint.reference_state`, kept under this name)."""
+    (:meth:`OperatingPoint.reference_state`, kept under this name).
+
+    Parameters
+    ----------
+    op : OperatingPoint
+        A trim (:func:`trim`).
+    t : float or (M,) array_like
+        Times (s) from the trim's start.
+
+    Returns
+    -------
+    (n,) or (n, M) ndarray
+        The states on the trim trajectory at those times (SI units, NED positions).
+    """
     return op.reference_state(t)
 
 # `auv_symbolic.trim` is the module and, called, the function (see _callable_module)

@@ -116,6 +116,18 @@ def save_linear_model(lin: LinearDelayModel, path: str | os.PathLike) -> Path:
     Loads back with :func:`load_linear_model` to an equal model (matrices bit
     for bit, the operating point's vectors and condition included).
 
+    Parameters
+    ----------
+    lin : LinearDelayModel
+        The model to write.
+    path : str or os.PathLike
+        The file; its suffix (``.npz``, ``.json``, ``.mat``) chooses the format.
+
+    Returns
+    -------
+    pathlib.Path
+        The absolute path written.
+
     Raises
     ------
     ArgumentValueError
@@ -169,6 +181,15 @@ def _cell(names) -> np.ndarray:
 
 def load_linear_model(path: str | os.PathLike) -> LinearDelayModel:
     """Read a linear model from ``.npz``, ``.json`` or ``.mat``.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        A ``.npz``, ``.json`` or ``.mat`` file.
+
+    Returns
+    -------
+    LinearDelayModel
 
     Reads what :func:`save_linear_model` writes (and wrote before the model
     held its operating point), and also the plain ``LinearDelayModel.to_dict()``

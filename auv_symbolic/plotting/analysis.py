@@ -119,6 +119,27 @@ def plot_singular_values(model, omega, *, law=None, inputs: Sequence[str] | None
     The channels should share units (e.g. all actuator inputs, or all forces) for the singular
     values to mean something; the axis label says which.
 
+    Parameters
+    ----------
+    model : LinearDelayModel
+        The delayed linear model.
+    omega : (F,) array_like
+        Frequencies (rad/s), finite and positive.
+    law : SuppressionLaw, optional
+        Close the loop with it (as :func:`~auv_symbolic.analysis.frequency_response`).
+    inputs, outputs : sequence of str, optional
+        Channels by name (default: every actuator input, every output).
+    pade_orders : sequence of int
+        Orders of the Pade approximants of ``e^{-s tau}`` drawn beside the exact response.
+    feedforward : str
+        As for :func:`~auv_symbolic.analysis.frequency_response`.
+    ax : matplotlib Axes, optional
+        Draw into it instead of a new figure.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+
     Examples
     --------
     >>> import numpy as np
