@@ -120,8 +120,13 @@ def compare(linear_traj, nonlinear_traj, states: Sequence[str] | None = None,
     """Differences between the linear and the nonlinear response, per signal.
 
     Both trajectories are compared in deviation coordinates (``x_dev``,
-    ``u_dev``) on the time grid of ``linear_traj``; the nonlinear one is
-    interpolated there when the grids differ.
+    ``u_dev``) on the time grid of ``linear_traj``. When the grids differ the
+    nonlinear states are taken there from its dense output (the collocation
+    polynomials, order s: an interpolation error far below the second-order
+    difference being measured, where linear interpolation would add one of first
+    order in the amplitude) and its inputs linearly interpolated (they may saturate).
+    Runs with commands or a reference compare the same way: ``x_dev`` and
+    ``u_dev`` are measured from the trim in both.
 
     Parameters
     ----------
@@ -156,14 +161,18 @@ def compare(linear_traj, nonlinear_traj, states: Sequence[str] | None = None,
         raise ArgumentValueError(f"the nonlinear run covers t = [{t_nl[0]:g}, {t_nl[-1]:g}] s but the linear one "
                          f"[{t[0]:g}, {t[-1]:g}] s: simulate both over the same span")
     signals = []
+    dense = not same_grid and callable(getattr(nonlinear_traj, "dense_dev", None)) \
+        and getattr(nonlinear_traj, "blocks", None) is not None
     for kind, chosen in (("state", states), ("input", inputs)):
         ref_values, ref_names = _deviation(linear_traj, kind)
         test_values, test_names = _deviation(nonlinear_traj, kind)
+        if kind == "state" and dense:
+            test_values = nonlinear_traj.dense_dev(t)
         names = ref_names if chosen is None else tuple(chosen)
         ref_idx = indices_of(names, ref_names, kind)
         test_idx = indices_of(names, test_names, f"{kind} (of the nonlinear trajectory)")
         for name, i, j in zip(names, ref_idx, test_idx):
-            test_row = test_values[j] if same_grid else np.interp(t, t_nl, test_values[j])
+            test_row = test_values[j] if same_grid or (kind == "state" and dense) else np.interp(t, t_nl, test_values[j])
             signals.append(_difference(name, kind, ref_values[i], test_row, t))
     if not signals:
         raise ArgumentValueError("compare(): no signal chosen (states and inputs both empty)")

@@ -58,6 +58,8 @@ class ParameterLayout:
                 fields += [("lo", p_l, 1), ("hi", p_l, 1)]
             if st.n_a:
                 fields.append(("Tinv", st.n_a, 1))
+        if st.saturated and st.extra_idx:
+            fields += [("xlo", len(st.extra_idx), 1), ("xhi", len(st.extra_idx), 1)]
         if m:
             fields.append(("H", st.n_h, m))
         if not fields:  # an empty input makes the generated C copy nothing, which compilers warn about
@@ -90,6 +92,7 @@ class ParameterLayout:
         """The parameter vector of ``vals`` (and the frozen Newton matrix)."""
         s = vals.Ec.shape[0]
         source = {"K": vals.K, "K_w": vals.K_w, "lo": vals.lo, "hi": vals.hi, "Tinv": vals.Tinv, "unused": 0.0,
+                  "xlo": vals.xlo, "xhi": vals.xhi,
                   "Ec": vals.Ec.reshape(s * vals.Ec.shape[1], -1) if vals.Ec.size else vals.Ec,
                   "Eh": vals.Eh, "H": vals.H, "J0inv": J0inv}
         if vals.quad is not None:
@@ -107,7 +110,9 @@ class StepProgram:
     Attributes
     ----------
     step : casadi.Function
-        ``(acc, t_k, p) -> (acc_next, out)``; ``out`` rows as :class:`OutputLayout`.
+        ``(acc, t_k, p) -> (acc_next, out)``; ``out`` rows as :class:`OutputLayout`; ``t_k`` is the
+        step's start time, followed by the commands at its stage times when there are any
+        (:attr:`~.closed_loop.LoopStructure.n_time` entries).
     structure : LoopStructure
     params : ParameterLayout
     layout : OutputLayout
@@ -132,7 +137,8 @@ class StepProgram:
         ``p_without`` (the vector without the matrix itself, zeros in its place)."""
         st = self.structure
         nV = st.stages * st.n_z
-        J0 = np.array(self.stage_jacobian(np.zeros(nV), np.zeros(st.acc_size), 0.0, p_without))
+        t0 = np.zeros(st.n_time) if st.p_c else 0.0  # no command at the reference
+        J0 = np.array(self.stage_jacobian(np.zeros(nV), np.zeros(st.acc_size), t0, p_without))
         return np.linalg.inv(J0)
 
 
@@ -179,7 +185,10 @@ def build_step(plant, st: LoopStructure, tab: RadauTableau, *, newton: str, iter
     # -- the stage equations, SX ------------------------------------------------
     V = ca.SX.sym("V", s * n_z)
     ctx = ca.SX.sym("ctx", n_ctx)
-    t = ca.SX.sym("t")
+    p_c = st.p_c
+    t_in = ca.SX.sym("t", st.n_time)  # [t_k, commands at the stage times]
+    t = t_in[0] if p_c else t_in
+    pos = st.command_pos
     ps = ca.SX.sym("p", lay.stage_size)
     P = lay.unpack(ps, stage_only=True)
     z_k = ctx[:n_z]
@@ -205,6 +214,9 @@ def build_step(plant, st: LoopStructure, tab: RadauTableau, *, newton: str, iter
             u_cmd = -ca.mtimes(P["K"], x_til)
             if st.feedforward:
                 u_cmd = u_cmd - ca.mtimes(P["K_w"], W_st[:, i])
+            if p_c:  # added before saturation and the actuators
+                u_cmd = ca.vertcat(*[u_cmd[j] + t_in[1 + i * p_c + pos[j]] if pos[j] >= 0 else u_cmd[j]
+                                     for j in range(p_l)])
             if st.saturated:
                 u_cmd = ca.fmin(ca.fmax(u_cmd, P["lo"]), P["hi"])
             parts = [u_cmd[j] for j in range(p_l)]
@@ -219,6 +231,11 @@ def build_step(plant, st: LoopStructure, tab: RadauTableau, *, newton: str, iter
                 u_full[uidx[j]] = u_app[j]
             if i == s - 1:
                 xt_last = x_til
+        for jj, r in enumerate(st.extra_idx):  # commanded, not driven by the law: applied as commanded
+            c_r = t_in[1 + i * p_c + r]
+            if st.saturated:
+                c_r = ca.fmin(ca.fmax(c_r, P["xlo"][jj]), P["xhi"][jj])
+            u_full[st.command_idx[r]] = c_r
         d_full = ca.SX.zeros(st.n_d, 1)
         if m:
             d_l = ca.mtimes(P["H"], W_st[:, i])
@@ -230,14 +247,14 @@ def build_step(plant, st: LoopStructure, tab: RadauTableau, *, newton: str, iter
     F = ca.horzcat(*F_cols)
     R = V - ca.repmat(z_k, s, 1) - h * ca.vec(ca.mtimes(F, ca.DM(np.asarray(tab.A)).T))
     U_all = ca.vec(ca.horzcat(*U_cols)) if U_cols else ca.SX(0, 1)
-    residual = ca.Function("stage_residual", [V, ctx, t, ps], [R])
+    residual = ca.Function("stage_residual", [V, ctx, t_in, ps], [R])
     # what the step reports besides the stages: no plant evaluation in it (the code holds the plant once)
-    outputs = ca.Function("stage_outputs", [V, ctx, t, ps], [U_all, xt_last, ca.mmin(ca.vertcat(*inside))])
-    jac_sx = ca.Function("stage_jacobian", [V, ctx, t, ps], [ca.jacobian(R, V)])
+    outputs = ca.Function("stage_outputs", [V, ctx, t_in, ps], [U_all, xt_last, ca.mmin(ca.vertcat(*inside))])
+    jac_sx = ca.Function("stage_jacobian", [V, ctx, t_in, ps], [ca.jacobian(R, V)])
 
     # -- the step, MX -------------------------------------------------------------
     acc = ca.MX.sym("acc", st.acc_size)
-    t_k = ca.MX.sym("t_k")
+    t_k = ca.MX.sym("t_k", st.n_time)
     p = ca.MX.sym("p", lay.size)
     Pm = lay.unpack(p)
     p_stage = p[:lay.stage_size]

@@ -232,6 +232,9 @@ class LoopStructure:
         Step (s).
     n_plant_delay, n_law_delay : int
         The delays in steps (``tau = N h``; 0 for none).
+    command_idx : tuple of int
+        Plant rows of the commanded inputs (:mod:`.commands`; empty: none). Their values at
+        the stage times enter the step beside its time, ``t_k`` of size :attr:`n_time`.
     """
 
     n_x: int
@@ -249,6 +252,27 @@ class LoopStructure:
     h: float
     n_plant_delay: int
     n_law_delay: int
+    command_idx: tuple = ()
+
+    @property
+    def p_c(self) -> int:
+        """Commanded inputs."""
+        return len(self.command_idx)
+
+    @property
+    def n_time(self) -> int:
+        """Size of the step's time input: ``[t_k, commands at stage 1, ..., at stage s]``."""
+        return 1 + self.stages * self.p_c
+
+    @property
+    def command_pos(self) -> tuple:
+        """Per law input, its position among the commanded inputs (-1: not commanded)."""
+        return tuple(self.command_idx.index(i) if i in self.command_idx else -1 for i in self.input_idx)
+
+    @property
+    def extra_idx(self) -> tuple:
+        """Positions, among the commanded inputs, of those the law does not drive (applied as commanded)."""
+        return tuple(r for r, i in enumerate(self.command_idx) if i not in self.input_idx)
 
     @property
     def n_z(self) -> int:
@@ -298,6 +322,8 @@ class LoopValues:
         Saturation of the law's inputs about trim, +-1e300 where unlimited.
     Tinv : (n_a,) ndarray or None
         Inverse actuator time constants (1/s).
+    xlo, xhi : (len(extra_idx),) ndarray or None
+        Saturation about trim of the commanded inputs the law does not drive.
     """
 
     K: np.ndarray
@@ -309,10 +335,19 @@ class LoopValues:
     lo: np.ndarray | None
     hi: np.ndarray | None
     Tinv: np.ndarray | None
+    xlo: np.ndarray | None = None
+    xhi: np.ndarray | None = None
+
+
+def _limits_about_trim(plant, idx: list) -> tuple[np.ndarray, np.ndarray]:
+    sat, u_ref = plant.saturation, plant.u_ref[idx]
+    lo = np.where(np.isfinite(sat[0][idx]), sat[0][idx] - u_ref, -1e300)
+    hi = np.where(np.isfinite(sat[1][idx]), sat[1][idx] - u_ref, 1e300)
+    return lo, hi
 
 
 def loop_setup(plant: PlantProtocol, lw: LawWiring | None, ew: ExoWiring, tab: RadauTableau, h: float,
-               n_plant_delay: int, n_law_delay: int) -> tuple[LoopStructure, LoopValues]:
+               n_plant_delay: int, n_law_delay: int, command_idx: tuple = ()) -> tuple[LoopStructure, LoopValues]:
     """The structure and the values of the closed loop at step ``h``.
 
     The memory weights are the one costly part (a batched ``expm``); they are
@@ -336,22 +371,23 @@ def loop_setup(plant: PlantProtocol, lw: LawWiring | None, ew: ExoWiring, tab: R
     st = LoopStructure(n_x=plant.n_states, n_a=len(act), n_u=plant.n_inputs, n_d=plant.n_disturbances,
                        state_idx=sidx, input_idx=uidx, act_idx=act, m=m,
                        channel_idx=tuple(int(i) for i in ew.channel_idx), feedforward=bool(feedforward),
-                       saturated=sat is not None and lw is not None, stages=s, h=float(h),
-                       n_plant_delay=int(n_plant_delay), n_law_delay=int(n_law_delay))
+                       saturated=sat is not None and (lw is not None or bool(command_idx)), stages=s, h=float(h),
+                       n_plant_delay=int(n_plant_delay), n_law_delay=int(n_law_delay),
+                       command_idx=tuple(int(i) for i in command_idx))
     quad = None
     if lw is not None and n_law_delay > 0:
         quad = memory_weights(lw.A, lw.A1, n_law_delay, h, tab, st.n_window)
-    lo = hi = None
+    lo = hi = xlo = xhi = None
     if st.saturated:
-        u_ref = plant.u_ref[list(uidx)]
-        lo = np.where(np.isfinite(sat[0][list(uidx)]), sat[0][list(uidx)] - u_ref, -1e300)
-        hi = np.where(np.isfinite(sat[1][list(uidx)]), sat[1][list(uidx)] - u_ref, 1e300)
+        lo, hi = _limits_about_trim(plant, list(uidx))
+        if st.extra_idx:
+            xlo, xhi = _limits_about_trim(plant, [st.command_idx[r] for r in st.extra_idx])
     Tinv = 1.0 / tc[list(uidx)][list(act)] if act else None
     Ec, Eh = exosystem_steps(ew.G, h, tab)
     if not feedforward:
         K_w = np.zeros((len(uidx), m))
     return st, LoopValues(K=K, K_w=K_w, quad=quad, Ec=np.asarray(Ec), Eh=np.asarray(Eh), H=np.asarray(ew.H),
-                          lo=lo, hi=hi, Tinv=Tinv)
+                          lo=lo, hi=hi, Tinv=Tinv, xlo=xlo, xhi=xhi)
 
 
 _WEIGHTS: "OrderedDict[tuple, DistributedDelayQuadrature]" = OrderedDict()

@@ -55,6 +55,7 @@ from .base import (ExosystemProtocol, LawProtocol, LinearModelProtocol, PlantPro
                    missing_members)
 from .._blas import one_blas_thread
 from .closed_loop import wire_exosystem, wire_law
+from .commands import wire_commands
 from .execution import DEFAULT_ITERATIONS, Level
 from .failures import warn_actuator_limits
 from .history import History
@@ -204,7 +205,7 @@ class Simulator:
                  newton_iterations: int | None = None, newton_tol: float = 1e-10, jit: bool | str = "auto",
                  max_step: float | None = None, max_step_reductions: int = 2, linear_fast_path: bool = True,
                  estimate_error: bool = True, max_steps: int = MAX_STEPS, max_delay_steps: int = MAX_DELAY_STEPS,
-                 max_memory: float | None = None):
+                 max_memory: float | None = None, commands=None, reference=None):
         self.t_end = _positive_seconds(t_end, "t_end")
         plant = as_plant(plant)
         self.plant = plant
@@ -212,6 +213,9 @@ class Simulator:
         self.tab = radau_iia(whole_number(stages, "stages", 1, SimulationSetupError))
         self.lw = wire_law(plant, law)
         self.ew = wire_exosystem(plant, law, exosystem)
+        self.cw = wire_commands(plant, self.lw, commands, reference)
+        if self.cw is not None:
+            self.cw.check_span(self.t_end)
         self.rtol = positive_number(rtol, "rtol", SimulationSetupError)
         self.atol = finite_number(atol, "atol", SimulationSetupError)
         if self.atol < 0:
@@ -262,7 +266,8 @@ class Simulator:
             for tau, N, what in ((self.plant.tau, N_p, "plant delay"), (self.law_tau, N_l, "law delay")):
                 self.limits.check_delay(tau, h, N, what)
             self._levels[h] = Level.prepare(self.plant, self.lw, self.ew, self.tab, h, N_p, N_l,
-                                            use_matrix=self.use_matrix, jit=self.jit)
+                                            use_matrix=self.use_matrix, jit=self.jit,
+                                            command_idx=() if self.cw is None else self.cw.input_idx)
         return self._levels[h]
 
     def _prepare_steps(self, level: Level) -> None:
@@ -285,6 +290,8 @@ class Simulator:
     def run(self, w0=None, history=None, x0=None, t_end: float | None = None) -> Trajectory:
         """Run from the given exosystem state and history; see :func:`simulate`."""
         t_end = self.t_end if t_end is None else _positive_seconds(t_end, "t_end")
+        if self.cw is not None:
+            self.cw.check_span(t_end)
         with one_blas_thread:
             result = run_requests(self, [self.request(w0, history, x0)], t_end)[0]
         if isinstance(result, SimulationError):
@@ -307,7 +314,7 @@ class Simulator:
         if history is None:
             # zero deviation on [-tau, 0] means the reference itself (positions grow, a turn turns)
             history = x0 if x0 is not None else plant.reference
-        return Request(History(history, n, reference=plant.trim_trajectory), w0, x0, ew)
+        return Request(History(history, n, reference=plant.trim_trajectory), w0, x0, ew, self.cw)
 
     # what selection.run_requests reads of the simulator
     def level(self, h: float) -> Level:
@@ -348,7 +355,7 @@ def _have_compiler(jit_env: str, cc: str, path: str) -> bool:
 
 def simulate(plant: PlantProtocol, law: LawProtocol | None = None, exosystem: ExosystemProtocol | None = None,
              w0=None, t_end: float = 10.0, history=None, x0=None, h: float | None = None, stages: int = 3,
-             *, rtol: float = DEFAULT_RTOL, **options) -> Trajectory:
+             *, rtol: float = DEFAULT_RTOL, commands=None, reference=None, **options) -> Trajectory:
     """Simulate a delayed plant under the suppression law (or open loop).
 
     The step, the Newton variant and the compiled code are chosen for you
@@ -395,6 +402,18 @@ def simulate(plant: PlantProtocol, law: LawProtocol | None = None, exosystem: Ex
         their largest deviation in the run: ``error_estimate <= rtol max|x_dev| + atol``.
         Default 1e-8 (the README's nonlinear loop: estimate 8e-9 m, error 3e-9 m against a
         run 64 times finer).
+    commands : {input name: signal}, optional
+        Signals added to the command of the named plant inputs before saturation (rad for
+        fins, rpm for the shaft): :class:`~.commands.Step`, :class:`~.commands.Ramp`,
+        :class:`~.commands.Sampled` or a callable of an (M,) array of times (s); an input the
+        law does not drive (or every input, open loop) is held at ``trim + signal``.
+        See :mod:`auv_symbolic.simulate.commands`. Commands are numbers fed to the compiled
+        step: a new signal on the same inputs builds nothing.
+    reference : {state name: signal}, optional
+        Moves the operating point the law regulates around: the law acts on ``x - x_ref(t)``,
+        ``x_ref`` the trim with ``z_d`` (m, down) or ``psi`` (rad) offset by the signal, e.g.
+        ``{"z_d": Ramp(0.0, 10.0, 5.0)}`` for 5 m deeper over 10 s. Only position and heading
+        states of the law's (those its design matrices do not depend on).
     **options
         ``atol`` (1e-12, state units); ``max_step`` (largest candidate step, s: 0.01 for a
         linear plant, 0.1 otherwise); ``newton`` (``"auto"``: frozen, then exact where it
@@ -434,7 +453,8 @@ def simulate(plant: PlantProtocol, law: LawProtocol | None = None, exosystem: Ex
     ArgumentValueError
         A history or law matrix with NaN or inf.
     NameSelectionError
-        A law state, input or disturbance name that the plant does not have.
+        A law state, input or disturbance name that the plant does not have; a command on
+        an input the plant does not have, a reference on a state the law does not regulate.
 
     Warns
     -----
@@ -448,13 +468,21 @@ def simulate(plant: PlantProtocol, law: LawProtocol | None = None, exosystem: Ex
     >>> traj = simulate(LinearPlant(lin), None, t_end=1.0, history=[1.0])
     >>> bool(abs(traj.x[0, -1]) < 1.0), bool(traj.error_estimate < 1e-8)
     (True, True)
+
+    A step of the input at t = 0.5 s (``commands``, named by the plant's inputs):
+
+    >>> from auv_symbolic.simulate.commands import Step
+    >>> traj = simulate(LinearPlant(lin), None, t_end=2.0, commands={"u1": Step(0.5, 1.0)})
+    >>> round(float(traj.u[0, -1]), 12), bool(traj.x[0, -1] > 0.5)
+    (1.0, True)
     """
     unknown = set(options) - _OPTIONS
     if unknown:
         raise ArgumentTypeError(f"simulate() got unknown option(s) {sorted(unknown)}; the options are "
                                 f"{', '.join(sorted(_OPTIONS))}")
     with one_blas_thread:
-        sim = Simulator(plant, law, exosystem, t_end=t_end, h=h, stages=stages, rtol=rtol, **options)
+        sim = Simulator(plant, law, exosystem, t_end=t_end, h=h, stages=stages, rtol=rtol, commands=commands,
+                        reference=reference, **options)
         return sim.run(w0=w0, history=history, x0=x0)
 
 

@@ -42,26 +42,40 @@ class RunStart:
         Exosystem state at t = 0.
     blocks : (n_window, s + 1, n_z) ndarray
         The history at the nodes of the steps before t = 0.
+    commands : (K, s, p_c) ndarray or None
+        The commands at the stage times of the run's K steps (:mod:`.commands`).
+    command0 : (p_c,) ndarray or None
+        The commands at t = 0.
     """
 
     z0: np.ndarray
     w0: np.ndarray
     blocks: np.ndarray
+    commands: np.ndarray | None = None
+    command0: np.ndarray | None = None
 
     def accumulator(self) -> np.ndarray:
         """The first accumulator of the step: ``[z0, w0, vec(blocks)]``."""
         return np.concatenate([self.z0, self.w0, self.blocks.reshape(-1)])
 
 
-def run_start(plant, st: LoopStructure, tab: RadauTableau, hist: History, w0: np.ndarray, x0) -> RunStart:
-    """The start of a run at step ``st.h``: history blocks and ``z0`` as deviations."""
+def run_start(plant, st: LoopStructure, tab: RadauTableau, hist: History, w0: np.ndarray, x0, commands=None,
+              n_steps: int = 0) -> RunStart:
+    """The start of a run at step ``st.h``: history blocks and ``z0`` as deviations; the
+    :class:`~.commands.CommandWiring` ``commands`` sampled at the stage times of ``n_steps`` steps."""
     h, q, n, Nw = st.h, tab.stages + 1, st.n_x, st.n_window
     times = (h * np.arange(-Nw, 0)[:, None] + h * tab.nodes[None, :]).reshape(-1)
     hb = np.zeros((Nw, q, st.n_z))
     hb[:, :, :n] = history_blocks(hist, tab, h, Nw) - plant.reference(times).T.reshape(Nw, q, n)
     z0 = np.zeros(st.n_z)
     z0[:n] = (x0 if x0 is not None else hist(np.array([0.0]))[:, 0]) - plant.reference(0.0)
-    return RunStart(z0=z0, w0=np.asarray(w0, dtype=float), blocks=hb)
+    c_stage = c0 = None
+    if commands is not None and st.p_c:
+        # the stage times as the step computes them: t_k + c_i h, t_k = k h
+        t_stage = (h * np.arange(n_steps, dtype=float))[:, None] + np.asarray(tab.c, dtype=float)[None, :] * h
+        c_stage = commands.values(t_stage.reshape(-1)).T.reshape(n_steps, tab.stages, st.p_c)
+        c0 = commands.values(np.array([0.0]))[:, 0]
+    return RunStart(z0=z0, w0=np.asarray(w0, dtype=float), blocks=hb, commands=c_stage, command0=c0)
 
 
 @dataclass(frozen=True, eq=False)
@@ -141,6 +155,7 @@ class Level:
     values: LoopValues
     use_matrix: bool
     jit: bool | str  # True, False or "frozen" (compile that variant only)
+    command_idx: tuple = ()
     builds: int = 0
     build_time: float = 0.0
     compile_time: float = 0.0
@@ -150,10 +165,10 @@ class Level:
 
     @classmethod
     def prepare(cls, plant, lw, ew, tab, h: float, n_plant_delay: int, n_law_delay: int, *, use_matrix: bool,
-                jit: bool | str) -> "Level":
+                jit: bool | str, command_idx: tuple = ()) -> "Level":
         t0 = time.perf_counter()
-        st, vals = loop_setup(plant, lw, ew, tab, h, n_plant_delay, n_law_delay)
-        level = cls(plant, lw, ew, tab, st, vals, use_matrix, jit)
+        st, vals = loop_setup(plant, lw, ew, tab, h, n_plant_delay, n_law_delay, command_idx)
+        level = cls(plant, lw, ew, tab, st, vals, use_matrix, jit, command_idx)
         level.build_time += time.perf_counter() - t0
         return level
 
@@ -187,7 +202,7 @@ class Level:
         key = id(ew)
         if key not in self._values:
             st, vals = loop_setup(self.plant, self.lw, ew, self.tab, self.structure.h, self.structure.n_plant_delay,
-                                  self.structure.n_law_delay)
+                                  self.structure.n_law_delay, self.command_idx)
             if st != self.structure:
                 raise SimulationSetupError(
                     f"an exosystem of {ew.n_states} states driving {ew.channel_names} does not fit the loop set "
@@ -279,10 +294,12 @@ class Level:
             vals = [self.values_for(requests[r][1]) for r in todo]
             ps = np.stack([self.parameters(run.program, v) for v in vals])
             accs = np.stack([requests[r][0].accumulator() for r in todo])
+            commands = [requests[r][0].commands for r in todo] if self.structure.p_c else None
             layout = run.program.layout
             t0 = time.perf_counter()
             raw = run.outputs_many(accs, ps, n_steps, self.structure.h,
-                                   lambda cols: first_failure(layout.split(cols), newton_tol)[1] is not None)
+                                   lambda cols: first_failure(layout.split(cols), newton_tol)[1] is not None,
+                                   commands)
             dt = (time.perf_counter() - t0) / len(todo)
             still = []
             for j, r in enumerate(todo):
@@ -307,6 +324,9 @@ def matrix_outputs(run: LinearRun, starts: list[RunStart], n_steps: int) -> list
         window0[:, :lay.w0, r] = start.blocks.reshape(st.n_window, -1)
         window0[-1, lay.w0:lay.u0, r] = start.w0
         jump[:, r] = start.z0 - start.blocks[-1, -1]
+    if st.p_c:  # the free response as without commands, plus the commands' own (zero from zero history)
+        return [run.outputs(run.blocks(window0[:, :, r], jump[:, r], n_steps) + run.forced_blocks(start.commands))
+                for r, start in enumerate(starts)]
     if R == 1:  # a matrix-vector product per chunk
         return [run.outputs(run.blocks(window0[:, :, 0], jump[:, 0], n_steps))]
     blocks = run.blocks(window0, jump, n_steps)
@@ -339,6 +359,9 @@ def assemble(attempt: Attempt, counters: dict, error_estimate: float = float("na
             I0 = np.zeros(lw.K.shape[1])
         xt0 = z0[list(lw.state_idx)] + I0
         u0 = -lw.K @ xt0 - (vals.K_w @ w0 if st.feedforward else 0.0)
+        if st.p_c:
+            pos = np.array(st.command_pos)
+            u0 = u0 + np.where(pos >= 0, attempt.start.command0[np.maximum(pos, 0)], 0.0)
         if vals.lo is not None:
             u0 = np.clip(u0, vals.lo, vals.hi)
         if st.n_a:  # actuator states start at trim
@@ -347,6 +370,12 @@ def assemble(attempt: Attempt, counters: dict, error_estimate: float = float("na
         u_dev[uidx, 0] = u0
         u_dev[uidx, 1:] = out.U[:K, s - 1, :].T
         x_tilde = np.column_stack([xt0, out.x_tilde[:, :K]])
+    if st.extra_idx:  # commanded inputs outside the law: as commanded (saturated), at the step ends
+        extra = list(st.extra_idx)
+        c = np.column_stack([attempt.start.command0[extra], attempt.start.commands[:K, s - 1, extra].T])
+        if vals.xlo is not None:
+            c = np.clip(c, vals.xlo[:, None], vals.xhi[:, None])
+        u_dev[[st.command_idx[r] for r in extra]] = c
     u = u_dev + plant.u_ref[:, None]
     d = np.zeros((plant.n_disturbances, K + 1))
     if st.m:
@@ -398,6 +427,10 @@ def stage_point(attempt: Attempt, k: int, Z: np.ndarray, U: np.ndarray, i: int):
     u = np.zeros(plant.n_inputs)
     if st.p_l:
         u[list(st.input_idx)] = U
+    for jj, r in enumerate(st.extra_idx):
+        c = attempt.start.commands[k, i, r]
+        u[st.command_idx[r]] = c if attempt.values.xlo is None else min(max(c, attempt.values.xlo[jj]),
+                                                                         attempt.values.xhi[jj])
     d = np.zeros(plant.n_disturbances)
     if st.m:
         w_k = attempt.start.w0 if k == 0 else attempt.outputs.w_next[:, k - 1]

@@ -67,13 +67,18 @@ class BlockLayout:
         return self.xt0 + self.n_l
 
 
-def linear_block_matrix(plant, st: LoopStructure, vals: LoopValues, tab: RadauTableau) -> np.ndarray:
+def linear_block_matrix(plant, st: LoopStructure, vals: LoopValues, tab: RadauTableau,
+                        with_commands: bool = False):
     """The block of a step as a matrix over its accumulator ``y = [z_k, w_k, window]``.
 
     Returns
     -------
     (block size, acc size) ndarray
         Rows in the order of :class:`BlockLayout`.
+    (block size, s p_c) ndarray
+        With ``with_commands`` also: the block over the step's commands at its stage times
+        (stage-major, as :class:`~.execution.RunStart` holds them), computed apart so the
+        matrix over ``y`` is the one a loop without commands has, to the bit.
     """
     s, q = tab.stages, tab.stages + 1
     n, n_z, m = st.n_x, st.n_z, st.m
@@ -96,6 +101,9 @@ def linear_block_matrix(plant, st: LoopStructure, vals: LoopValues, tab: RadauTa
 
     Fv = np.zeros((nV, nV))
     Fy = np.zeros((nV, D))
+    p_c = st.p_c if with_commands else 0
+    Fc = np.zeros((nV, s * p_c))
+    cmd_c = []  # per stage: the applied law inputs over the step's commands
     # per stage: the law's command u_cmd = Cv V + Cy y, and the applied input
     cmd_v, cmd_y = [], []
     for i in range(s):
@@ -141,6 +149,18 @@ def linear_block_matrix(plant, st: LoopStructure, vals: LoopValues, tab: RadauTa
                 Fv[r, r] -= vals.Tinv[jj]
             cmd_v.append(av)
             cmd_y.append(ay)
+            if p_c:
+                cc = np.zeros((p_l, s * p_c))
+                for j, r in enumerate(st.command_pos):
+                    if r >= 0:
+                        cc[j, i * p_c + r] = 1.0
+                ac = np.where(is_act[:, None], 0.0, cc)
+                Fc[rows] += B_l @ ac
+                for jj, j in enumerate(act):
+                    Fc[i * n_z + n + jj] += vals.Tinv[jj] * cc[j]
+                cmd_c.append(ac)
+        for r in (st.extra_idx if p_c else ()):  # applied as commanded
+            Fc[rows, i * p_c + r] += B[:, st.command_idx[r]]
     At = np.kron(np.asarray(tab.A, dtype=float), np.eye(n_z))
     S = np.eye(nV) - h * At @ Fv
     E = np.zeros((nV, D))
@@ -165,7 +185,18 @@ def linear_block_matrix(plant, st: LoopStructure, vals: LoopValues, tab: RadauTa
     if p_l:
         xt_v, xt_y = xt_last
         M[lay.xt0:] = xt_v @ X + xt_y
-    return M
+    if not with_commands:
+        return M
+    Xc = np.linalg.solve(S, h * (At @ Fc))
+    for _ in range(2):
+        Xc += np.linalg.solve(S, -Xc + h * (At @ (Fc + Fv @ Xc)))
+    Mc = np.zeros((lay.size, s * p_c))
+    Mc[n_z:q * n_z] = Xc
+    for i in range(len(cmd_c)):
+        Mc[lay.u0 + i * p_l:lay.u0 + (i + 1) * p_l] = cmd_v[i] @ Xc + cmd_c[i]
+    if p_l:
+        Mc[lay.xt0:] = xt_last[0] @ Xc
+    return M, Mc
 
 
 def _propagate(P: np.ndarray, Mb: np.ndarray, reads, position: dict, size: int, Nw: int) -> None:
@@ -201,6 +232,8 @@ class LinearRun:
         Offsets of those entries in the window (blocks flattened).
     chunk : int
         L.
+    M_c : (size, s p_c) ndarray or None
+        A block over its step's commands (None without commands).
     """
 
     structure: LoopStructure
@@ -210,12 +243,14 @@ class LinearRun:
     P: np.ndarray
     cols: np.ndarray
     chunk: int
+    M_c: np.ndarray | None = None
     mode = "linear"
 
     @classmethod
     def build(cls, plant, st: LoopStructure, vals: LoopValues, tab: RadauTableau) -> "LinearRun":
         """The step matrix, folded onto the stored blocks, and its stacked propagator."""
-        Mfull = linear_block_matrix(plant, st, vals, tab)
+        Mfull, M_c = linear_block_matrix(plant, st, vals, tab, True) if st.p_c else (
+            linear_block_matrix(plant, st, vals, tab), None)
         n_z, m, Nw, q = st.n_z, st.m, st.n_window, st.stages + 1
         lay = BlockLayout(n_z, st.stages, m, st.p_l, st.n_l)
         size = lay.size
@@ -244,7 +279,7 @@ class LinearRun:
         P = np.zeros((L, size, C))
         with np.errstate(over="ignore", invalid="ignore"):  # an unstable loop's powers overflow, as its run would
             _propagate(P, Mb, reads, position, size, Nw)
-        return cls(st, lay, Mb, M_z, P.reshape(L * size, C), cols, L)
+        return cls(st, lay, Mb, M_z, P.reshape(L * size, C), cols, L, M_c)
 
     def blocks(self, window0: np.ndarray, z0_jump: np.ndarray, n_steps: int) -> np.ndarray:
         """Every block of a run: the history window, then the K steps.
@@ -276,6 +311,21 @@ class LinearRun:
                 buf[(Nw + k) * size:(Nw + k + L) * size] = self.P @ y
                 k += L
         return buf[:(Nw + n_steps) * size].reshape((Nw + n_steps, size) + batch)
+
+    def forced_blocks(self, commands: np.ndarray) -> np.ndarray:
+        """The blocks the commands alone give from a zero history, (n_window + K, size): what a run
+        with commands adds to the same run without (the loop is linear). Step by step, one product
+        over the window entries a step reads and one over its K-th command row."""
+        Nw, size = self.structure.n_window, self.layout.size
+        K = commands.shape[0]
+        c = commands.reshape(K, -1)
+        buf = np.zeros(((Nw + K) * size))
+        Mw = np.ascontiguousarray(self.M_first[:, self.cols])
+        forced = c @ self.M_c.T  # (K, size): each step's own response to its commands
+        with np.errstate(over="ignore", invalid="ignore"):
+            for k in range(K):
+                buf[(Nw + k) * size:(Nw + k + 1) * size] = Mw @ buf[k * size + self.cols] + forced[k]
+        return buf.reshape(Nw + K, size)
 
     def outputs(self, blocks: np.ndarray) -> StepOutputs:
         """The per-step outputs of one run from its blocks (the layout the compiled path gives)."""

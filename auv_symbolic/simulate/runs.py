@@ -67,7 +67,7 @@ class CompiledRun:
         L = chunk_length(program.structure.acc_size)
         inner = program.step.mapaccum("steps", L)
         a = ca.MX.sym("acc", program.structure.acc_size)
-        tr = ca.MX.sym("t", 1, L)
+        tr = ca.MX.sym("t", program.structure.n_time, L)
         p = ca.MX.sym("p", program.params.size)
         acc_all, out_all = inner(a, tr, p)
         chunk = ca.Function("chunk", [a, tr, p], [acc_all[:, L - 1], out_all], ["acc", "t", "p"], ["acc_end", "out"])
@@ -80,9 +80,23 @@ class CompiledRun:
             chunk = compiled
         return cls(program, chunk, L, "jit" if jit else "casadi", time.perf_counter() - t0 if jit else 0.0)
 
-    def outputs(self, acc0: np.ndarray, p: np.ndarray, n_steps: int, h: float, stop) -> np.ndarray:
+    def _times(self, n_chunks: int, h: float, commands) -> np.ndarray | None:
+        """Every chunk's time input, (n_chunks L, n_time): ``t_k`` and the commands of step k (the
+        last step's held on the padding after the run); None without commands."""
+        if commands is None:
+            return None
+        L = self.chunk
+        K = commands.shape[0]
+        out = np.zeros((n_chunks * L, self.program.structure.n_time))
+        out[:, 0] = h * np.arange(n_chunks * L, dtype=float)
+        out[:K, 1:] = commands.reshape(K, -1)
+        out[K:, 1:] = out[K - 1, 1:]
+        return out
+
+    def outputs(self, acc0: np.ndarray, p: np.ndarray, n_steps: int, h: float, stop, commands=None) -> np.ndarray:
         """The (rows, K) outputs of the K steps from ``acc0``; chunks stop once ``stop(out)`` is True
-        (a failed step: the columns from there on are NaN).
+        (a failed step: the columns from there on are NaN). ``commands``: (K, s, p_c) values at
+        the stage times (:mod:`.commands`), None without.
 
         The chunk Function is evaluated through a ``FunctionBuffer`` bound to numpy arrays: a
         call costs microseconds, where converting its arguments to CasADi matrices and back
@@ -94,16 +108,20 @@ class CompiledRun:
         out = np.full((n_chunks * L, rows), np.nan)  # row k: the outputs of step k (CasADi's column order)
         acc = np.array(acc0, dtype=float)
         acc_end = np.zeros_like(acc)
-        times = np.zeros(L)
+        all_times = self._times(n_chunks, h, commands)
+        times = np.zeros(L) if all_times is None else np.zeros((L, all_times.shape[1]))
         p = np.ascontiguousarray(p, dtype=float)
         buf, evaluate = self.function.buffer()
         buf.set_arg(0, memoryview(acc))
-        buf.set_arg(1, memoryview(times))
+        buf.set_arg(1, memoryview(times.reshape(-1)))
         buf.set_arg(2, memoryview(p))
         buf.set_res(0, memoryview(acc_end))
         for c in range(n_chunks):
             k0 = c * L
-            times[:] = h * np.arange(k0, k0 + L, dtype=float)
+            if all_times is None:
+                times[:] = h * np.arange(k0, k0 + L, dtype=float)
+            else:
+                times[:] = all_times[k0:k0 + L]
             target = out[k0:k0 + L]
             buf.set_res(1, memoryview(target.reshape(-1)))
             evaluate()
@@ -117,13 +135,17 @@ class CompiledRun:
             acc[:] = acc_end
         return out[:n_steps].T
 
-    def outputs_many(self, accs: np.ndarray, ps: np.ndarray, n_steps: int, h: float, stop) -> np.ndarray:
-        """:meth:`outputs` of R runs at once: ``accs`` (R, D), ``ps`` (R, P) -> (R, rows, K).
+    def outputs_many(self, accs: np.ndarray, ps: np.ndarray, n_steps: int, h: float, stop,
+                     commands=None) -> np.ndarray:
+        """:meth:`outputs` of R runs at once: ``accs`` (R, D), ``ps`` (R, P) -> (R, rows, K);
+        ``commands``: None, or a list of R (K, s, p_c) arrays (one run at a time then).
 
         One call of the chunk Function mapped over the runs per chunk (no new compile: the map
         calls the compiled chunk); a chunk ends the loop once ``stop`` holds for every run.
         """
         R = accs.shape[0]
+        if commands is not None:  # the time input differs per run: one call each (the map shares it)
+            return np.stack([self.outputs(accs[r], ps[r], n_steps, h, stop, commands[r]) for r in range(R)])
         if R == 1:
             return self.outputs(accs[0], ps[0], n_steps, h, stop)[None]
         L, rows = self.chunk, self.program.layout.rows

@@ -38,12 +38,13 @@ MAX_REFINEMENTS = 5
 
 @dataclass(eq=False)
 class Request:
-    """One run to make: its history, exosystem state and wiring, optional jump ``x0``."""
+    """One run to make: its history, exosystem state and wiring, optional jump ``x0``, its commands."""
 
     hist: History
     w0: np.ndarray
     x0: np.ndarray | None
     ew: ExoWiring
+    commands: Any = None  # a commands.CommandWiring
     h_tried: list = field(default_factory=list)
     steps_run: int = 0
 
@@ -76,7 +77,8 @@ class _CallCounters:
         K = n_steps_of(t_end, h)
         sim.limits.check_run(level.structure, t_end, K, len(sim.plant.output_names), runs=len(reqs))
         before = (level.builds, level.build_time, level.compile_time)
-        starts = [(run_start(sim.plant, level.structure, sim.tab, r.hist, r.w0, r.x0), r.ew) for r in reqs]
+        starts = [(run_start(sim.plant, level.structure, sim.tab, r.hist, r.w0, r.x0, r.commands, K), r.ew)
+                  for r in reqs]
         chain = sim.chain[:1] if estimator else sim.chain
         attempts = level.attempt_many(starts, K, chain, sim.iterations, sim.newton_tol)
         added = sim.account(level, before)
