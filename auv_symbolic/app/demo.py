@@ -4,6 +4,7 @@ linearisation) checked on the linearised and on the nonlinear delayed plant::
 
     build_case -> characteristic_roots -> simulate (linear, nonlinear, open loop)
                -> compare, amplitude_sweep -> disturbance off: decay from an offset
+               -> commanded manoeuvres (:mod:`.manoeuvres`: stern-plane steps, depth changes)
 
 :func:`run_demo` returns a :class:`DemoResult` (objects, not files);
 :func:`auv_symbolic.app.report.write_demo_outputs` turns it into PNG figures,
@@ -24,6 +25,7 @@ from ..errors import ArgumentTypeError
 from ..costs import average_cost
 from ..simulate import LinearPlant, NonlinearPlant, simulate
 from .case import Case, CaseConfig, amplitude_runs, build_case, simulator_pool, timed_stage
+from .manoeuvres import manoeuvres_apply, run_manoeuvres
 
 
 @dataclass(frozen=True, eq=False)
@@ -55,6 +57,9 @@ class DemoResult:
         The average index of eq. (22), analytic and simulated (linear subsystem).
     timings : mapping of str to float
         Wall time (s) of each stage.
+    manoeuvres : Manoeuvres or None
+        Stern-plane steps and depth changes, linear against nonlinear (:mod:`.manoeuvres`);
+        None when the law does not regulate the depth through the stern plane.
     """
 
     case: Case
@@ -67,6 +72,7 @@ class DemoResult:
     decay: dict
     costs: dict
     timings: Mapping[str, float]
+    manoeuvres: Any = None
 
 
 def run_demo(config: CaseConfig = CaseConfig(), progress: bool = True) -> DemoResult:
@@ -101,7 +107,7 @@ def run_demo(config: CaseConfig = CaseConfig(), progress: bool = True) -> DemoRe
     if not isinstance(config, CaseConfig):
         raise ArgumentTypeError(f"run_demo needs a CaseConfig, got {type(config).__name__}. "
                                 "Fix: run_demo(CaseConfig(...)) or CaseConfig.for_vehicle(name)")
-    steps = tqdm(total=7, desc="demo", unit="step", disable=not progress)
+    steps = tqdm(total=8, desc="demo", unit="step", disable=not progress)
     steps.set_postfix_str("model, trim, linearise and design")
     case = build_case(config)
     timings: dict[str, float] = dict(case.timings)
@@ -167,6 +173,11 @@ def run_demo(config: CaseConfig = CaseConfig(), progress: bool = True) -> DemoRe
     with step("decay"):
         decay = disturbance_off_decay(case)
     steps.update()
+    manoeuvres = None
+    if manoeuvres_apply(case):
+        with step("manoeuvres"):
+            manoeuvres = run_manoeuvres(case)
+    steps.update()
     steps.close()
 
     lin_cl = trajectories["linear subsystem, closed loop"]  # x_tilde and u of the design model
@@ -178,7 +189,7 @@ def run_demo(config: CaseConfig = CaseConfig(), progress: bool = True) -> DemoRe
             lin_cl.t[settle], lin_cl.x_tilde[:, settle], lin_cl.u_dev[:, settle], Q, R)),
     }
     return DemoResult(case, roots, vehicle_roots, trajectories, comparison, truncation, sweep, decay, costs,
-                      timings)
+                      timings, manoeuvres)
 
 
 def _trajectory(result):

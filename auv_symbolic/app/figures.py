@@ -14,6 +14,7 @@ from ..disturbance import Jonswap
 from ..plotting import new_figure
 from ..plotting.compare import plot_amplitude_sweep, plot_responses
 from ..plotting.spectra import plot_law_spectrum, plot_wave_spectrum
+from .manoeuvres import manoeuvre_figures
 
 if TYPE_CHECKING:
     from .demo import DemoResult
@@ -29,7 +30,8 @@ def demo_figures(result: "DemoResult") -> dict[str, Any]:
         ``responses.png`` (linear vs nonlinear vs open loop), ``roots.png``
         (characteristic roots, eig A, eig(A - BK)), ``amplitude_sweep.png``
         (difference against amplitude, log-log), ``waves.png`` (spectrum and
-        components) and ``decay.png`` (the loop with the waves off).
+        components), ``decay.png`` (the loop with the waves off), and with the manoeuvres
+        ``manoeuvres.png`` (stern-plane steps and depth changes, :mod:`.manoeuvres`).
     """
     case = result.case
     cfg = case.config
@@ -49,6 +51,8 @@ def demo_figures(result: "DemoResult") -> dict[str, Any]:
         figs["decay.png"] = plot_responses({"nonlinear, disturbance off": decay}, states=cfg.states,
                                            inputs=cfg.inputs, title="nonlinear closed loop, disturbance off: "
                                                                     "decay from an initial offset")
+    if result.manoeuvres is not None:
+        figs.update(manoeuvre_figures(result.manoeuvres))
     return figs
 
 

@@ -17,6 +17,7 @@ from ..law_files import LAW_AXES, LAW_ROLES
 from ..linear.files import AXES, ROLES
 from .case import closed_loop_margin
 from .figures import demo_figures, plot_sweep
+from .manoeuvres import manoeuvre_report
 
 if TYPE_CHECKING:
     from .demo import DemoResult
@@ -69,6 +70,7 @@ def demo_results(result: "DemoResult") -> dict[str, Any]:
         "disturbance_off": decay,
         "simulation_counters": {k: dict(v.counters) for k, v in result.trajectories.items()},
         "wall_times_s": dict(result.timings),
+        **({"manoeuvres": result.manoeuvres.to_dict()} if result.manoeuvres is not None else {}),
     }
 
 
@@ -177,6 +179,8 @@ def demo_report(result: "DemoResult", figures: Sequence[str]) -> str:
             lines.append(f"| {name} | {decay['initial'][name]:.3g} | {decay['peak'][name]:.3g} | "
                          f"{decay['final'][name]:.3g} |")
         lines += ["", "![decay](decay.png)", ""]
+    if result.manoeuvres is not None:
+        lines += manoeuvre_report(result.manoeuvres)[1:] + [""]
     lines += ["## Wave spectrum", "", "![waves](waves.png)", "", "## Wall times (s)", "",
               "| step | s |", "| --- | ---: |"]
     lines += [f"| {k} | {v:.3f} |" for k, v in result.timings.items()]
