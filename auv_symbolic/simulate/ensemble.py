@@ -30,7 +30,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from .._arrays import FrozenArrays, readonly, whole_number
-from .._casadi_lock import collect_garbage_under_lock, one_thread_in_casadi, results_in_order
+from .._casadi_lock import casadi_entry, collect_garbage_under_lock, one_thread_in_casadi, results_in_order
 from ..errors import ArgumentTypeError, SimulationError
 from .base import ExosystemProtocol, LawProtocol, PlantProtocol, SimulationSetupError
 from .._blas import one_blas_thread
@@ -166,6 +166,7 @@ class EnsembleResult(FrozenArrays):
                 f"t=[{self.t[0]:g}, {self.t[-1]:g}] s, signals={len(self.signal_names)})")
 
 
+@casadi_entry
 def simulate_ensemble(plant: PlantProtocol, law: LawProtocol | None, runs: Sequence, *, t_end: float,
                       exosystem: ExosystemProtocol | None = None, h: float | None = None, stages: int = 3,
                       executor: Executor | None = None, chunk_size: int = DEFAULT_CHUNK_SIZE,
