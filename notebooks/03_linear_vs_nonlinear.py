@@ -116,6 +116,55 @@ decay = auv.simulate(plant_nonlinear, law, waves, w0=np.zeros(waves.n_states), t
 plot_responses({"nonlinear, no waves": decay}, states=cfg.states, inputs=cfg.inputs)
 
 # %% [markdown]
+# ## Commanded responses: a stern-plane step and a depth change
+# `simulate(..., commands={"delta_s": Step(t0, size)})` adds a signal to the law's
+# command before saturation (also `Ramp`, `Sampled` samples, or any vectorised
+# callable of time; named by the plant's inputs). `reference={"z_d": Ramp(...)}`
+# moves the operating point the law regulates around: the law acts on
+# `x - x_ref(t)`, `x_ref` the trim with the depth offset. Both are numbers fed to
+# the compiled step, so a new signal builds nothing. The waves are off here.
+
+# %%
+from auv_symbolic.app.manoeuvres import plot_depth_changes, plot_stern_plane_steps, run_manoeuvres
+from auv_symbolic.simulate.commands import Ramp, Step
+
+calm = np.zeros(waves.n_states)
+five = {"delta_s": Step(1.0, np.radians(5.0))}
+step_runs = {name: auv.simulate(plant, law, None, w0=calm, t_end=10.0, commands=five)
+             for name, plant in (("linear, 5 deg step", plant_linear), ("nonlinear, 5 deg step", plant_nonlinear))}
+print(auv.compare(*step_runs.values(), states=cfg.states, inputs=cfg.inputs).table())
+plot_responses(step_runs, states=cfg.states, inputs=cfg.inputs)
+
+# %% [markdown]
+# ### Steps of 2, 5, 10 and 20 degrees, and depth changes of 1, 2, 5 and 10 m
+# The largest difference over the law's states against the step (log-log): the
+# slope is 2 in the small-step limit (second order) and grows with the step (a
+# cubic part); the middle panel divides the pitch difference by the step squared,
+# which would give one curve if the difference were purely second order.
+
+# %%
+man = run_manoeuvres(case)
+print(f"slope over {man.steps.fit_range[0]:g}-{man.steps.fit_range[1]:g} deg: {man.steps.slope:.2f}; "
+      f"between successive steps: {np.round(man.steps.extra['slopes_between_steps'], 2)}")
+plot_stern_plane_steps(man)
+
+# %% [markdown]
+# The depth changes (a 10 s ramp of the reference) at 1.5 m/s. Up to 5 m the
+# stern plane stays inside its limits and the depth difference grows as the cube
+# of the change, like the depth the kinematics alone misses
+# (`sin(theta) - theta`, odd in the pitch angle); at 10 m the fin sits at its
+# limit for almost half the run and the nonlinear vehicle lags behind. Removing
+# the saturation from the nonlinear plant shows how much of the difference each
+# cause carries (last panel).
+
+# %%
+for size, d in man.depth.items():
+    print(f"{size:4g} m: max |dz| {d['comparison']['z_d'].max_abs:.3g} m (without saturation "
+          f"{d['comparison_unsaturated']['z_d'].max_abs:.3g} m), kinematics alone {d['kinematic_drift']:.3g} m, "
+          f"peak pitch {d['pitch_peak_deg']:.3g} deg, fin at its limit {100 * d['saturated_fraction']:.0f} % of the run")
+plot_depth_changes(man)
+
+# %% [markdown]
 # ## Checks
 
 # %%
@@ -137,3 +186,8 @@ assert max(remainder, key=remainder.get) in ("hydrodynamics", "control_surfaces"
 # with the waves off the nonlinear delayed loop decays
 idx = [decay.state_names.index(n) for n in cfg.states]
 assert np.all(np.abs(decay.x_dev[idx, -1]) < 1e-3 * np.abs(decay.x_dev[idx, 0]).max())
+# commanded responses: second order for small steps, the 5 m depth change reached, the 10 m one saturating
+assert 1.7 < man.steps.slope < 2.6
+assert abs(man.depth[5.0]["final_error"]) < 0.05
+assert all(man.depth[s]["saturated_fraction"] == 0.0 for s in (1.0, 2.0, 5.0))
+assert man.depth[10.0]["saturated_fraction"] > 0.0

@@ -29,3 +29,14 @@ def test_readme_names_every_cli_command():
     commands = build_parser()._subparsers._group_actions[0].choices
     for name in commands:
         assert f"auv-symbolic {name}" in text, name
+
+
+@pytest.mark.slow
+def test_readme_commands_example_runs():
+    blocks = re.findall(r"```python\n(.*?)```", README.read_text(), flags=re.S)
+    namespace: dict = {}
+    for block in blocks[:2]:  # the commands example continues the pipeline's
+        exec(compile(block, "README.md", "exec"), namespace)
+    dive, step = namespace["dive"], namespace["step"]
+    assert dive.x_dev[dive.state_names.index("z_d"), -1] == pytest.approx(5.0, abs=0.01)
+    assert step.u_dev[step.input_names.index("delta_s"), -1] != 0.0

@@ -38,6 +38,7 @@ Layout (after scipy's ``_ivp``; this module only re-exports):
 * :mod:`.cache` -- the built steps, reused by every call (``clear_step_cache``, ``step_cache_info``);
 * :mod:`.execution`, :mod:`.selection` -- a run at one step; the step chosen from ``rtol`` per run;
 * :mod:`.limits`, :mod:`.failures` -- work bounded before it starts; domain exits, actuator warnings;
+* :mod:`.commands` -- commanded inputs and references (``Step``, ``Ramp``, ``Sampled``);
 * :mod:`.driver` -- ``simulate``, ``Simulator``;
 * :mod:`.ensemble` -- ``simulate_ensemble``: many runs at once, per-run trajectories and statistics;
 * :mod:`.trajectory` -- the result, ``Trajectory`` (frozen, picklable, dense output).
@@ -48,6 +49,7 @@ from __future__ import annotations
 from .._callable_module import make_module_callable
 from .base import ActuatorLimitWarning, ExosystemProtocol, LawProtocol, PlantProtocol, SimulationSetupError
 from .cache import StepCacheInfo, clear_step_cache, step_cache_info
+from .commands import Ramp, Sampled, Step
 from .driver import (DEFAULT_ATOL, DEFAULT_MAX_STEP, DEFAULT_MAX_STEP_NONLINEAR, DEFAULT_RTOL, Simulator,
                      collocation_step, simulate)
 from .ensemble import EnsembleResult, EnsembleRun, simulate_ensemble
@@ -59,7 +61,7 @@ __all__ = ["simulate", "Simulator", "LinearPlant", "NonlinearPlant", "Trajectory
            "ActuatorLimitWarning", "radau_iia", "RadauTableau", "collocation_step", "DEFAULT_MAX_STEP",
            "DEFAULT_MAX_STEP_NONLINEAR", "DEFAULT_RTOL", "DEFAULT_ATOL", "PlantProtocol", "LawProtocol",
            "ExosystemProtocol", "TrimTrajectory", "clear_step_cache", "step_cache_info", "StepCacheInfo",
-           "simulate_ensemble", "EnsembleRun", "EnsembleResult"]
+           "simulate_ensemble", "EnsembleRun", "EnsembleResult", "Step", "Ramp", "Sampled"]
 
 # `auv_symbolic.simulate` is the module and, called, the function (see _callable_module)
 make_module_callable(__name__)
