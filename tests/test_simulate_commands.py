@@ -230,3 +230,18 @@ def test_five_metre_depth_change_reaches_the_new_depth_on_the_nonlinear_plant(ca
     assert np.max(np.abs(z[traj.t >= 40.0] - 5.0)) < 0.01   # within 1 cm from t = 40 s on
     assert np.max(z) < 5.0 + 0.01                            # no overshoot beyond 1 cm
     assert traj.state("z_d")[-1] == pytest.approx(case.op.x[2] + 5.0, abs=0.01)
+
+
+def test_heading_change_with_a_lateral_law_reaches_the_new_heading():
+    # a yaw law on [v, r, psi] through the rudder; reference psi: 20 deg over 5 s, nonlinear plant saturating
+    model = auv.build_model("nps_auv2", delay=auv.StateDelay(tau=0.2, terms=("hydrodynamics",)))
+    op = auv.trim(model, auv.StraightLevel(speed=1.5, depth=10.0))
+    lin = auv.linearise(model, op)
+    sub = lin.select(states=["v", "r", "psi"], inputs=["delta_r"], disturbances=["Y_ext", "N_ext"])
+    law = auv.design_law(auv.delay_free(sub), Q=np.diag([1.0, 10.0, 10.0]), R=[[10.0]])
+    turn = {"psi": Ramp(1.0, 6.0, np.radians(20.0))}
+    nl = simulate(NonlinearPlant(model, op, saturation=True), law, None, t_end=40.0, reference=turn)
+    j = nl.state_names.index("psi")
+    assert np.degrees(nl.x_dev[j, -1]) == pytest.approx(20.0, abs=0.1)
+    lt = simulate(LinearPlant(lin), law, None, t_end=40.0, reference=turn)
+    assert np.degrees(abs(lt.x_dev[j, -1] - nl.x_dev[j, -1])) < 0.05

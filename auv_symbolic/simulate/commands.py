@@ -236,8 +236,8 @@ def _mapping(value, what: str) -> Mapping:
     return value
 
 
-def wire_commands(plant, lw, commands: Mapping[str, Any] | None, reference: Mapping[str, Any] | None,
-                  law_A=None) -> CommandWiring | None:
+def wire_commands(plant, lw, commands: Mapping[str, Any] | None,
+                  reference: Mapping[str, Any] | None) -> CommandWiring | None:
     """The commands and the reference of a run, mapped onto the plant's inputs (None: neither).
 
     Parameters
@@ -247,9 +247,8 @@ def wire_commands(plant, lw, commands: Mapping[str, Any] | None, reference: Mapp
         The law in the plant's coordinates (needed for a reference).
     commands : {input name: signal}, optional
     reference : {state name: signal}, optional
-        Offsets of the regulated operating point from the trim (m, rad).
-    law_A : (n_l, n_l) array_like, optional
-        The law's design matrix ``A`` (``lw.A``), whose columns of moved states must vanish.
+        Offsets of the regulated operating point from the trim (m, rad); the law's design
+        matrices ``A``, ``A1`` must have zero columns for the states moved.
 
     Raises
     ------
@@ -287,7 +286,7 @@ def wire_commands(plant, lw, commands: Mapping[str, Any] | None, reference: Mapp
             except NameSelectionError as exc:
                 raise NameSelectionError(f"reference {name!r} is not a state of the law, which regulates "
                                          f"{', '.join(lw.state_names)}: {exc.args[0]}") from None
-            for M, label in ((law_A if law_A is not None else lw.A, "A"), (lw.A1, "A1")):
+            for M, label in ((lw.A, "A"), (lw.A1, "A1")):
                 M = np.asarray(M, dtype=float)
                 if np.any(np.abs(M[:, col]) > 1e-12 * max(1.0, float(np.max(np.abs(M))))):
                     raise SimulationSetupError(

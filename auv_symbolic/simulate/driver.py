@@ -182,7 +182,8 @@ class Simulator:
     """A closed loop set up once, run many times (for different ``w0``, histories, ``t_end``).
 
     Parameters are those of :func:`simulate`; see there. ``t_end`` is the
-    default duration of :meth:`run`. The constructor prepares (builds, or takes
+    default duration of :meth:`run`; ``commands`` and ``reference`` belong to the
+    simulator (they fix which inputs the step takes commands for), every run uses them. The constructor prepares (builds, or takes
     from the step cache) the steps of the first candidate step size, so its
     time is the loop's build time; :meth:`run` builds only what a finer step or
     another Newton variant needs, once.
