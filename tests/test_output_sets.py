@@ -186,8 +186,8 @@ def test_cli_design_twice_replaces_the_set(tmp_path, capsys):
 SIGINT_TRIES = int(os.environ.get("AUV_SYMBOLIC_SIGINT_TRIES", "20"))
 #: seconds the test hook sleeps before each file, so that many moments fall in the writing phase
 FILE_DELAY = 0.25
-DEMO_SET = {"responses.png", "roots.png", "amplitude_sweep.png", "waves.png", "decay.png", "results.json",
-            "matrices.npz", "report.md"}
+DEMO_SET = {"responses.png", "roots.png", "amplitude_sweep.png", "waves.png", "decay.png", "manoeuvres.png",
+            "results.json", "matrices.npz", "report.md"}
 
 
 def demo(out: Path, t_end: float, delay: float = 0.0) -> subprocess.Popen:
