@@ -47,7 +47,8 @@ Layout (after scipy's ``_ivp``; this module only re-exports):
 from __future__ import annotations
 
 from .._callable_module import make_module_callable
-from .base import ActuatorLimitWarning, ExosystemProtocol, LawProtocol, PlantProtocol, SimulationSetupError
+from .base import (ActuatorLimitWarning, ExosystemProtocol, LawDelayMismatchWarning, LawProtocol, PlantProtocol,
+                   SimulationSetupError)
 from .cache import StepCacheInfo, clear_step_cache, step_cache_info
 from .commands import Ramp, Sampled, Step
 from .driver import (DEFAULT_ATOL, DEFAULT_MAX_STEP, DEFAULT_MAX_STEP_NONLINEAR, DEFAULT_RTOL, Simulator,
@@ -58,7 +59,7 @@ from .radau import RadauTableau, radau_iia
 from .trajectory import Trajectory
 
 __all__ = ["simulate", "Simulator", "LinearPlant", "NonlinearPlant", "Trajectory", "SimulationSetupError",
-           "ActuatorLimitWarning", "radau_iia", "RadauTableau", "collocation_step", "DEFAULT_MAX_STEP",
+           "ActuatorLimitWarning", "LawDelayMismatchWarning", "radau_iia", "RadauTableau", "collocation_step", "DEFAULT_MAX_STEP",
            "DEFAULT_MAX_STEP_NONLINEAR", "DEFAULT_RTOL", "DEFAULT_ATOL", "PlantProtocol", "LawProtocol",
            "ExosystemProtocol", "TrimTrajectory", "clear_step_cache", "step_cache_info", "StepCacheInfo",
            "simulate_ensemble", "EnsembleRun", "EnsembleResult", "Step", "Ramp", "Sampled"]
