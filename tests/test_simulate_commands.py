@@ -98,7 +98,7 @@ def test_commanded_delayed_loop_matches_the_method_of_steps(fast):
     # x' = a x + b x(t - tau) + u,  u = -k x + c(t) (a law without memory): a ramp and a step commanded
     a, b, k, tau = -0.4, 0.3, 1.5, 0.2
     lin = auv.LinearDelayModel(A0=[[a]], A1=[[b]], B=[[1.0]], tau=tau)
-    law = _law([[k]], ["x1"], ["u1"], A=[[a + b]])
+    law = _law([[k]], ["x1"], ["u1"], A=[[a + b]], tau=tau)  # A1 = 0: no memory term
     signal = lambda t: Ramp(0.3, 1.1, 0.8)(t) + Step(2.0, -0.5)(t)  # noqa: E731
     traj = simulate(LinearPlant(lin), law, t_end=4.0, commands={"u1": signal}, linear_fast_path=fast)
     exact = _method_of_steps(lambda t, x, xd: a * x + b * xd - k * x + signal(np.array([t])), tau, 4.0,
@@ -127,7 +127,7 @@ def test_reference_depth_change_on_a_linear_loop_matches_solve_ivp():
 
 def test_commands_reuse_the_built_step():
     lin = auv.LinearDelayModel(A0=[[-0.4]], A1=[[0.3]], B=[[1.0]], tau=0.2)
-    law = _law([[1.5]], ["x1"], ["u1"], A=[[-0.1]])
+    law = _law([[1.5]], ["x1"], ["u1"], A=[[-0.1]], tau=0.2)
     first = simulate(LinearPlant(lin), law, t_end=2.0, commands={"u1": Step(0.5, 1.0)}, linear_fast_path=False,
                      jit=False)
     again = simulate(LinearPlant(lin), law, t_end=3.0, commands={"u1": lambda t: 0.2 * np.sin(t)},
