@@ -35,7 +35,7 @@ import numpy as np
 
 from ..compare import AmplitudeSweep, Comparison, amplitude_sweep, compare, nonlinear_remainder_by_term
 from ..errors import SimulationError
-from ..plotting import new_figure
+from ..plotting import InlineFigure, new_figure
 from ..simulate import ActuatorLimitWarning, NonlinearPlant, collocation_step, simulate
 from ..simulate.commands import Ramp, Step
 
@@ -237,7 +237,10 @@ def manoeuvre_figures(man: Manoeuvres) -> dict[str, Any]:
 def plot_manoeuvres(man: Manoeuvres):
     """Four panels: the steps' difference against their size (log-log), the depth changes
     (nonlinear solid, linear dashed, normalised), their stern plane (deg), where they part."""
-    fig, axes = new_figure(2, 2, figsize=(12.0, 7.0))
+    # fixed margins, not new_figure's constrained layout: its solve is a third of this figure's cost
+    fig = InlineFigure(figsize=(12.0, 7.0))
+    axes = fig.subplots(2, 2)
+    fig.subplots_adjust(left=0.065, right=0.975, bottom=0.07, top=0.965, wspace=0.2, hspace=0.3)
     _panel_step_loglog(axes[0, 0], man)
     _panel_depth(axes[0, 1], man)
     _panel_depth_fin(axes[1, 0], man)
