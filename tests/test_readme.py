@@ -35,7 +35,8 @@ def test_readme_names_every_cli_command():
 def test_readme_commands_example_runs():
     blocks = re.findall(r"```python\n(.*?)```", README.read_text(), flags=re.S)
     namespace: dict = {}
-    for block in blocks[:2]:  # the commands example continues the pipeline's
+    commands = next(b for b in blocks if "reference=" in b)
+    for block in (blocks[0], commands):  # the commands example continues the pipeline's
         exec(compile(block, "README.md", "exec"), namespace)
     dive, step = namespace["dive"], namespace["step"]
     assert dive.x_dev[dive.state_names.index("z_d"), -1] == pytest.approx(5.0, abs=0.01)
