@@ -403,7 +403,7 @@ def _why_they_part(man: Manoeuvres) -> list[str]:
         kin = np.log(ok[b]["kinematic_drift"] / ok[a]["kinematic_drift"]) / np.log(b / a)
         out.append(f"Why they part. Up to {b:g} m the stern plane never reaches its limit and the depth difference "
                    f"grows with order {order:.2f} in the change (log-log slope {a:g}-{b:g} m), like the depth the "
-                   f"kinematics alone misses (order {kin:.2f}, and of the same size): quadratic terms contribute "
+                   f"kinematics alone misses (order {kin:.2f}, within a factor 2 of it): quadratic terms contribute "
                    f"little along this manoeuvre and the pitch angle's sine, sin(theta) - theta ~ -theta^3/6, "
                    f"dominates (the stern-plane steps above part at second order instead); the peak pitch is "
                    f"{ok[b]['pitch_peak_deg']:.3g} deg at {b:g} m.")
