@@ -187,7 +187,9 @@ def atomic_savefig(fig, path: str | os.PathLike, **kwargs: Any) -> Path:
     """``fig.savefig`` into ``path`` atomically; the format follows the suffix."""
     buffer = io.BytesIO()
     kwargs.setdefault("dpi", 120)
-    kwargs.setdefault("bbox_inches", "tight")
+    # a figure with a layout engine (constrained layout) already fits its labels; "tight" would draw it
+    # twice more (the demo's six figures: 4.7 of its 8 s went into drawing)
+    kwargs.setdefault("bbox_inches", None if fig.get_layout_engine() is not None else "tight")
     fmt = Path(path).suffix.lstrip(".") or "png"
     fig.savefig(buffer, format=fmt, **kwargs)
     return atomic_write_bytes(path, buffer.getvalue())
