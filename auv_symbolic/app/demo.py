@@ -4,6 +4,7 @@ linearisation) checked on the linearised and on the nonlinear delayed plant::
 
     build_case -> characteristic_roots -> simulate (linear, nonlinear, open loop)
                -> compare, amplitude_sweep -> disturbance off: decay from an offset
+               -> commanded manoeuvres (:mod:`.manoeuvres`: stern-plane steps, depth changes)
                -> the exact loop analysis: margins, delay interval, sea-state statistics
 
 :func:`run_demo` returns a :class:`DemoResult` (objects, not files);
@@ -27,6 +28,7 @@ from ..costs import average_cost
 from ..simulate import LinearPlant, NonlinearPlant, simulate
 from .analyse import LoopAnalysis, analyse_loop
 from .case import Case, CaseConfig, amplitude_runs, build_case, simulator_pool, timed_stage
+from .manoeuvres import manoeuvres_apply, run_manoeuvres
 
 
 @dataclass(frozen=True, eq=False)
@@ -58,6 +60,9 @@ class DemoResult:
         The average index of eq. (22), analytic and simulated (linear subsystem).
     timings : mapping of str to float
         Wall time (s) of each stage.
+    manoeuvres : Manoeuvres or None
+        Stern-plane steps and depth changes, linear against nonlinear (:mod:`.manoeuvres`);
+        None when the law does not regulate the depth through the stern plane.
     analysis : LoopAnalysis, optional
         Margins, delay interval and sea-state statistics of the law on the whole linearised
         vehicle (:func:`~.analyse.analyse_loop`).
@@ -73,6 +78,7 @@ class DemoResult:
     decay: dict
     costs: dict
     timings: Mapping[str, float]
+    manoeuvres: Any = None
     analysis: LoopAnalysis | None = None
 
 
@@ -108,7 +114,7 @@ def run_demo(config: CaseConfig = CaseConfig(), progress: bool = True) -> DemoRe
     if not isinstance(config, CaseConfig):
         raise ArgumentTypeError(f"run_demo needs a CaseConfig, got {type(config).__name__}. "
                                 "Fix: run_demo(CaseConfig(...)) or CaseConfig.for_vehicle(name)")
-    steps = tqdm(total=8, desc="demo", unit="step", disable=not progress)
+    steps = tqdm(total=9, desc="demo", unit="step", disable=not progress)
     steps.set_postfix_str("model, trim, linearise and design")
     case = build_case(config)
     timings: dict[str, float] = dict(case.timings)
@@ -176,6 +182,11 @@ def run_demo(config: CaseConfig = CaseConfig(), progress: bool = True) -> DemoRe
     with step("decay"):
         decay = disturbance_off_decay(case)
     steps.update()
+    manoeuvres = None
+    if manoeuvres_apply(case):
+        with step("manoeuvres"):
+            manoeuvres = run_manoeuvres(case)
+    steps.update()
     with step("margins, delay interval, sea state"):
         analysis = analyse_loop(case)
     steps.update()
@@ -190,7 +201,7 @@ def run_demo(config: CaseConfig = CaseConfig(), progress: bool = True) -> DemoRe
             lin_cl.t[settle], lin_cl.x_tilde[:, settle], lin_cl.u_dev[:, settle], Q, R)),
     }
     return DemoResult(case, roots, vehicle_roots, trajectories, comparison, truncation, sweep, decay, costs,
-                      timings, analysis)
+                      timings, manoeuvres, analysis)
 
 
 def _trajectory(result):

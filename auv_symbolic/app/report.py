@@ -21,6 +21,7 @@ from ..linear.files import AXES, ROLES
 from .analyse_report import loop_section
 from .case import closed_loop_margin
 from .figures import demo_figures, plot_sweep
+from .manoeuvres import manoeuvre_report
 
 if TYPE_CHECKING:
     from .demo import DemoResult
@@ -79,6 +80,7 @@ def demo_results(result: "DemoResult") -> dict[str, Any]:
         "disturbance_off": decay,
         "simulation_counters": {k: dict(v.counters) for k, v in result.trajectories.items()},
         "wall_times_s": dict(result.timings),
+        **({"manoeuvres": result.manoeuvres.to_dict()} if result.manoeuvres is not None else {}),
     }
 
 
@@ -187,6 +189,8 @@ def demo_report(result: "DemoResult", figures: Sequence[str]) -> str:
             lines.append(f"| {name} | {decay['initial'][name]:.3g} | {decay['peak'][name]:.3g} | "
                          f"{decay['final'][name]:.3g} |")
         lines += ["", "![decay](decay.png)", ""]
+    if result.manoeuvres is not None:
+        lines += manoeuvre_report(result.manoeuvres)[1:] + [""]
     if result.analysis is not None:
         lines += ["## The exact loop analysis (margins, delay interval, sea state; see also `auv-symbolic analyse`)",
                   ""] + loop_section(result.analysis, heading="###")
