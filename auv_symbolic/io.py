@@ -195,6 +195,74 @@ def atomic_savefig(fig, path: str | os.PathLike, **kwargs: Any) -> Path:
     return atomic_write_bytes(path, buffer.getvalue())
 
 
+def atomic_savefigs(figures: Sequence[tuple[Any, str | os.PathLike]], **kwargs: Any) -> list[Path]:
+    """:func:`atomic_savefig` of several figures, drawn side by side on the machine's cores.
+
+    Drawing dominates a report's writing (the demo: its six figures took 5 of its 8 s on one
+    core). Where ``os.fork`` is safe (Linux), forked children draw a share of the figures each
+    while this process draws its own; the figures are not pickled, a child writes its files and
+    exits. Elsewhere, or for one figure or one core, they are drawn one after another.
+
+    Raises
+    ------
+    OutputError
+        A figure could not be written (the child's message is kept).
+    """
+    pairs = [(fig, Path(path)) for fig, path in figures]
+    workers = min(len(pairs), os.cpu_count() or 1)
+    if workers <= 1 or not sys.platform.startswith("linux"):
+        _draw_share(pairs, kwargs)
+        return [path for _, path in pairs]
+    shares = [pairs[k::workers] for k in range(workers)]
+    children: list[tuple[int, int]] = []
+    try:
+        for share in shares[1:]:
+            read_end, write_end = os.pipe()
+            pid = os.fork()
+            if pid == 0:  # the child: draw, write, leave without running the parent's exit handlers
+                os.close(read_end)
+                status = 0
+                try:
+                    for fig, path in share:
+                        atomic_savefig(fig, path, **kwargs)
+                except BaseException as exc:  # noqa: BLE001 -- reported to the parent, which raises
+                    os.write(write_end, f"{type(exc).__name__}: {exc}".encode("utf-8", "replace")[:4000])
+                    status = 1
+                os._exit(status)
+            os.close(write_end)
+            children.append((pid, read_end))
+        _draw_share(shares[0], kwargs)
+        failures = []
+        for pid, read_end in children:
+            _, status = os.waitpid(pid, 0)
+            with os.fdopen(read_end, "rb") as pipe:
+                message = pipe.read().decode("utf-8", "replace")
+            if status != 0:
+                failures.append(message or f"a drawing process ended with status {status}")
+        children = []
+        if failures:
+            raise OutputError(f"cannot write the figures: {failures[0]}")
+    except BaseException:
+        for pid, read_end in children:  # interrupted: no child outlives the call
+            with contextlib.suppress(OSError):
+                os.kill(pid, signal.SIGKILL)
+                os.waitpid(pid, 0)
+            with contextlib.suppress(OSError):
+                os.close(read_end)
+        raise
+    return [path for _, path in pairs]
+
+
+def _draw_share(pairs, kwargs) -> None:
+    try:
+        for fig, path in pairs:
+            atomic_savefig(fig, path, **kwargs)
+    except OutputError:
+        raise
+    except Exception as exc:  # noqa: BLE001 -- a figure that cannot be drawn (bad mathtext, ...)
+        raise OutputError(f"cannot write the figures: {type(exc).__name__}: {exc}") from exc
+
+
 # --------------------------------------------------------------------------------------
 # output sets
 # --------------------------------------------------------------------------------------

@@ -267,3 +267,31 @@ def test_sigint_at_random_moments_during_demo_leaves_the_old_set_or_the_new_one(
     print(f"{len(outcomes)} tries: " + ", ".join(f"{m}->{o}: {sum(1 for x in outcomes if x[:2] == (m, o))}"
                                                  for m, o in sorted(kinds)))
     assert ("writing", "old") in kinds  # the moments did fall in the writing phase
+
+
+def test_figures_drawn_side_by_side_are_the_figures_drawn_in_turn(tmp_path):
+    """atomic_savefigs (forked children on Linux) writes the bytes atomic_savefig writes, and a figure
+    that cannot be drawn is an OutputError naming the cause."""
+    from auv_symbolic.errors import OutputError
+    from auv_symbolic.io import atomic_savefig, atomic_savefigs
+    from auv_symbolic.plotting._figure import new_figure
+
+    figures = []
+    for k in range(5):
+        fig, ax = new_figure()
+        ax.plot([0, 1, 2], [0, k, k * k])
+        ax.set_xlabel("t (s)")
+        figures.append(fig)
+    together = atomic_savefigs([(fig, tmp_path / f"f{k}.png") for k, fig in enumerate(figures)])
+    assert [p.name for p in together] == [f"f{k}.png" for k in range(5)]
+    for k, fig in enumerate(figures):
+        alone = atomic_savefig(fig, tmp_path / f"alone{k}.png")
+        assert (tmp_path / f"f{k}.png").read_bytes() == alone.read_bytes()
+    broken, ax = new_figure()
+    ax.plot([0, 1], [0, 1])
+    ax.set_xlabel("$\\frac{unbalanced$")  # mathtext fails when drawn
+    for pairs in ([(figures[0], tmp_path / "g0.png"), (broken, tmp_path / "g1.png")],   # in a child
+                  [(broken, tmp_path / "h0.png"), (figures[0], tmp_path / "h1.png")],   # in this process
+                  [(broken, tmp_path / "i0.png")]):                                     # alone
+        with pytest.raises(OutputError, match="cannot write the figures: ValueError"):
+            atomic_savefigs(pairs)

@@ -13,7 +13,7 @@ import numpy as np
 
 from ..analysis import frequency_response
 from ..analysis.interval import CONFIRM_OFFSET
-from ..io import atomic_savefig, atomic_write_json, atomic_write_text, output_set
+from ..io import atomic_savefigs, atomic_write_json, atomic_write_text, output_set
 from ..plotting import new_figure
 from ..plotting.analysis import plot_bode, plot_nyquist, plot_rms, plot_singular_values, plot_stability_chart
 
@@ -333,8 +333,7 @@ def write_analyse_outputs(result: "AnalyseResult", out_dir) -> list[Path]:
     """
     figures = analyse_figures(result)
     with output_set(out_dir, "analyse", analyse_outputs(result.case.law.input_names)) as out:
-        for name, fig in figures.items():
-            atomic_savefig(fig, out.path(name))
+        atomic_savefigs([(fig, out.path(name)) for name, fig in figures.items()])
         atomic_write_json(out.path("margins.json"), analyse_summary(result))
         atomic_write_text(out.path("report.md"), analyse_report(result, list(figures)))
     return out.written

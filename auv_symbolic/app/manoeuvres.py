@@ -33,7 +33,7 @@ from typing import Any
 
 import numpy as np
 
-from ..compare import AmplitudeSweep, Comparison, amplitude_sweep, compare, nonlinear_remainder_by_term
+from ..compare import AmplitudeSweep, amplitude_sweep, compare, nonlinear_remainder_by_term
 from ..errors import SimulationError
 from ..plotting import InlineFigure, new_figure
 from ..simulate import ActuatorLimitWarning, NonlinearPlant, collocation_step, simulate

@@ -15,7 +15,8 @@ from typing import TYPE_CHECKING, Any, Sequence
 
 import numpy as np
 
-from ..io import atomic_save_npz, atomic_savefig, atomic_write_json, atomic_write_text, output_set
+from ..io import (atomic_save_npz, atomic_savefig, atomic_savefigs, atomic_write_json, atomic_write_text,
+                  output_set)
 from ..law_files import LAW_AXES, LAW_ROLES
 from ..linear.files import AXES, ROLES
 from .analyse_report import loop_section
@@ -223,8 +224,7 @@ def write_demo_outputs(result: "DemoResult", out_dir) -> list[Path]:
     """
     figures = demo_figures(result)
     with output_set(out_dir, "demo", DEMO_OUTPUTS) as out:
-        for name, fig in figures.items():
-            atomic_savefig(fig, out.path(name))
+        atomic_savefigs([(fig, out.path(name)) for name, fig in figures.items()])
         atomic_write_json(out.path("results.json"), demo_results(result))
         atomic_save_npz(out.path("matrices.npz"), **demo_matrices(result))
         if result.analysis is not None:
