@@ -19,3 +19,14 @@ def timed(fn: Callable[[], Any], repeat: int, min_time: float = 0.0) -> tuple[fl
         fn()
         times.append(time.perf_counter() - t)
     return float(np.median(times)), min(times)
+
+
+def timed_runs(fn: Callable[[], Any], repeats: int) -> tuple[Any, float, float]:
+    """(last result, best, median wall time in s) of ``repeats`` calls of ``fn``, no warm-up call
+    (the simulator benches time the first call of a reused object on purpose)."""
+    times, out = [], None
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        out = fn()
+        times.append(time.perf_counter() - t0)
+    return out, min(times), float(np.median(times))

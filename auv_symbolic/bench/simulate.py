@@ -33,14 +33,14 @@ is imported only when this benchmark runs.
 
 from __future__ import annotations
 
-import statistics
 import time
 from dataclasses import dataclass, field
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 
 from ..errors import AuvSymbolicError
+from . import timed_runs
 from .simulate_paths import ensemble_rows, paper_default_rows, readme_rows, scaling_rows
 
 
@@ -298,16 +298,7 @@ def _jitcdde_system(prob: Problem):
 
 
 # --------------------------------------------------------------------------
-# timing helpers
-def _timed(fn: Callable[[], Any], repeats: int):
-    times, out = [], None
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        out = fn()
-        times.append(time.perf_counter() - t0)
-    return out, min(times), statistics.median(times)
-
-
+# error helpers
 def _err(x, ref):
     return float(np.max(np.abs(np.asarray(x) - ref)))
 
@@ -335,7 +326,7 @@ def ours_rows(prob: Problem, steps_per_delay, repeats: int, variants) -> list[di
             # a tuned, reused path: the step fixed, no error estimate (one run per call)
             sim = Simulator(prob.plant, prob.law, prob.exo, t_end=prob.t_end, h=h, estimate_error=False, **opts)
             build = time.perf_counter() - t0
-            traj, best, med = _timed(lambda: sim.run(w0=prob.w0), repeats)
+            traj, best, med = timed_runs(lambda: sim.run(w0=prob.w0), repeats)
             k = int(round(prob.sample_dt / traj.h))
             rows.append({"problem": prob.name, "method": "collocation (this)", "setting": f"{label}, h = tau/{N}",
                          "error": _err(traj.x_dev[:, ::k], prob.reference),
@@ -381,7 +372,7 @@ def jitcdde_rows(prob: Problem, rtols, repeats: int) -> list[dict]:
             return out
 
         try:
-            out, best, med = _timed(run, repeats)
+            out, best, med = timed_runs(run, repeats)
         except Exception as exc:  # noqa: BLE001 - jitcdde's UnsuccessfulIntegration and friends
             rows.append({"problem": prob.name, "method": "jitcdde (compiled, adaptive)",
                          "setting": f"rtol = {rtol:.0e} (failed: {type(exc).__name__})", "error": float("inf"),
@@ -401,7 +392,7 @@ def solve_ivp_rows(prob: Problem, rtols, repeats: int, method="DOP853") -> list[
     """Work-precision rows of scipy solve_ivp with the method of steps (right-hand side in Python)."""
     rows = []
     for rtol in rtols:
-        f, best, med = _timed(lambda: _method_of_steps(prob, rtol=rtol, atol=rtol * 1e-3, method=method),
+        f, best, med = timed_runs(lambda: _method_of_steps(prob, rtol=rtol, atol=rtol * 1e-3, method=method),
                               repeats)
         x_f = f(prob.sample_times)
         rows.append({"problem": prob.name, "method": f"solve_ivp {method} + method of steps",

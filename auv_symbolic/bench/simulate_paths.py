@@ -15,20 +15,11 @@
 
 from __future__ import annotations
 
-import statistics
 import time
-from typing import Any, Callable
 
 import numpy as np
 
-
-def _best(fn: Callable[[], Any], repeats: int):
-    times, out = [], None
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        out = fn()
-        times.append(time.perf_counter() - t0)
-    return out, min(times), statistics.median(times)
+from . import timed_runs
 
 
 def readme_rows(prob, repeats: int, reference: np.ndarray, log=print) -> tuple[list[dict], list[str]]:
@@ -50,7 +41,7 @@ def readme_rows(prob, repeats: int, reference: np.ndarray, log=print) -> tuple[l
                  "build_s": c["build_time"] - c["compile_time"], "compile_s": c["compile_time"],
                  "steps": c["steps_run"], "nfev": c["nfev"], "mode": c["mode"], "h": first.h,
                  "error_estimate": first.error_estimate, "builds": c["builds"]})
-    again, best, med = _best(lambda: simulate(prob.plant, prob.law, prob.exo, w0=prob.w0, t_end=prob.t_end), repeats)
+    again, best, med = timed_runs(lambda: simulate(prob.plant, prob.law, prob.exo, w0=prob.w0, t_end=prob.t_end), repeats)
     other = simulate(prob.plant, prob.law, prob.exo, w0=0.5 * prob.w0, t_end=33.0)
     rows.append({"problem": "r", "method": "collocation (this)", "setting": "simulate() defaults, again",
                  "error": err(again), "run_ms": 1e3 * best, "run_ms_median": 1e3 * med, "build_s": 0.0,
@@ -66,7 +57,7 @@ def readme_rows(prob, repeats: int, reference: np.ndarray, log=print) -> tuple[l
         sim = Simulator(prob.plant, prob.law, prob.exo, t_end=prob.t_end, h=prob.tau / N, newton="frozen", jit=True,
                         estimate_error=False)
         build = time.perf_counter() - t0
-        traj, best, med = _best(lambda: sim.run(w0=prob.w0), repeats)
+        traj, best, med = timed_runs(lambda: sim.run(w0=prob.w0), repeats)
         rows.append({"problem": "r", "method": "collocation (this)",
                      "setting": f"reused Simulator, frozen Newton, C, h = tau/{N}", "error": err(traj),
                      "run_ms": 1e3 * best, "run_ms_median": 1e3 * med, "build_s": build - sim.compile_time,
@@ -92,7 +83,7 @@ def paper_default_rows(prob, repeats: int) -> tuple[list[dict], list[str]]:
         return simulate(prob.plant, prob.law, prob.exo, w0=prob.w0, t_end=prob.t_end)
 
     call()
-    traj, best, med = _best(call, max(repeats, 20))
+    traj, best, med = timed_runs(call, max(repeats, 20))
     k = int(round(prob.sample_dt / traj.h))
     error = float(np.max(np.abs(traj.x_dev[:, ::k] - prob.reference)))
     row = {"problem": "a", "method": "collocation (this)", "setting": "simulate() defaults, after the first call",
@@ -173,7 +164,7 @@ def scaling_rows(log=print) -> tuple[list[dict], list[str]]:
     for N in (16, 32, 64):
         sim = Simulator(LinearPlant(lin), law, None, t_end=2000 * tau / N, h=tau / N, estimate_error=False)
         x0 = np.ones(16)
-        traj, best, _ = _best(lambda: sim.run(x0=x0), 7)
+        traj, best, _ = timed_runs(lambda: sim.run(x0=x0), 7)
         per_step[N] = best / traj.counters["nsteps"]
         rows.append({"problem": "n", "method": "linear step matrix, per step", "setting": f"n = 16, N = {N}",
                      "error": float("nan"), "run_ms": 1e3 * best, "run_ms_median": 1e3 * best, "build_s": 0.0,
