@@ -163,3 +163,34 @@ def vehicle_default(args, field: str, vehicle: str | None = None):
     from .case import CaseConfig
 
     return getattr(CaseConfig.for_vehicle(vehicle or args.vehicle), field)
+
+
+def checked_case_config(vehicle: str, delay_terms, **fields):
+    """The ``CaseConfig`` of a command's options (``CaseConfig.for_vehicle``: a None field takes
+    the vehicle's default), checked before any work: an unknown vehicle or a bad delay fails here,
+    before a file exists.
+
+    Parameters
+    ----------
+    vehicle : str
+        ``--vehicle``: a name under ``models/`` or a TOML path.
+    delay_terms : sequence of str or None
+        ``--delay-terms`` as given (space or comma separated); None for the vehicle's default.
+    **fields
+        Further ``CaseConfig.for_vehicle`` fields (``speed``, ``depth``, ``tau``, ``hs``, ``tp``,
+        ``t_end``), None for the vehicle's default.
+
+    Examples
+    --------
+    >>> checked_case_config("remus100", None, tau=None).tau
+    0.1
+    """
+    from ..dynamics.model import StateDelay
+    from ..vehicle import load_vehicle
+    from .case import CaseConfig
+
+    terms = name_list(delay_terms)
+    config = CaseConfig.for_vehicle(vehicle, delay_terms=tuple(terms) if terms else None, **fields)
+    load_vehicle(config.vehicle)
+    StateDelay(tau=config.tau, terms=tuple(config.delay_terms))
+    return config

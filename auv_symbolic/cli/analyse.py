@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import time
 
-from ..app.arguments import VehicleHelpFormatter, add_case_options, name_list, positive_int, show_progress
+from ..app.arguments import VehicleHelpFormatter, add_case_options, positive_int, show_progress
 
 
 def register(subparsers) -> None:
@@ -50,26 +50,20 @@ def run(args) -> int:
 
     from ..app.analyse import run_analyse
     from ..app.analyse_report import write_analyse_outputs
-    from ..app.arguments import messages_beside_progress_bars
-    from ..app.case import CaseConfig
-    from ..dynamics.model import StateDelay
+    from ..app.arguments import checked_case_config, messages_beside_progress_bars
     from ..errors import ArgumentValueError
     from ..app.analyse_report import analyse_outputs
     from ..io import check_output_set
-    from ..vehicle import load_vehicle
 
-    terms = name_list(args.delay_terms)
-    config = CaseConfig.for_vehicle(args.vehicle, speed=args.speed, depth=args.depth, tau=args.tau,
-                                    delay_terms=tuple(terms) if terms else None, hs=args.hs, tp=args.tp)
+    # fail on a bad vehicle, delay, option or --out before the work, and before any file exists
+    config = checked_case_config(args.vehicle, args.delay_terms, speed=args.speed, depth=args.depth, tau=args.tau,
+                                 hs=args.hs, tp=args.tp)
     for flag, value in (("--runs", args.runs), ("--nonlinear-runs", args.nonlinear_runs)):
         if value < 0 or value == 1:
             raise ArgumentValueError(f"{flag} must be 0 (no simulations) or at least 2 (their standard error), "
                                      f"got {value}")
     if not (math.isfinite(args.run_time) and args.run_time > 0):
         raise ArgumentValueError(f"--run-time must be > 0 s, got {args.run_time}")
-    # fail on a bad vehicle, delay or --out before the work, and before any file exists
-    load_vehicle(config.vehicle)
-    StateDelay(tau=config.tau, terms=tuple(config.delay_terms))
     check_output_set(args.out, analyse_outputs(config.inputs))
     start = time.perf_counter()
     with messages_beside_progress_bars():

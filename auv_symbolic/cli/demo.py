@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import time
 
-from ..app.arguments import VehicleHelpFormatter, add_case_options, name_list, show_progress
+from ..app.arguments import VehicleHelpFormatter, add_case_options, show_progress
 
 
 def register(subparsers) -> None:
@@ -30,21 +30,14 @@ def register(subparsers) -> None:
 
 
 def run(args) -> int:
-    from ..app.arguments import messages_beside_progress_bars
-    from ..app.case import CaseConfig
+    from ..app.arguments import checked_case_config, messages_beside_progress_bars
     from ..app.demo import run_demo
     from ..app.report import DEMO_OUTPUTS, write_demo_outputs
-    from ..dynamics.model import StateDelay
     from ..io import check_output_set
-    from ..vehicle import load_vehicle
 
-    terms = name_list(args.delay_terms)
-    config = CaseConfig.for_vehicle(args.vehicle, speed=args.speed, depth=args.depth, tau=args.tau,
-                                    delay_terms=tuple(terms) if terms else None,
-                                    hs=args.hs, tp=args.tp, t_end=args.t_end)
     # fail on a bad vehicle, delay or --out before the work, and before any file exists
-    load_vehicle(config.vehicle)
-    StateDelay(tau=config.tau, terms=tuple(config.delay_terms))
+    config = checked_case_config(args.vehicle, args.delay_terms, speed=args.speed, depth=args.depth, tau=args.tau,
+                                 hs=args.hs, tp=args.tp, t_end=args.t_end)
     check_output_set(args.out, DEMO_OUTPUTS)
     start = time.perf_counter()
     with messages_beside_progress_bars():

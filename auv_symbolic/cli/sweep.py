@@ -6,7 +6,7 @@ from __future__ import annotations
 import contextlib
 
 from ..errors import AuvSymbolicError
-from ..app.arguments import VehicleHelpFormatter, add_case_options, name_list, positive_int, show_progress
+from ..app.arguments import VehicleHelpFormatter, add_case_options, positive_int, show_progress
 
 
 class ExecutorError(AuvSymbolicError):
@@ -101,18 +101,13 @@ def _check_workers(args) -> None:
 
 
 def run(args) -> int:
-    from ..app.arguments import messages_beside_progress_bars
-    from ..app.case import CaseConfig
+    from ..app.arguments import checked_case_config, messages_beside_progress_bars
     from ..app.report import SWEEP_FILES, write_sweep_outputs
     from ..app.sweep import run_sweep
     from ..dynamics.model import StateDelay
     from ..io import check_output_set
-    from ..vehicle import load_vehicle
 
-    terms = name_list(args.delay_terms)
-    base = CaseConfig.for_vehicle(args.vehicle, t_end=args.t_end, depth=args.depth,
-                                  delay_terms=tuple(terms) if terms else None)
-    load_vehicle(base.vehicle)
+    base = checked_case_config(args.vehicle, args.delay_terms, t_end=args.t_end, depth=args.depth)
     for tau in args.taus:
         StateDelay(tau=tau, terms=tuple(base.delay_terms))
     check_output_set(args.out, SWEEP_FILES)
