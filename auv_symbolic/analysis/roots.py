@@ -42,6 +42,8 @@ import scipy.linalg as sla
 from scipy.optimize import brentq
 
 from .._arrays import FrozenArrays, delay_seconds, readonly, whole_number
+from ..linear.generator import chebyshev
+from ..linear.roots import distinct_roots, sort_roots
 from .loop import check_model, wire_law
 
 #: largest generator matrix (rows) the root finder builds
@@ -137,18 +139,6 @@ def reduced_wiring(model, law, who: str):
     return wire_law(model.select(states=kept), law, who), tuple(model.state_names[j] for j in drop)
 
 
-def _cheb(N: int) -> tuple[np.ndarray, np.ndarray]:
-    """Chebyshev points ``cos(j pi / N)`` and their differentiation matrix (Trefethen 2000, cheb.m)."""
-    x = np.cos(np.pi * np.arange(N + 1) / N)
-    c = np.ones(N + 1)
-    c[0] = c[-1] = 2.0
-    c *= (-1.0) ** np.arange(N + 1)
-    dX = x[:, None] - x[None, :]
-    D = np.outer(c, 1.0 / c) / (dX + np.eye(N + 1))
-    D -= np.diag(D.sum(axis=1))
-    return x, D
-
-
 def lagrange_rows(x_nodes: np.ndarray, x: np.ndarray) -> np.ndarray:
     """Lagrange basis of the Chebyshev points ``x_nodes`` at ``x``: (len(x), N + 1), barycentric form."""
     N = x_nodes.size - 1
@@ -172,7 +162,7 @@ def generator(wiring, tau_p: float, N: int) -> np.ndarray:
     n = model.n_states
     tau_l = wiring.tau_law
     tau_max = max(tau_p, tau_l)
-    x, Dm = _cheb(N)
+    x, Dm = chebyshev(N)
     Dm = Dm * (2.0 / tau_max)
     M = np.zeros((n * (N + 1), n * (N + 1)))
     M[n:, :] = np.kron(Dm[1:, :], np.eye(n))
@@ -259,11 +249,6 @@ def residuals(wiring, tau_p: float, roots) -> np.ndarray:
     return sv[:, -1] / scale
 
 
-def _sort(roots) -> np.ndarray:
-    roots = np.asarray(roots, dtype=complex)
-    return roots[np.lexsort((-roots.imag, -np.round(roots.real, 12)))]
-
-
 def closed_loop_roots(model, law, *, plant_tau: float | None = None, count: int | None = None,
                       n_nodes: int | None = None, right_of: float = 0.0) -> ClosedLoopRoots:
     """Rightmost characteristic roots of the model closed by the law (two delays).
@@ -307,7 +292,7 @@ def closed_loop_roots(model, law, *, plant_tau: float | None = None, count: int 
     if max(tau_p if np.any(model.A1) else 0.0, tau_l if full.memory.method != "identity" else 0.0) == 0.0:
         Mx = model.A0 + model.A1
         Mx[:, full.state_idx] -= full.B_l @ full.K
-        r = _sort(np.linalg.eigvals(Mx))
+        r = sort_roots(np.linalg.eigvals(Mx))
         return ClosedLoopRoots(readonly(r, complex), readonly(residuals(full, tau_p, r)), tau_p, tau_l, 0,
                                float("-inf"), names)
     tau_max = max(tau_p, tau_l)
@@ -319,20 +304,14 @@ def closed_loop_roots(model, law, *, plant_tau: float | None = None, count: int 
         N = whole_number(n_nodes, "n_nodes", 2)
     found = -1
     while True:
-        approx = _sort(sla.eigvals(generator(full, tau_p, N), overwrite_a=True, check_finite=False))
+        approx = sort_roots(sla.eigvals(generator(full, tau_p, N), overwrite_a=True, check_finite=False))
         radius = 0.5 * N / tau_max
         line = certified_line(full, tau_p, radius)
         cand = approx[np.abs(approx) <= 2.0 * radius][: 3 * count + 12]
         ref, conv = _newton(full, tau_p, cand)
         moved = np.abs(ref - cand) / np.maximum(1.0, np.abs(cand))
         good = conv & (moved <= 1e-3) & (ref.real >= line)
-        roots: list[complex] = []
-        for s in ref[good]:
-            if abs(s.imag) <= 1e-12 * max(1.0, abs(s)):
-                s = complex(s.real, 0.0)
-            if all(abs(s - q) > 1e-9 * max(1.0, abs(s)) for q in roots):
-                roots.append(complex(s))
-        roots_arr = _sort(np.array(roots, dtype=complex))
+        roots_arr = sort_roots(np.array(distinct_roots(ref[good]), dtype=complex))
         enough = roots_arr.size >= count and line <= right_of
         # stop: enough roots; or refining found no more (a deep spectrum no practical N reaches) once
         # right_of is certified and some root is listed; or the next matrix would be too large

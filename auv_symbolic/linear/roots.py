@@ -31,8 +31,8 @@ from .generator import generator_matrix, low_rank_factors, reduced_generator_mat
 from .multiplicity import cluster_roots
 from .root_limits import SIZE_CAP, IncompleteRootsWarning, check_root_work, incomplete_roots
 
-__all__ = ["CharacteristicRoots", "characteristic_roots", "generator_matrix", "sort_roots", "match_roots", "complex_array",
-           "root_residuals", "scalar_roots_lambertw"]
+__all__ = ["CharacteristicRoots", "characteristic_roots", "generator_matrix", "sort_roots", "distinct_roots",
+           "match_roots", "complex_array", "root_residuals", "scalar_roots_lambertw"]
 
 
 def sort_roots(roots) -> np.ndarray:
@@ -47,6 +47,24 @@ def sort_roots(roots) -> np.ndarray:
     roots = np.asarray(roots, dtype=complex)
     order = np.lexsort((-roots.imag, -np.round(roots.real, 12)))
     return roots[order]
+
+
+def distinct_roots(values) -> list[complex]:
+    """Newton-refined roots with their copies dropped: an imaginary part below 1e-12 relative is
+    set to zero (a real root), and a value within 1e-9 relative of one kept before is the same root.
+
+    Examples
+    --------
+    >>> distinct_roots([-1.0 + 1e-15j, -1.0 + 1e-12j, 1 + 2j, 1 - 2j])
+    [(-1+0j), (1+2j), (1-2j)]
+    """
+    roots: list[complex] = []
+    for s in np.asarray(values, dtype=complex).reshape(-1):
+        if abs(s.imag) <= 1e-12 * max(1.0, abs(s)):
+            s = complex(s.real, 0.0)
+        if all(abs(s - r) > 1e-9 * max(1.0, abs(s)) for r in roots):
+            roots.append(complex(s))
+    return roots
 
 
 def complex_array(values) -> np.ndarray:
@@ -576,12 +594,7 @@ def _refined_generator_roots(A0, A1, tau, N, count, *, factors=None,
     refined, conv = _newton_roots(cand, A0, A1, tau)
     moved = np.abs(refined - cand) / np.maximum(1.0, np.abs(cand))
     good = conv & (moved <= 1e-3) & (refined.real >= line)
-    roots: list[complex] = []
-    for s in refined[good]:
-        if abs(s.imag) <= 1e-12 * max(1.0, abs(s)):
-            s = complex(s.real, 0.0)
-        if all(abs(s - r) > 1e-9 * max(1.0, abs(s)) for r in roots):
-            roots.append(complex(s))
+    roots = distinct_roots(refined[good])
     # where Newton stopped short of convergence (linearly convergent at a defective multiple root)
     loose = ~good & np.isfinite(refined) & (moved <= 1e-2) & (refined.real >= line)
     distinct, mult = cluster_roots(sort_roots(np.array(roots, dtype=complex)), approx, A0, A1, tau,
